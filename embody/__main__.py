@@ -1,0 +1,3 @@
+from embody.cli import main
+
+raise SystemExit(main())
