@@ -5,12 +5,13 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
-# MuJoCo renders offscreen through EGL (Mesa llvmpipe) or OSMesa; install them when missing and we may.
-if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1' || ! ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so'; then
+# MuJoCo renders offscreen through EGL (Mesa llvmpipe) or OSMesa, and espeak-ng synthesises the
+# synthetic corpus's speech; install them when missing and we may.
+if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1' || ! ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || ! command -v espeak-ng >/dev/null; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-        echo "setup: installing Mesa EGL/OSMesa for offscreen rendering" >&2
+        echo "setup: installing Mesa EGL/OSMesa (offscreen rendering) and espeak-ng" >&2
         (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-            libegl1 libgl1-mesa-dri libosmesa6 >/dev/null) || echo "setup: apt-get failed; rendering tests will skip" >&2
+            libegl1 libgl1-mesa-dri libosmesa6 espeak-ng >/dev/null) || echo "setup: apt-get failed; rendering and speech-synthesis tests will skip" >&2
     else
         echo "setup: no libEGL/libOSMesa and not root; rendering will be unavailable" >&2
     fi
