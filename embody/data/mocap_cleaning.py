@@ -1,0 +1,104 @@
+"""Mocap cleaning: find frames where a joint "pops" (the TWH data has occasional wrist glitches).
+
+Joint positions -> per-frame speeds of the wrists and the hip -> Hampel filter on each speed series
+(a sample is an outlier when it is further than ``n_sigmas`` robust standard deviations, 1.4826 x the
+median absolute deviation, from the median of its window). Real gestures are smooth, so their speed
+changes gradually and stays near the running median; a pop is a one- or few-frame jump that does not.
+
+A frame is flagged when the speed *arriving* at it (from the previous frame) is an outlier: a joint
+that pops away at frame k and back at k+1 flags k and k+1. Takes with flagged frames go into the
+exclusion list that the user can edit before training.
+
+A minimum deviation (``min_deviation``, m/s) keeps perfectly still stretches (MAD = 0) from flagging
+sensor noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import median_filter
+
+from embody.errors import EmbodyError
+
+# Wrists and hip of the GENEA 2023 / TWH skeleton.
+DEFAULT_JOINTS = ("b_l_wrist", "b_r_wrist", "b_root")
+
+
+class MocapCleaningError(EmbodyError, ValueError):
+    """Motion that cannot be checked (exit 2)."""
+
+
+@dataclass(frozen=True)
+class HampelSettings:
+    half_window: int = 7  # frames each side: a 0.5 s window at 30 fps
+    n_sigmas: float = 6.0
+    min_deviation: float = 0.5  # m/s: below this a speed change is never a pop
+
+
+def joint_speeds(positions: np.ndarray, fps: float) -> np.ndarray:
+    """(T, J, 3) metres -> (T, J) m/s, the speed arriving at each frame; frame 0 copies frame 1."""
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim != 3 or p.shape[2] != 3:
+        raise MocapCleaningError(f"positions of shape {p.shape}: expected (frames, joints, 3)")
+    if p.shape[0] < 2:
+        return np.zeros(p.shape[:2])
+    v = np.linalg.norm(np.diff(p, axis=0), axis=2) * float(fps)
+    return np.concatenate([v[:1], v], axis=0)
+
+
+def hampel_outliers(x: np.ndarray, settings: HampelSettings = HampelSettings()) -> np.ndarray:
+    """Boolean mask of Hampel outliers in a 1-D series (window 2*half_window+1, edges reflected)."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 1:
+        raise MocapCleaningError(f"series of shape {x.shape}: expected 1-D")
+    if x.size == 0:
+        return np.zeros(0, dtype=bool)
+    size = 2 * settings.half_window + 1
+    med = median_filter(x, size=size, mode="reflect")
+    mad = median_filter(np.abs(x - med), size=size, mode="reflect")
+    threshold = np.maximum(settings.n_sigmas * 1.4826 * mad, settings.min_deviation)
+    return np.abs(x - med) > threshold
+
+
+def flag_pops(
+    positions: np.ndarray,
+    names: Sequence[str],
+    fps: float,
+    joints: Sequence[str] = DEFAULT_JOINTS,
+    settings: HampelSettings = HampelSettings(),
+) -> dict[str, list[int]]:
+    """{joint name: sorted flagged frames} for the chosen joints (only joints with flags appear)."""
+    names = list(names)
+    missing = [j for j in joints if j not in names]
+    if missing:
+        raise MocapCleaningError(
+            f"joints {', '.join(missing)} not in the skeleton (expected the GENEA 2023 / TWH joint names)"
+        )
+    idx = [names.index(j) for j in joints]
+    speeds = joint_speeds(np.asarray(positions)[:, idx], fps)
+    out: dict[str, list[int]] = {}
+    for k, j in enumerate(joints):
+        mask = hampel_outliers(speeds[:, k], settings)
+        if speeds.shape[0] > 1:
+            # Frame 0 has no incoming speed of its own (it copies frame 1): never flag it.
+            mask[0] = False
+        frames = np.flatnonzero(mask).tolist()
+        if frames:
+            out[j] = frames
+    return out
+
+
+def flagged_frames(per_joint: dict[str, list[int]]) -> list[int]:
+    """Union of the per-joint flagged frames, sorted."""
+    return sorted({f for frames in per_joint.values() for f in frames})
+
+
+def check_motion(motion, joints: Sequence[str] = DEFAULT_JOINTS, settings: HampelSettings = HampelSettings()):
+    """Run FK on an ``embody.motion.Motion`` and flag its pops; returns {joint: frames}."""
+    from embody.motion import forward_kinematics
+
+    positions, _ = forward_kinematics(motion)
+    return flag_pops(positions, motion.skeleton.names, motion.fps, joints, settings)

@@ -1,0 +1,150 @@
+"""Audio and mocap cleaning checked numerically (embody.data.audio_cleaning / mocap_cleaning)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import soundfile as sf
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from embody.data import audio_cleaning as A
+from embody.data import mocap_cleaning as C
+
+SR = 16000
+
+
+def _speech_with_dc(seconds=3.0, dc=0.05, zero=(1.0, 1.5)):
+    rng = np.random.default_rng(0)
+    x = 0.1 * rng.normal(size=int(seconds * SR)) + dc
+    x[int(zero[0] * SR) : int(zero[1] * SR)] = 0.0  # anonymised stretch
+    return x
+
+
+def test_dc_removed_from_nonzero_samples_and_zeros_stay_zero():
+    x = _speech_with_dc()
+    y = A.remove_dc(x)
+    nz = x != 0
+    assert abs(y[nz].mean()) < 1e-12
+    assert np.all(y[~nz] == 0.0)
+    assert np.allclose(y[nz], x[nz] - x[nz].mean())
+
+
+def test_all_zero_audio_stays_zero():
+    assert np.all(A.remove_dc(np.zeros(100)) == 0.0)
+
+
+def test_gain_is_one_in_speech_zero_far_away_and_ramps_200ms():
+    n = 4 * SR
+    g = A.speech_gain(n, SR, [(1.0, 2.0)])
+    assert np.all(g[SR : 2 * SR] == 1.0)
+    ramp = int(0.2 * SR)
+    up = g[SR - ramp : SR]
+    down = g[2 * SR : 2 * SR + ramp]
+    assert np.all((up > 0) & (up < 1)) and np.all(np.diff(up) > 0)
+    assert np.all((down > 0) & (down < 1)) and np.all(np.diff(down) < 0)
+    assert np.all(g[: SR - ramp] == 0.0) and np.all(g[2 * SR + ramp :] == 0.0)
+    # exactly 200 ms of partial gain on each side
+    assert np.count_nonzero((g > 0) & (g < 1)) == 2 * ramp
+
+
+def test_close_words_do_not_dip_to_silence_between_them():
+    g = A.speech_gain(3 * SR, SR, [(1.0, 1.2), (1.3, 1.5)])  # 100 ms gap < two ramps
+    assert g[int(1.2 * SR) : int(1.3 * SR)].min() > 0.3
+
+
+def test_intervals_at_the_file_edges_are_clipped():
+    g = A.speech_gain(SR, SR, [(0.0, 0.1), (0.95, 2.0)])
+    assert g[0] == 1.0 and g[-1] == 1.0 and g.shape == (SR,)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 3), st.floats(0.01, 1)), max_size=6))
+def test_gain_stays_in_unit_range_and_speech_is_untouched(spans):
+    intervals = [(s, s + d) for s, d in spans]
+    g = A.speech_gain(4 * SR, SR, intervals)
+    assert g.min() >= 0.0 and g.max() <= 1.0
+    for s, e in intervals:
+        a, b = int(round(s * SR)), min(int(round(e * SR)), 4 * SR)
+        assert np.all(g[a:b] == 1.0)
+
+
+def test_clean_wav_file_round_trip(tmp_path):
+    x = _speech_with_dc()
+    src = tmp_path / "in.wav"
+    sf.write(src, x, SR, subtype="PCM_16")
+    dst = tmp_path / "out" / "in.wav"
+    summary = A.clean_wav_file(src, dst, [(0.5, 1.2), (2.0, 2.5)])
+    raw, _ = sf.read(src, dtype="int16")
+    out, sr = sf.read(dst, dtype="int16")
+    info = sf.info(str(dst))
+    assert sr == SR and info.subtype == "PCM_16" and out.shape == raw.shape
+    assert np.all(out[raw == 0] == 0)  # anonymised zeros stay exactly zero
+    ramp = int(0.2 * SR)
+    assert np.all(out[: int(0.5 * SR) - ramp] == 0)  # muted before the first word's ramp
+    assert np.all(out[int(1.2 * SR) + ramp : int(2.0 * SR) - ramp] == 0)
+    assert np.all(out[int(2.5 * SR) + ramp :] == 0)
+    speech = np.zeros(len(raw), bool)
+    speech[int(0.5 * SR) : int(1.0 * SR)] = True  # speech, not anonymised
+    speech[int(2.0 * SR) : int(2.5 * SR)] = True
+    nz = speech & (raw != 0)
+    dc = raw[raw != 0].astype(float).mean()  # the DC of the whole file's non-zero samples
+    assert np.max(np.abs(out[nz] - (raw[nz] - dc))) <= 0.5 + 1e-9  # removed there, to the nearest LSB
+    assert abs(out[nz].astype(float).mean()) < 0.05 * abs(raw[nz].astype(float).mean())
+    assert summary["sample_rate"] == SR and summary["dc_removed"] == pytest.approx(0.05 * 32767, rel=0.05)
+
+
+def test_clean_wav_file_rejects_non_wav(tmp_path):
+    bad = tmp_path / "take.wav"
+    bad.write_bytes(b"ID3 this is not audio")
+    with pytest.raises(A.AudioCleaningError, match="take.wav: not a readable WAV"):
+        A.clean_wav_file(bad, tmp_path / "o.wav", [])
+
+
+# ------------------------------------------------------------------------------------------ mocap
+def _gesturing(frames=300, fps=30.0):
+    """Smooth wrist/hip trajectories with realistic speeds (< 1.5 m/s)."""
+    t = np.arange(frames) / fps
+    names = ["b_root", "b_l_wrist", "b_r_wrist", "b_head"]
+    p = np.zeros((frames, 4, 3))
+    p[:, 0] = [0.0, 0.92, 0.0]
+    p[:, 0, 0] += 0.02 * np.sin(0.5 * t)
+    p[:, 1] = np.stack([0.3 + 0.15 * np.sin(2.1 * t), 1.1 + 0.1 * np.sin(3.3 * t), 0.2 + 0.0 * t], 1)
+    p[:, 2] = np.stack([-0.3 + 0.12 * np.sin(1.7 * t + 1), 1.0 + 0.15 * np.cos(2.9 * t), 0.25 + 0 * t], 1)
+    p[:, 3] = [0.0, 1.6, 0.0]
+    return p, names, fps
+
+
+def test_smooth_gestures_flag_nothing():
+    p, names, fps = _gesturing()
+    assert C.flag_pops(p, names, fps) == {}
+
+
+def test_planted_wrist_pop_is_flagged_at_its_frame():
+    p, names, fps = _gesturing()
+    k = 137
+    p[k, 1] += [0.12, -0.08, 0.05]  # left wrist jumps 15 cm for one frame and back
+    flags = C.flag_pops(p, names, fps)
+    assert list(flags) == ["b_l_wrist"]
+    assert flags["b_l_wrist"][0] == k
+    assert set(flags["b_l_wrist"]) <= {k, k + 1}
+    assert C.flagged_frames(flags) == flags["b_l_wrist"]
+
+
+def test_still_pose_with_sensor_noise_flags_nothing():
+    p, names, fps = _gesturing()
+    p[:] = p[:1]
+    p += np.random.default_rng(1).normal(scale=1e-4, size=p.shape)
+    assert C.flag_pops(p, names, fps) == {}
+
+
+def test_hampel_marks_the_single_outlier():
+    x = np.ones(50)
+    x[20] = 9.0
+    assert np.flatnonzero(C.hampel_outliers(x)).tolist() == [20]
+
+
+def test_missing_joint_named():
+    p, names, fps = _gesturing()
+    with pytest.raises(C.MocapCleaningError, match="b_l_wrist"):
+        C.flag_pops(p[:, [0, 2, 3]], ["b_root", "b_r_wrist", "b_head"], fps)
