@@ -33,9 +33,12 @@ class MocapCleaningError(EmbodyError, ValueError):
 
 @dataclass(frozen=True)
 class HampelSettings:
-    half_window: int = 7  # frames each side: a 0.5 s window at 30 fps
-    n_sigmas: float = 6.0
-    min_deviation: float = 0.5  # m/s: below this a speed change is never a pop
+    # 3 frames each side: a 0.23 s window at 30 fps. A gesture stroke fills most of such a window (so
+    # the median follows it); a one- or two-frame pop does not. Tuned on TWH samples: smooth strokes
+    # of 1-1.5 m/s are not flagged, one-frame spikes of 2 m/s above their neighbours are.
+    half_window: int = 3
+    n_sigmas: float = 3.0  # the classic Hampel choice
+    min_deviation: float = 1.0  # m/s: below this a speed change is never a pop
 
 
 def joint_speeds(positions: np.ndarray, fps: float) -> np.ndarray:
