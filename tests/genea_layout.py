@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import soundfile as sf
-
 from conftest import SHARED_DATA
 
 FPS = 30.0
@@ -46,7 +45,8 @@ def _audio(kind: int, seconds: float, rng: np.random.Generator) -> tuple[np.ndar
 
 
 def _words(kind: int, seconds: float, rng: np.random.Generator) -> list[tuple[float, float, str]]:
-    src = _shared("genea2023", "trn_2023_v0_000_main-agent.tsv" if kind == 0 else "trn_2023_v0_009_main-agent.tsv")
+    take = "000" if kind == 0 else "009"
+    src = _shared("genea2023", f"trn_2023_v0_{take}_main-agent.tsv")
     out: list[tuple[float, float, str]] = []
     if src is not None:
         for line in src.read_text().splitlines():
@@ -135,8 +135,8 @@ def build_genea(
                 layout.zero_spans[stem] = (z0, z1)
                 (base / "wav").mkdir(parents=True, exist_ok=True)
                 sf.write(base / "wav" / f"{stem}.wav", x, sr, subtype="PCM_16")
-                words = [] if (empty_transcript and split == "trn" and i == n_takes - 1 and k == 1) else None
-                _write_tsv(base / "tsv" / f"{stem}.tsv", _words(kind, seconds, rng) if words is None else words)
+                empty = empty_transcript and split == "trn" and i == n_takes - 1 and k == 1
+                _write_tsv(base / "tsv" / f"{stem}.tsv", [] if empty else _words(kind, seconds, rng))
                 if split == "tst" and role == "main-agent":
                     continue
                 m = _motion(kind, n_frames)
