@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from embody.motion.errors import MotionFormatError
 from embody.motion.rotations import euler_continuous, euler_near, unroll_rotvecs
@@ -240,11 +240,16 @@ class Motion:
         if T == 1:
             rv = np.repeat(self.rotations, n_new, axis=0)
         else:
-            quats = self.quaternions()
-            rv = np.empty((n_new, J, 3))
-            for j in range(J):
-                rv[:, j] = Slerp(t_old, Rotation.from_quat(quats[:, j]))(t_new).as_rotvec()
-            rv = unroll_rotvecs(rv)
+            # Slerp between the bracketing frames, vectorised over all new frames and joints:
+            # R(u) = R0 * exp(u * log(R0^-1 R1)), which is what scipy's Slerp computes per sequence.
+            pos = t_new * self.fps
+            i0 = np.minimum(np.floor(pos + 1e-9).astype(np.int64), T - 2)
+            u = np.clip(pos - i0, 0.0, 1.0)
+            r0 = Rotation.from_rotvec(self.rotations[i0].reshape(-1, 3))
+            r1 = Rotation.from_rotvec(self.rotations[i0 + 1].reshape(-1, 3))
+            step = (r0.inv() * r1).as_rotvec().reshape(n_new, J, 3)
+            rot = r0 * Rotation.from_rotvec((step * u[:, None, None]).reshape(-1, 3))
+            rv = unroll_rotvecs(rot.as_rotvec().reshape(n_new, J, 3))
 
         def lerp(x: np.ndarray) -> np.ndarray:
             flat = x.reshape(T, -1)
