@@ -1,0 +1,55 @@
+# Poppy Torso: 13 Dynamixel servos (MX-28, AX-12A head) on one Protocol 1.0 bus at 1 Mbps, fixed base.
+# All angles in degrees, velocities deg/s, accelerations deg/s^2 (embody.robot converts to radians).
+# Servo convention: servo_angle = direction * joint_angle + zero_offset (0 = servo centre).
+# From poppy-project/poppy-torso's pypot configuration (poppy_torso.json): ids, type, orientation
+# ("indirect" -> direction -1), offset (zero_offset = direction * offset, which is exactly pypot's
+# register mapping raw = orientation * (angle + offset)), angle_limit -> limits. The joint angle is
+# pypot's angle, which the URDF's limits use too (they agree with angle_limit on 11 of 13 joints).
+# max_velocity: 75 % of no-load speed at 12 V (MX-28 55 rpm = 5.8 rad/s -> 247 deg/s;
+# AX-12A 59 rpm = 6.2 rad/s -> 265 deg/s); max_acceleration 1700 deg/s^2 (~30 rad/s^2).
+name: poppy_torso
+description: Poppy Torso (13 DOF, MX-28 + AX-12A, Protocol 1.0)
+mjcf: poppy_torso/poppy_torso.xml
+base: fixed
+rate_hz: 30
+bus: {port: /dev/ttyACM0, baudrate: 1000000, protocol: 1.0}
+
+joint_defaults: {model: MX-28, direction: 1, zero_offset: 0, max_velocity: 247, max_acceleration: 1700}
+
+joints:                      # stream/bus order
+  - {name: abs_z,        id: 33, limits: [ -80,   80]}
+  - {name: bust_y,       id: 34, direction: -1, limits: [ -46,   23]}
+  - {name: bust_x,       id: 35, direction: -1, limits: [ -40,   40]}
+  - {name: head_z,       id: 36, model: AX-12A, limits: [-100,  100], max_velocity: 265}
+  - {name: head_y,       id: 37, model: AX-12A, direction: -1, zero_offset: 25, limits: [0, 50], rest: 0,
+     max_velocity: 265}
+  - {name: l_shoulder_y, id: 41, zero_offset: 90, limits: [-120,  155], rest: 90}
+  - {name: l_shoulder_x, id: 42, direction: -1, zero_offset: 90, limits: [-105,  110], rest: 90}
+  - {name: l_arm_z,      id: 43, direction: -1, limits: [ -90,   90]}
+  - {name: l_elbow_y,    id: 44, zero_offset: -90, limits: [-140,    0], rest: 0}
+  - {name: r_shoulder_y, id: 51, direction: -1, zero_offset: -90, limits: [-155,  120], rest: -90}
+  - {name: r_shoulder_x, id: 52, direction: -1, zero_offset: -90, limits: [-110,  105], rest: 90}
+  - {name: r_arm_z,      id: 53, direction: -1, limits: [ -90,   90]}
+  - {name: r_elbow_y,    id: 54, direction: -1, zero_offset: 90, limits: [   0,  147], rest: 0}
+
+validation:
+  settle_s: 0.2
+  achieved_limit_tolerance_deg: 2.0
+  velocity_factor: 1.0
+  acceleration_factor: 1.0
+  penetration_tolerance_mm: 1.0
+  tracking_max_deg: 15.0
+  tracking_rms_deg: 5.0
+  saturation_share_max: 0.05
+  soft_checks: [saturation]
+
+monitoring:
+  tracking_error_deg: 20.0
+  tracking_error_ticks_abort: 3
+  temperature_warn_c: 60
+  temperature_abort_c: 70            # MX-28/AX-12A Temperature Limit default is 70-80 C
+  voltage_min_v: 10.0
+  voltage_max_v: 14.0
+
+# Human -> robot mapping (owner: retargeting; interpreted by retarget/, passed through raw here).
+retarget: {}
