@@ -1,0 +1,81 @@
+"""USB-serial latency timer: read it from sysfs so the SDK's reply timeout matches the adapter.
+
+FTDI-based adapters (U2D2, USB2Dynamixel) hold short replies for up to ``latency_timer`` ms (16 by
+default) before sending them up the USB. The SDK's packet timeout is ``wire + 2 * LATENCY_TIMER + 2`` ms;
+if LATENCY_TIMER is smaller than the adapter's value, replies time out; if it is larger, a missing servo
+costs a whole 30 Hz frame. So we read the adapter's value, use it, and warn when it is the 16 ms default.
+A pseudo-terminal (the emulator) has no latency timer: we skip the lookup and use a small fixed value.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+
+SYSFS_USB_SERIAL = Path("/sys/bus/usb-serial/devices")
+FTDI_DEFAULT_MS = 16
+#: Latency used on a pty: no USB frames, but the emulator is another process on a shared CPU.
+PTY_LATENCY_MS = 2.0
+
+UDEV_RULE = 'ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1"'
+UDEV_HINT = (
+    "set it to 1 ms: echo 1 | sudo tee /sys/bus/usb-serial/devices/{dev}/latency_timer, or for good "
+    f"with a udev rule in /etc/udev/rules.d/99-dynamixel.rules: {UDEV_RULE} (see docs/hardware.md)"
+)
+
+
+@dataclass(frozen=True)
+class Latency:
+    """The latency the SDK should assume for a port, where it came from, and a warning if any."""
+
+    ms: float
+    source: str  # "sysfs", "pty", "default", "override"
+    warning: str | None = None
+
+
+def is_pty(device: str) -> bool:
+    """True for a pseudo-terminal slave (/dev/pts/N): the emulator's port."""
+    try:
+        real = os.path.realpath(device)
+        st = os.stat(real)
+    except OSError:
+        return False
+    # Unix98 pty slaves have major numbers 136..143 on Linux.
+    return stat.S_ISCHR(st.st_mode) and (real.startswith("/dev/pts/") or 136 <= os.major(st.st_rdev) <= 143)
+
+
+def sysfs_latency_path(device: str, root: Path = SYSFS_USB_SERIAL) -> Path | None:
+    """``/sys/bus/usb-serial/devices/ttyUSB0/latency_timer`` for ``/dev/ttyUSB0`` or a by-id link to it."""
+    name = os.path.basename(os.path.realpath(device))
+    path = root / name / "latency_timer"
+    return path if path.exists() else None
+
+
+def detect_latency(device: str, override_ms: float | None = None, root: Path = SYSFS_USB_SERIAL) -> Latency:
+    """Latency for ``device``: an explicit override, the adapter's sysfs value, or the FTDI default.
+
+    Never raises: a pty or an adapter without the attribute just gets a sensible value and, for a
+    real adapter whose timer cannot be read, a warning.
+    """
+    if override_ms is not None:
+        return Latency(float(override_ms), "override")
+    if is_pty(device):
+        return Latency(PTY_LATENCY_MS, "pty")
+    path = sysfs_latency_path(device, root)
+    if path is None:
+        return Latency(
+            float(FTDI_DEFAULT_MS),
+            "default",
+            f"{device}: no sysfs latency_timer found; assuming the FTDI default {FTDI_DEFAULT_MS} ms "
+            "(replies may take a whole frame)",
+        )
+    try:
+        value = int(path.read_text().strip())
+    except (OSError, ValueError) as exc:
+        return Latency(float(FTDI_DEFAULT_MS), "default", f"{path}: unreadable ({exc}); assuming 16 ms")
+    warning = None
+    if value >= FTDI_DEFAULT_MS:
+        warning = f"{device}: USB latency timer is {value} ms; " + UDEV_HINT.format(dev=path.parent.name)
+    return Latency(float(value), "sysfs", warning)

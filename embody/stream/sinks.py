@@ -1,0 +1,195 @@
+"""Where goals go: the ``Sink`` interface behind the one scheduling loop, and the Dynamixel bus sink.
+
+A sink receives goals that already passed the safety gate (the streamer holds the gate; nothing else
+calls ``send``). Contract, so that the loop can pipeline bus traffic like the ROBOTIS controller:
+
+* ``open() -> Reading``: connect, check, configure, torque on holding the present pose; return it.
+* ``send(goal) -> float``: put the goal (rad, (n,) in the sink's joint order) on the wire and return the
+  monotonic time it was handed to the OS. A bus sink may then *request* a state read here.
+* ``read_present() -> Reading | None``: take the reply to that request (or read now); None when the
+  sink cannot report positions (e.g. an avatar). It must never put a write between a read request and
+  its reply, which the order read_present -> send guarantees.
+* ``close(torque_off: bool)``: leave the hardware in the requested torque state; must not raise.
+
+An avatar sink (VMC/OSC, issue 10) implements the same four methods.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from embody.servo import tables as T
+from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoState, describe_hw_error
+from embody.servo.units import JointCodec, decode, encode
+from embody.stream.schedule import now
+
+
+@dataclass
+class Reading:
+    """The robot's state from one read, in the sink's joint order."""
+
+    position: np.ndarray  # (n,) rad, NaN where a servo gave no reply
+    missing: list[int] = field(default_factory=list)  # joint indices without a reply
+    temperature: np.ndarray | None = None  # (n,) degrees C, NaN where missing
+    velocity: np.ndarray | None = None  # (n,) rad/s
+    hw_errors: dict[int, str] = field(default_factory=dict)  # joint index -> what the servo reported
+    corrupt: bool = False
+
+
+class Sink(Protocol):
+    names: tuple[str, ...]
+
+    def open(self) -> Reading: ...
+
+    def send(self, goal: np.ndarray) -> float: ...
+
+    def read_present(self) -> Reading | None: ...
+
+    def close(self, torque_off: bool) -> None: ...
+
+
+def codecs_for(robot) -> list[JointCodec]:
+    """One codec per joint of a RobotSpec, in stream order."""
+    protocol = float(robot.bus.protocol)
+    return [
+        JointCodec(
+            name=j.name,
+            servo_id=int(j.servo_id),
+            table=T.table_for(j.model, protocol),
+            direction=int(j.direction),
+            zero_offset=float(j.zero_offset),
+            lower=float(j.lower),
+            upper=float(j.upper),
+        )
+        for j in robot.joints
+    ]
+
+
+def servo_settings(robot, codecs: list[JointCodec], return_delay: int = 0) -> dict[int, dict[str, int]]:
+    """Registers written at start-up per servo (EEPROM with torque off, see DynamixelBus.configure).
+
+    Position mode, return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
+    limits as the servo's own position limits, and the joint's max velocity/acceleration as its profile,
+    so the servo itself refuses what the gate would have refused.
+    """
+    out: dict[int, dict[str, int]] = {}
+    for codec, joint in zip(codecs, robot.joints, strict=True):
+        t = codec.table
+        lo, hi = sorted((codec.unclipped_ticks(codec.lower), codec.unclipped_ticks(codec.upper)))
+        regs: dict[str, int] = {"Return_Delay_Time": return_delay}
+        if "Operating_Mode" in t:
+            regs["Operating_Mode"] = 3
+        if "Min_Position_Limit" in t:
+            regs["Min_Position_Limit"] = lo
+            regs["Max_Position_Limit"] = hi
+        elif "CW_Angle_Limit" in t:
+            regs["CW_Angle_Limit"] = lo
+            regs["CCW_Angle_Limit"] = hi
+        if "Profile_Velocity" in t:
+            regs["Profile_Velocity"] = max(1, min(32767, t.rad_s_to_velocity(float(joint.max_velocity))))
+            # Profile acceleration unit: 214.577 rev/min^2.
+            acc_unit = 214.577 * 2.0 * math.pi / 3600.0
+            regs["Profile_Acceleration"] = max(1, min(32767, round(float(joint.max_acceleration) / acc_unit)))
+        out[codec.servo_id] = regs
+    return out
+
+
+class DynamixelSink:
+    """A robot's Dynamixel bus as a Sink: sync write of goals, pipelined state read after each write."""
+
+    def __init__(
+        self,
+        robot,
+        port: str | None = None,
+        baudrate: int | None = None,
+        *,
+        latency_ms: float | None = None,
+        retries: int = 2,
+        configure: bool = True,
+    ) -> None:
+        self.robot = robot
+        self.names = tuple(j.name for j in robot.joints)
+        self.codecs = codecs_for(robot)
+        for c in self.codecs:
+            c.check_range()
+        self.ids = [c.servo_id for c in self.codecs]
+        self.bus = DynamixelBus(
+            port or robot.bus.port,
+            int(baudrate or robot.bus.baudrate),
+            float(robot.bus.protocol),
+            {c.servo_id: j.model for c, j in zip(self.codecs, robot.joints, strict=True)},
+            latency_ms=latency_ms,
+            retries=retries,
+        )
+        self._configure = configure
+        self._index = {sid: i for i, sid in enumerate(self.ids)}
+
+    def open(self) -> Reading:
+        bus = self.bus
+        bus.open(probe=False)
+        bus.check_models()
+        if self._configure:
+            bus.configure(servo_settings(self.robot, self.codecs))
+        bus.read_mode = bus._probe_read_mode()  # noqa: SLF001 - after configure: return delay 0 first
+        state = bus.read_state_retry()
+        # Goal := present before torque on, or enabling torque would jump to a stale goal.
+        bus.write_goals({sid: state.position[sid] for sid in self.ids})
+        bus.set_torque(True)
+        return self._reading(state)
+
+    def send(self, goal: np.ndarray) -> float:
+        self.bus.write_goals(encode(self.codecs, goal))
+        t = now()
+        self.bus.request_state()
+        return t
+
+    def read_present(self) -> Reading:
+        bus = self.bus
+        state = bus.collect_state() if bus._pending is not None else bus.read_state()  # noqa: SLF001
+        return self._reading(state)
+
+    def _reading(self, state: ServoState) -> Reading:
+        pos = decode(self.codecs, state.position)
+        temp = np.array([state.temperature.get(i, math.nan) for i in self.ids], dtype=np.float64)
+        vel = np.array(
+            [
+                c.direction * c.table.velocity_to_rad_s(state.velocity[c.servo_id])
+                if c.servo_id in state.velocity
+                else math.nan
+                for c in self.codecs
+            ],
+            dtype=np.float64,
+        )
+        hw: dict[int, str] = {}
+        if self.bus.protocol >= 2.0:
+            if state.alerts:
+                for sid, bits in self.bus.read_hardware_errors(state.alerts).items():
+                    hw[self._index[sid]] = f"Hardware_Error_Status 0x{bits:02x} ({describe_hw_error(bits)})"
+        else:
+            for sid, err in state.status_errors.items():
+                if err & P1_HW_MASK:
+                    hw[self._index[sid]] = f"status error 0x{err:02x} ({describe_hw_error(err, 1.0)})"
+        return Reading(
+            position=pos,
+            missing=[self._index[s] for s in state.missing],
+            temperature=temp,
+            velocity=vel,
+            hw_errors=hw,
+            corrupt=state.corrupt,
+        )
+
+    def close(self, torque_off: bool) -> None:
+        bus = self.bus
+        try:
+            if bus.port is not None:
+                bus._drain()  # noqa: SLF001
+                if torque_off:
+                    bus.torque_off_best_effort()
+        except Exception:  # noqa: BLE001 - closing must never raise (the port may be gone)
+            pass
+        finally:
+            bus.close()
