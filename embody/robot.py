@@ -394,16 +394,17 @@ def _load_joints(
         if not isinstance(entry, dict):
             p.add(k, f"expected a mapping, got {entry!r}")
             continue
+        e = {**defaults, **entry}
+        if isinstance(e.get("name"), str) and e.get("name"):
+            k = f"joints[{i}] ({e['name']})"
         for key in sorted(set(entry) - _JOINT_KEYS):
             p.add(f"{k}.{key}", f"unknown key (expected {', '.join(sorted(_JOINT_KEYS))})")
-        e = {**defaults, **entry}
         ok = True
         name = e.get("name")
         if not isinstance(name, str) or not name:
             p.add(f"{k}.name", f"expected a joint name, got {name!r}")
             ok, name = False, f"#{i}"
         else:
-            k = f"joints[{i}] ({name})"
             if name in seen_names:
                 p.add(f"{k}.name", f"duplicate joint name, also joints[{seen_names[name]}]")
                 ok = False
