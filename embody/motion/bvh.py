@@ -272,7 +272,11 @@ def read_bvh(path: str | Path, units: str | None = None) -> Motion:
     data = _parse_frames(path, lines, i, n_frames, n_ch)
 
     offsets_u = np.asarray(offsets, dtype=np.float64)
-    unit = units or detect_units(offsets_u, np.asarray(parents))
+    root_pos = offsets_u[0].copy()
+    for k, c in enumerate(channels[0]):
+        if c in POSITION_CHANNELS:
+            root_pos["XYZ".index(c[0])] = data[0, k]
+    unit = units or detect_units(offsets_u, np.asarray(parents), end_sites, root_pos)
     if unit not in UNIT_SCALES:
         raise MotionFormatError(f"{path}: unknown units {unit!r}; expected one of {sorted(UNIT_SCALES)}")
     scale = UNIT_SCALES[unit]
@@ -288,10 +292,11 @@ def read_bvh(path: str | Path, units: str | None = None) -> Motion:
 
 
 def _fps_from_frame_time(frame_time: float) -> float:
-    """Files round the frame time (0.03333, 0.008333); snap to the integer rate it was rounded from."""
+    """Files round the frame time (0.03333, 0.008333); snap to the integer rate it was rounded from
+    when that is within 0.1 % (30.003 -> 30), otherwise keep the exact rate (0.0123 s -> 81.3 fps)."""
     fps = 1.0 / frame_time
     nearest = round(fps)
-    if nearest > 0 and abs(1.0 / nearest - frame_time) <= 5e-5 * max(1.0, frame_time * 100):
+    if nearest > 0 and abs(fps - nearest) <= 1e-3 * nearest:
         return float(nearest)
     return fps
 
@@ -403,7 +408,10 @@ def motion_to_channels(motion: Motion) -> np.ndarray:
 
 
 def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> None:
-    """Write ``motion`` as BVH in the skeleton's file unit (``skeleton.scale``), angles in degrees."""
+    """Write ``motion`` as BVH in the skeleton's file unit (``skeleton.scale``), angles in degrees.
+
+    Angles get ``precision`` decimals (5e-7 degrees); lengths enough for 1e-8 m in the file's unit.
+    """
     path = Path(path)
     sk = motion.skeleton
     if motion.n_frames == 0:
@@ -417,7 +425,8 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> None:
         children[sk.parents[j]].append(j)
 
     def fmt(v: np.ndarray) -> str:
-        return " ".join(f"{x / sk.scale:.{precision}f}" for x in v)
+        digits = max(precision, int(np.ceil(-np.log10(1e-8 / sk.scale) - 1e-9)))
+        return " ".join(f"{x / sk.scale:.{digits}f}" for x in v)
 
     def emit(j: int, depth: int) -> None:
         ind = "\t" * depth
@@ -439,6 +448,9 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> None:
     out.append(f"Frames: {motion.n_frames}")
     out.append(f"Frame Time: {1.0 / motion.fps:.8f}")
     data = motion_to_channels(motion)
+    # Positions get enough decimals for 1e-8 m whatever the unit (8 in metres, 6 in centimetres).
+    pos_digits = max(precision, int(np.ceil(-np.log10(1e-8 / sk.scale) - 1e-9)))
+    fmts = [f"%.{pos_digits if c in POSITION_CHANNELS else precision}f" for ch in sk.channels for c in ch]
     with open(path, "w", newline="\n") as fh:
         fh.write("\n".join(out) + "\n")
-        np.savetxt(fh, data, fmt=f"%.{precision}f", delimiter=" ")
+        np.savetxt(fh, data, fmt=fmts, delimiter=" ")

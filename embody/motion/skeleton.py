@@ -139,18 +139,30 @@ class Skeleton:
         )
 
 
-def detect_units(offsets_file_units: np.ndarray, parents: np.ndarray) -> str:
-    """Guess a BVH file's length unit from the rest-pose height of its skeleton.
+def detect_units(
+    offsets_file_units: np.ndarray,
+    parents: np.ndarray,
+    end_sites: list[tuple[int, np.ndarray]] = (),
+    root_position: np.ndarray | None = None,
+) -> str:
+    """Guess a BVH file's length unit from the height of the figure it describes.
 
     BVH files do not state their unit. A human stands 1-2.5 tall in metres, 40-100 in inches (CMU-
-    style and the PyMO walk sample), 100-250 in centimetres (TWH/GENEA, ZEGGS) and above 1000 in
-    millimetres. The height is the vertical extent of the rest pose; a skeleton too small to tell
-    (a single joint, a hand) is taken as centimetres, the most common BVH unit.
+    style and the PyMO walk sample), 100-250 in centimetres (TWH/GENEA, ZEGGS) and above 800 in
+    millimetres. The height is measured on the rest pose (End Sites included) placed at the root's
+    first-frame position, from the floor (or the lowest joint, if below it) to the top, so an upper-
+    body-only skeleton standing at hip height still reads as a human. A figure too small to tell is
+    taken as centimetres, the most common BVH unit.
     """
-    pos = np.zeros_like(offsets_file_units)
+    offsets = np.asarray(offsets_file_units, dtype=np.float64)
+    pos = np.zeros_like(offsets)
     for j in range(len(parents)):
-        pos[j] = offsets_file_units[j] + (pos[parents[j]] if parents[j] >= 0 else 0.0)
-    height = float(np.ptp(pos[:, 1])) if len(pos) > 1 else 0.0
+        pos[j] = offsets[j] + (pos[parents[j]] if parents[j] >= 0 else 0.0)
+    if root_position is not None:
+        pos += np.asarray(root_position, dtype=np.float64) - pos[0]
+    tips = [pos[p] + np.asarray(o, dtype=np.float64) for p, o in end_sites]
+    ys = np.concatenate([pos[:, 1], np.array([t[1] for t in tips])])
+    height = float(ys.max() - min(ys.min(), 0.0)) if len(ys) > 1 else 0.0
     if 0.5 <= height <= 3.0:
         return "m"
     if 30.0 <= height < 100.0:
