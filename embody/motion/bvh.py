@@ -121,7 +121,7 @@ def _parse_hierarchy(tokens: _Tokens):
         raise MotionFormatError(f"{path}: line {line}: found {tok!r}; expected 'ROOT'")
 
     def joint(parent: int) -> None:
-        line = tokens.line
+        line = decl_line = tokens.line
         name = tokens.next("a joint name")
         if name in ("{", "}"):
             raise MotionFormatError(f"{path}: line {line}: found {name!r}; expected a joint name")
@@ -167,7 +167,7 @@ def _parse_hierarchy(tokens: _Tokens):
                 chans = tuple(got)
             elif tok == "JOINT":
                 if offset is None or chans is None:
-                    _missing(path, line, name, offset, chans)
+                    _missing(path, decl_line, name, offset, chans)
                 if index == len(channels):
                     offsets.append(offset)
                     channels.append(chans)
@@ -182,7 +182,7 @@ def _parse_hierarchy(tokens: _Tokens):
                 end_sites.append((index, end))
             elif tok == "}":
                 if offset is None or chans is None:
-                    _missing(path, line, name, offset, chans)
+                    _missing(path, decl_line, name, offset, chans)
                 if index == len(channels):
                     offsets.append(offset)
                     channels.append(chans)
@@ -202,15 +202,15 @@ def _parse_hierarchy(tokens: _Tokens):
     return names, parents, offsets, channels, end_sites
 
 
-def _missing(path, line, name, offset, chans) -> None:
+def _missing(path, decl_line, name, offset, chans) -> None:
     what = "OFFSET" if offset is None else "CHANNELS"
     if chans is None and offset is not None:
         raise MotionFormatError(
-            f"{path}: line {line}: joint {name!r} has no channels; expected a CHANNELS line "
+            f"{path}: line {decl_line}: joint {name!r} has no channels; expected a CHANNELS line "
             f"with 3 or 6 channels before its children"
         )
     raise MotionFormatError(
-        f"{path}: line {line}: joint {name!r} has no {what}; expected it before its children"
+        f"{path}: line {decl_line}: joint {name!r} has no {what}; expected it before its children"
     )
 
 
@@ -315,7 +315,7 @@ def _parse_frames(path: Path, lines: list[str], start: int, n_frames: int, n_ch:
         rows = [ln for ln in lines[start:] if ln.strip()]
         if len(rows) == n_frames:
             data = flat.reshape(n_frames, n_ch)
-            _check_finite(path, data, start)
+            _check_finite(path, data, lines, start)
             return data
     _diagnose_frames(path, lines, start, n_frames, n_ch)
     raise MotionFormatError(
@@ -323,12 +323,13 @@ def _parse_frames(path: Path, lines: list[str], start: int, n_frames: int, n_ch:
     )
 
 
-def _check_finite(path: Path, data: np.ndarray, start: int) -> None:
+def _check_finite(path: Path, data: np.ndarray, lines: list[str], start: int) -> None:
     bad = ~np.isfinite(data)
     if bad.any():
         f, c = np.argwhere(bad)[0]
+        row_lines = [i + 1 for i in range(start, len(lines)) if lines[i].strip()]
         raise MotionFormatError(
-            f"{path}: frame {f} (line {start + 1 + f}), value {c + 1}: {data[f, c]}; expected finite numbers"
+            f"{path}: line {row_lines[f]} (frame {f}), value {c + 1}: {data[f, c]}; expected finite numbers"
         )
 
 
