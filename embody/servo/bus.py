@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import termios
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -102,6 +104,7 @@ class ServoState:
     velocity: dict[int, int] = field(default_factory=dict)
     current: dict[int, int] = field(default_factory=dict)  # Present_Current (or Present_Load), raw
     temperature: dict[int, int] = field(default_factory=dict)  # degrees C
+    voltage: dict[int, int] = field(default_factory=dict)  # 0.1 V
     status_errors: dict[int, int] = field(default_factory=dict)  # non-zero status error bytes
     missing: list[int] = field(default_factory=list)  # ids with no valid reply this read
     corrupt: bool = False  # a reply failed its CRC/checksum or was malformed
@@ -127,6 +130,7 @@ _STATE_ITEMS = (
     ("velocity", ("Present_Velocity", "Present_Speed")),
     ("current", ("Present_Current", "Present_Load")),
     ("temperature", ("Present_Temperature",)),
+    ("voltage", ("Present_Input_Voltage", "Present_Voltage")),
 )
 
 
@@ -230,7 +234,7 @@ class DynamixelBus:
         port = self._require_port()
         try:
             return fn(port, *args)
-        except (serial.SerialException, OSError) as exc:
+        except (serial.SerialException, OSError, termios.error) as exc:
             port.is_using = False  # the SDK leaves it set when a transfer raises
             raise PortLost(f"{self.port_name}: serial port lost ({exc})") from None
 
@@ -445,12 +449,21 @@ class DynamixelBus:
                 raw = _p1_sign_magnitude(raw)
             getattr(state, key)[servo_id] = raw
 
-    def collect_state(self) -> ServoState:
+    def collect_state(self, reply_by: float | None = None) -> ServoState:
         """Take the replies to the pending request. Never raises for missing/corrupt replies: they are
-        reported in the returned state (ids in ``missing``); raises only PortLost."""
+        reported in the returned state (ids in ``missing``); raises only PortLost.
+
+        ``reply_by`` (monotonic seconds) extends the SDK's packet timeout up to that instant: the
+        streamer has until just before its next deadline anyway, and waiting costs no CPU here.
+        """
         mode = self._pending
         if mode is None:
             raise ServoError(f"{self.port_name}: collect_state without a request")
+        port = self._require_port()
+        if reply_by is not None:
+            left_ms = (reply_by - time.monotonic()) * 1000.0
+            if left_ms > port.remaining_s() * 1000.0:
+                port.setPacketTimeoutMillis(left_ms)
         self._pending = None
         state = ServoState(mode=mode)
         try:

@@ -20,10 +20,13 @@ FTDI_DEFAULT_MS = 16
 PTY_LATENCY_MS = 2.0
 
 UDEV_RULE = 'ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1"'
-UDEV_HINT = (
-    "set it to 1 ms: echo 1 | sudo tee /sys/bus/usb-serial/devices/{dev}/latency_timer, or for good "
-    f"with a udev rule in /etc/udev/rules.d/99-dynamixel.rules: {UDEV_RULE} (see docs/hardware.md)"
-)
+
+
+def udev_hint(dev: str) -> str:
+    return (
+        f"set it to 1 ms: echo 1 | sudo tee /sys/bus/usb-serial/devices/{dev}/latency_timer, or for good "
+        f"with a udev rule in /etc/udev/rules.d/99-dynamixel.rules: {UDEV_RULE} (see docs/hardware.md)"
+    )
 
 
 @dataclass(frozen=True)
@@ -77,5 +80,5 @@ def detect_latency(device: str, override_ms: float | None = None, root: Path = S
         return Latency(float(FTDI_DEFAULT_MS), "default", f"{path}: unreadable ({exc}); assuming 16 ms")
     warning = None
     if value >= FTDI_DEFAULT_MS:
-        warning = f"{device}: USB latency timer is {value} ms; " + UDEV_HINT.format(dev=path.parent.name)
+        warning = f"{device}: USB latency timer is {value} ms; " + udev_hint(path.parent.name)
     return Latency(float(value), "sysfs", warning)

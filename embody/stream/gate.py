@@ -91,9 +91,10 @@ class SafetyGate:
         t[nan] = self.last[nan]
         clipped = np.clip(t, self.lower, self.upper)
         self._count("position", clipped != t, t, clipped)
-        step = np.clip(clipped - self.last, -self.max_step, self.max_step)
-        goal = self.last + step
-        self._count("velocity", goal != clipped, clipped, goal)
+        delta = clipped - self.last
+        fast = np.abs(delta) > self.max_step
+        goal = np.where(fast, self.last + np.clip(delta, -self.max_step, self.max_step), clipped)
+        self._count("velocity", fast, clipped, goal)
         # Guard the arithmetic too: the result is within limits by construction, clip for float safety.
         goal = np.clip(goal, self.lower, self.upper)
         self.last = goal

@@ -7,41 +7,48 @@ before they abort: one lost packet is retried by the next tick's read, a servo t
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
 from embody.stream.sinks import Reading
 
+log = logging.getLogger(__name__)
+
 
 @dataclass(frozen=True)
 class Thresholds:
-    max_tracking_error: float = 0.5  # rad between the goal sent before a read and the position it returns
-    tracking_error_ticks: int = 15  # consecutive ticks over max_tracking_error before aborting
-    max_temperature: float = 70.0  # degrees C
+    max_tracking_error: float = math.radians(20.0)  # rad between a goal and the position read after it
+    tracking_error_ticks: int = 3  # consecutive ticks over max_tracking_error before aborting
+    warn_temperature: float = 65.0  # degrees C: logged once per servo
+    max_temperature: float = 75.0  # degrees C: abort (the XM430's own Temperature_Limit is 80)
+    min_voltage: float = 0.0  # volts, 0 = not checked
+    max_voltage: float = math.inf
     max_missed_replies: int = 5  # consecutive reads without a valid reply from one servo
     abort_on_hardware_error: bool = True
 
     @classmethod
     def from_mapping(cls, data: Mapping | None) -> Thresholds:
-        """Read the YAML ``monitoring`` section; unknown keys are ignored (other parts may use them)."""
+        """Read the robot YAML's ``monitoring`` section (degrees, C, V as written there); unknown keys
+        are ignored, absent ones keep the defaults above. Keys: see docs/hardware.md."""
         data = dict(data or {})
-        aliases = {
-            "max_tracking_error_rad": "max_tracking_error",
-            "max_temperature_c": "max_temperature",
-            "max_missed": "max_missed_replies",
-            "missed_replies": "max_missed_replies",
-            "hardware_error": "abort_on_hardware_error",
+        conv = {
+            "tracking_error_deg": ("max_tracking_error", math.radians),
+            "tracking_error_ticks_abort": ("tracking_error_ticks", int),
+            "temperature_warn_c": ("warn_temperature", float),
+            "temperature_abort_c": ("max_temperature", float),
+            "voltage_min_v": ("min_voltage", float),
+            "voltage_max_v": ("max_voltage", float),
+            "max_missed_replies": ("max_missed_replies", int),
+            "abort_on_hardware_error": ("abort_on_hardware_error", bool),
         }
-        for alias, name in aliases.items():
-            if alias in data and name not in data:
-                data[name] = data[alias]
         kwargs = {}
-        for f in fields(cls):
-            if f.name in data and data[f.name] is not None:
-                kwargs[f.name] = type(f.default)(data[f.name])
+        for key, (name, fn) in conv.items():
+            if data.get(key) is not None:
+                kwargs[name] = fn(data[key])
         return cls(**kwargs)
 
 
@@ -56,6 +63,7 @@ class Monitor:
         self.over = np.zeros(len(self.names), dtype=np.int64)
         self.total_missed = 0
         self.corrupt = 0
+        self.warned: set[int] = set()
 
     def _who(self, i: int) -> str:
         return f"servo {self.ids[i]} ({self.names[i]})"
@@ -76,11 +84,31 @@ class Monitor:
                 return f"hardware error on {self._who(i)}: {what}"
             if reading.temperature is not None:
                 temp = np.nan_to_num(reading.temperature, nan=-math.inf)
+                for i in np.flatnonzero(temp > th.warn_temperature):
+                    if int(i) not in self.warned:
+                        self.warned.add(int(i))
+                        log.warning(
+                            "%s at %.0f C (warning at %.0f C)",
+                            self._who(int(i)),
+                            temp[i],
+                            th.warn_temperature,
+                        )
                 hot = np.flatnonzero(temp > th.max_temperature)
                 if hot.size:
                     i = int(hot[0])
                     return (
                         f"{self._who(i)} at {temp[i]:.0f} C, above max_temperature {th.max_temperature:.0f} C"
+                    )
+            if reading.voltage is not None:
+                volts = reading.voltage
+                bad = np.flatnonzero(
+                    np.isfinite(volts) & ((volts < th.min_voltage) | (volts > th.max_voltage))
+                )
+                if bad.size:
+                    i = int(bad[0])
+                    return (
+                        f"{self._who(i)} supply at {volts[i]:.1f} V, outside "
+                        f"[{th.min_voltage:.1f}, {th.max_voltage:.1f}] V"
                     )
             if goal_before is not None:
                 err = np.abs(np.nan_to_num(reading.position - goal_before, nan=0.0))

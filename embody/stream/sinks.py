@@ -6,9 +6,11 @@ calls ``send``). Contract, so that the loop can pipeline bus traffic like the RO
 * ``open() -> Reading``: connect, check, configure, torque on holding the present pose; return it.
 * ``send(goal) -> float``: put the goal (rad, (n,) in the sink's joint order) on the wire and return the
   monotonic time it was handed to the OS. A bus sink may then *request* a state read here.
-* ``read_present() -> Reading | None``: take the reply to that request (or read now); None when the
-  sink cannot report positions (e.g. an avatar). It must never put a write between a read request and
-  its reply, which the order read_present -> send guarantees.
+* ``read_present(reply_by=None) -> Reading | None``: take the reply to that request (or read now),
+  waiting for it at most until the monotonic time ``reply_by`` if given (the streamer passes a moment
+  just before the next deadline); None when the sink cannot report positions (e.g. an avatar).
+  A sink must never put a write between a read request and its reply; the loop's order
+  (read_present, then send) makes that easy.
 * ``close(torque_off: bool)``: leave the hardware in the requested torque state; must not raise.
 
 An avatar sink (VMC/OSC, issue 10) implements the same four methods.
@@ -23,7 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from embody.servo import tables as T
-from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoState, describe_hw_error
+from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoError, ServoState, describe_hw_error
 from embody.servo.units import JointCodec, decode, encode
 from embody.stream.schedule import now
 
@@ -36,6 +38,7 @@ class Reading:
     missing: list[int] = field(default_factory=list)  # joint indices without a reply
     temperature: np.ndarray | None = None  # (n,) degrees C, NaN where missing
     velocity: np.ndarray | None = None  # (n,) rad/s
+    voltage: np.ndarray | None = None  # (n,) volts at each servo
     hw_errors: dict[int, str] = field(default_factory=dict)  # joint index -> what the servo reported
     corrupt: bool = False
 
@@ -47,7 +50,7 @@ class Sink(Protocol):
 
     def send(self, goal: np.ndarray) -> float: ...
 
-    def read_present(self) -> Reading | None: ...
+    def read_present(self, reply_by: float | None = None) -> Reading | None: ...
 
     def close(self, torque_off: bool) -> None: ...
 
@@ -147,9 +150,11 @@ class DynamixelSink:
         self.bus.request_state()
         return t
 
-    def read_present(self) -> Reading:
+    def read_present(self, reply_by: float | None = None) -> Reading:
         bus = self.bus
-        state = bus.collect_state() if bus._pending is not None else bus.read_state()  # noqa: SLF001
+        if bus._pending is None:  # noqa: SLF001
+            bus.request_state()
+        state = bus.collect_state(reply_by)
         return self._reading(state)
 
     def _reading(self, state: ServoState) -> Reading:
@@ -164,11 +169,16 @@ class DynamixelSink:
             ],
             dtype=np.float64,
         )
+        volts = np.array([state.voltage.get(i, math.nan) / 10.0 for i in self.ids], dtype=np.float64)
         hw: dict[int, str] = {}
         if self.bus.protocol >= 2.0:
-            if state.alerts:
-                for sid, bits in self.bus.read_hardware_errors(state.alerts).items():
-                    hw[self._index[sid]] = f"Hardware_Error_Status 0x{bits:02x} ({describe_hw_error(bits)})"
+            for sid in state.alerts:  # the status packet's Alert bit: ask the servo what happened
+                try:
+                    bits = self.bus.read(sid, "Hardware_Error_Status")
+                except ServoError:
+                    hw[self._index[sid]] = "alert flag set (Hardware_Error_Status unreadable)"
+                    continue
+                hw[self._index[sid]] = f"Hardware_Error_Status 0x{bits:02x} ({describe_hw_error(bits)})"
         else:
             for sid, err in state.status_errors.items():
                 if err & P1_HW_MASK:
@@ -178,6 +188,7 @@ class DynamixelSink:
             missing=[self._index[s] for s in state.missing],
             temperature=temp,
             velocity=vel,
+            voltage=volts,
             hw_errors=hw,
             corrupt=state.corrupt,
         )

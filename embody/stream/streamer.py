@@ -2,8 +2,8 @@
 
 One tick, in this order (the ROBOTIS pipelining rule: no write between a read request and its reply)::
 
-    sleep until t_sched -> collect the read requested last tick -> monitor -> gate -> write goal
-                        -> request the next read -> telemetry
+    collect the read requested last tick (select, no CPU) -> monitor -> gate -> sleep until t_sched
+    -> write goal -> request the next read -> telemetry
 
 A run is: open the sink (present pose) -> soft start to the first frame -> the trajectory on the shared
 clock -> ramp to rest. A monitoring breach, SIGINT/SIGTERM or a lost port aborts: the servos hold the last
@@ -152,9 +152,9 @@ class Streamer:
             raise _Abort(f"{self._signals[-1]} received")
 
     # ---- one tick ----------------------------------------------------------------------------
-    def _read(self) -> Reading | None:
+    def _read(self, reply_by: float | None = None) -> Reading | None:
         try:
-            reading = self.sink.read_present()
+            reading = self.sink.read_present(reply_by)
         except PortLost as exc:
             raise _Abort(str(exc), port_lost=True) from None
         except ServoError as exc:
@@ -164,19 +164,22 @@ class Streamer:
         return reading
 
     def _tick(self, target: np.ndarray, t_sched: float) -> None:
+        """One period. The reply to the previous read is taken and the goal computed *before* the
+        deadline (waiting in select, no CPU), so at the deadline only the write remains."""
         k = self._tick_no
         self._tick_no += 1
         if now() > t_sched + self.dt:  # a whole period behind: skip rather than burst
             self.tel.skipped()
             return
-        sleep_until(t_sched)
         self._check_stop()
-        reading = self._read()
+        reading = self._read(reply_by=t_sched - min(0.2 * self.dt, 0.003))
         if self._monitoring:
             reason = self.monitor.check(reading, self._prev_goal)
             if reason:
                 raise _Abort(reason)
         goal = self.gate(target)
+        sleep_until(t_sched)
+        self._check_stop()
         try:
             t_sent = self.sink.send(goal)
         except PortLost as exc:
