@@ -112,13 +112,22 @@ class ControlTable:
     current_unit_ma: float | None = None  # raw current unit in mA (None: the model reports load)
     size: int = 0  # bytes of the register file (last address + size)
     _by_name: dict[str, Item] = field(default_factory=dict, repr=False, compare=False)
+    _owner: tuple[Item | None, ...] = field(default=(), repr=False, compare=False)
 
     def __post_init__(self) -> None:
         by_name = {it.name: it for it in self.items}
         if len(by_name) != len(self.items):
             raise ValueError(f"{self.model}: duplicate item names")
         object.__setattr__(self, "_by_name", by_name)
-        object.__setattr__(self, "size", max(it.address + it.size for it in self.items))
+        size = max(it.address + it.size for it in self.items)
+        object.__setattr__(self, "size", size)
+        owner: list[Item | None] = [None] * size
+        for it in self.items:
+            for a in range(it.address, it.address + it.size):
+                if owner[a] is not None:
+                    raise ValueError(f"{self.model}: {it.name} overlaps {owner[a].name}")
+                owner[a] = it
+        object.__setattr__(self, "_owner", tuple(owner))
 
     @property
     def key(self) -> str:
@@ -141,14 +150,17 @@ class ControlTable:
 
     def item_at(self, address: int) -> Item | None:
         """The item that starts exactly at ``address``."""
-        for it in self.items:
-            if it.address == address:
-                return it
-        return None
+        it = self._owner[address] if 0 <= address < self.size else None
+        return it if it is not None and it.address == address else None
 
     def items_overlapping(self, address: int, length: int) -> list[Item]:
-        end = address + length
-        return [it for it in self.items if it.address < end and address < it.address + it.size]
+        """Items touched by the bytes ``address .. address+length-1``, in address order."""
+        out: list[Item] = []
+        for a in range(max(0, address), min(self.size, address + length)):
+            it = self._owner[a]
+            if it is not None and (not out or out[-1] is not it):
+                out.append(it)
+        return out
 
     @property
     def eeprom_end(self) -> int:

@@ -1,0 +1,349 @@
+"""The simulated bus behind a pseudo-terminal, so dynamixel-sdk opens it like a USB adapter.
+
+:class:`SimulatedBus` owns a pty pair and a server thread. The slave is put into raw mode at once (an
+unopened pty would echo) and its descriptor is kept open, so clients can connect, disconnect and
+reconnect without the master seeing EIO. The thread reads the master, parses instruction packets,
+hands them to :class:`~sim.servos.bus.Bus` and writes the status packets back.
+
+Wire timing (``wire_timing=True``): a pty moves bytes at memory speed, so the server holds each reply
+back until the moment its last byte would arrive on a real half-duplex bus at ``baudrate`` with 8N1
+framing (10 bits per byte): the instruction occupies the wire for ``len x 10 / baud`` seconds from
+when the host wrote it (or from when the wire became free), then each servo waits its Return Delay Time
+and sends its reply, one servo after the other. Without it replies go out as soon as they are built.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import os
+import select
+import struct
+import sys
+import termios
+import threading
+import time
+import tty
+from collections.abc import Callable, Iterable
+
+from sim.servos import packets as P
+from sim.servos.bus import Bus, BusConfigError
+from sim.servos.faults import Fault, parse_faults
+
+IDLE_EXPIRE_S = 0.010  # a partial packet with no new byte for this long is dropped (firmware timeout)
+
+
+class SimulatedBus:
+    """A pty-backed bus of simulated Dynamixel servos, served from a background thread.
+
+    ``with SimulatedBus.from_servos([(1, "XM430-W350"), ...]) as bus: bus.port`` gives the device path;
+    ``bus.servo(id)`` the servo model (registers, :meth:`goal_history`), ``bus.faults`` the fault set.
+    """
+
+    def __init__(self, bus: Bus, baudrate: int = 1_000_000, wire_timing: bool = False) -> None:
+        self.bus = bus
+        self.baudrate = int(baudrate)
+        self.wire_timing = bool(wire_timing)
+        self.port: str = ""
+        self._master = -1
+        self._slave = -1
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._wake_r, self._wake_w = -1, -1
+        self.lock = threading.RLock()
+        self._parser = P.make_parser(bus.protocol)
+        self._pending: list[tuple[float, bytes]] = []
+        self._wire_free = 0.0
+        self.error: BaseException | None = None
+        self.closed = threading.Event()
+        self._iterations = 0
+        bus.on_vanish = self._vanish
+
+    # --- construction ------------------------------------------------------------------------------
+    @classmethod
+    def from_servos(cls, servos: Iterable[tuple[int, str]], protocol: float = 2.0, baudrate: int = 1_000_000,
+                    wire_timing: bool = False, faults: str | list[Fault] | None = None,
+                    clock: Callable[[], float] = time.monotonic, registers: dict[str, int] | None = None,
+                    initial_angles: dict[int, float] | None = None) -> SimulatedBus:
+        """A bus with these ``(id, model)`` servos. ``registers`` overrides factory values on every
+        servo (e.g. ``{"Return_Delay_Time": 0}``), ``faults`` is a spec string or a fault list."""
+        fl = parse_faults(faults) if isinstance(faults, str) or faults is None else list(faults)
+        bus = Bus(servos, protocol=protocol, clock=clock, faults=fl, initial_angles=initial_angles)
+        from embody.servo import tables as T
+
+        for s in bus.servos.values():
+            with contextlib.suppress(KeyError):
+                s.set("Baud_Rate", T.baud_value(int(baudrate), bus.protocol))
+            for name, value in (registers or {}).items():
+                if name not in s.table:
+                    raise BusConfigError(f"servo {s.id} ({s.table.key}) has no register {name!r}")
+                s.set(name, value)
+        return cls(bus, baudrate=baudrate, wire_timing=wire_timing)
+
+    @classmethod
+    def from_robot(cls, spec, *, baudrate: int | None = None, physics: bool = False,
+                   **kwargs) -> SimulatedBus:
+        """A bus for a :class:`embody.robot.RobotSpec`: its servo ids, models, protocol and baud rate.
+        Servos start at the robot's rest pose; ``physics=True`` couples them to a MuJoCo model of it."""
+        servos = [(j.servo_id, j.model) for j in spec.joints]
+        angles = {j.servo_id: j.direction * j.rest + j.zero_offset for j in spec.joints}
+        kwargs.setdefault("initial_angles", angles)
+        sb = cls.from_servos(servos, protocol=spec.bus.protocol,
+                             baudrate=baudrate or spec.bus.baudrate, **kwargs)
+        if physics:
+            from sim.servos.physics import Physics
+
+            sb.bus.physics = Physics(spec, sb.bus)
+        return sb
+
+    # --- in-process API ----------------------------------------------------------------------------
+    def servo(self, dxl_id: int):
+        return self.bus.servos[dxl_id]
+
+    @property
+    def servos(self):
+        return self.bus.servos
+
+    @property
+    def faults(self):
+        return self.bus.faults
+
+    def goal_history(self, dxl_id: int) -> list[int]:
+        """Every Goal_Position (ticks) servo ``dxl_id`` accepted, in order."""
+        with self.lock:
+            return self.bus.servos[dxl_id].goal_positions()
+
+    def commands(self, dxl_id: int):
+        """Every write servo ``dxl_id`` received (accepted or refused), as :class:`Command` records."""
+        with self.lock:
+            return list(self.bus.servos[dxl_id].commands)
+
+    def wait_idle(self, timeout: float = 2.0) -> bool:
+        """Block until the server has read and handled every byte written to the port so far (tests use
+        this after a write that gets no reply, e.g. a sync write). False on timeout."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self._master < 0:
+                return True
+            try:
+                waiting = struct.unpack("i", fcntl.ioctl(self._master, termios.FIONREAD, b"\0\0\0\0"))[0]
+            except OSError:
+                return True
+            if waiting == 0 and not self._pending:
+                start = self._iterations
+                while self._iterations < start + 2 and time.monotonic() < deadline:
+                    time.sleep(0.0005)
+                return True
+            time.sleep(0.0005)
+        return False
+
+    def add_fault(self, spec: str | Fault) -> list[Fault]:
+        """Add faults (spec string or :class:`Fault`); times in the spec are seconds since the bus started."""
+        fl = parse_faults(spec) if isinstance(spec, str) else [spec]
+        with self.lock:
+            for f in fl:
+                self.bus.faults.add(f)
+        return fl
+
+    def _now_rel(self) -> float:
+        return self.bus.rel(self.bus.clock())
+
+    def silence(self, dxl_id: int) -> Fault:
+        """Servo ``dxl_id`` stops answering (drops off the bus) until :meth:`restore`."""
+        return self.add_fault(Fault("silent", frozenset([dxl_id]), self._now_rel()))[0]
+
+    def restore(self, dxl_id: int | None = None) -> None:
+        """Undo :meth:`silence` (and other window faults) for one servo, or all faults when None."""
+        with self.lock:
+            self.bus.faults.clear(None, dxl_id)
+
+    def inject_hardware_error(self, dxl_id: int, bits: int) -> None:
+        with self.lock:
+            self.bus.servos[dxl_id].raise_hardware_error(self.bus.clock(), bits)
+
+    def set_supply_voltage(self, volts: float) -> None:
+        with self.lock:
+            self.bus.set_supply_voltage(volts)
+
+    def vanish(self) -> None:
+        """Close the pty now: the port disappears as an unplugged adapter's would."""
+        self._vanish()
+
+    # --- life cycle --------------------------------------------------------------------------------
+    def start(self) -> SimulatedBus:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        self._master, self._slave = master, slave
+        self.port = os.ttyname(slave)
+        self._wake_r, self._wake_w = os.pipe()
+        self._stop.clear()
+        # A client in this process busy-waits in the SDK's receive loop holding the GIL; with the default
+        # 5 ms switch interval the server thread would answer late. Shorten it while we serve.
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, 0.0002))
+        self._thread = threading.Thread(target=self._serve, name=f"sim-servos {self.port}", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._wake_w >= 0:
+            with contextlib.suppress(OSError):
+                os.write(self._wake_w, b"x")
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self._close_fds()
+        if getattr(self, "_switch", None):
+            sys.setswitchinterval(self._switch)
+            self._switch = None
+        for fd in (self._wake_r, self._wake_w):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._wake_r = self._wake_w = -1
+
+    def __enter__(self) -> SimulatedBus:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def _close_fds(self) -> None:
+        for attr in ("_master", "_slave"):
+            fd = getattr(self, attr)
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+                setattr(self, attr, -1)
+        self.closed.set()
+
+    def _vanish(self) -> None:
+        self.bus.vanished = True
+        if threading.current_thread() is self._thread:
+            self._close_fds()
+        else:
+            self._stop.set()
+            if self._wake_w >= 0:
+                with contextlib.suppress(OSError):
+                    os.write(self._wake_w, b"x")
+            if self._thread is not None:
+                self._thread.join(timeout=2.0)
+            self._close_fds()
+
+    # --- the server loop -----------------------------------------------------------------------------
+    def _byte_time(self) -> float:
+        return 10.0 / self.baudrate
+
+    def _serve(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:  # noqa: BLE001 - reported to the owner, never silently lost
+            self.error = exc
+        finally:
+            if self.bus.vanished:
+                self._close_fds()
+
+    def _loop(self) -> None:
+        last_byte = 0.0
+        while not self._stop.is_set() and self._master >= 0:
+            self._iterations += 1
+            now = time.monotonic()
+            timeout = 0.005
+            if self._pending:
+                timeout = max(0.0, min(timeout, self._pending[0][0] - now))
+            if self._parser.pending:
+                timeout = min(timeout, max(0.0, last_byte + IDLE_EXPIRE_S - now))
+            if timeout > 0.0005 or not self._pending:
+                r, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
+            else:
+                r = [self._master] if _readable(self._master) else []
+            if self._stop.is_set():
+                break
+            if self._master in r:
+                try:
+                    data = os.read(self._master, 4096)
+                except OSError as exc:
+                    if exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK):
+                        data = b""
+                    elif exc.errno == errno.EIO:
+                        data = b""  # no client has the slave open (cannot happen while we hold it)
+                    else:
+                        raise
+                if data:
+                    t_in = time.monotonic()
+                    last_byte = t_in
+                    self._on_bytes(data, t_in)
+            now = time.monotonic()
+            if self._parser.pending and now - last_byte > IDLE_EXPIRE_S:
+                with self.lock:
+                    for pkt in self._parser.expire():
+                        self._dispatch(pkt, now, len(pkt.raw))
+            with self.lock:
+                self.bus.tick()
+            if self.bus.vanished:
+                self._close_fds()
+                break
+            self._flush_due()
+
+    def _on_bytes(self, data: bytes, t_in: float) -> None:
+        with self.lock:
+            for pkt in self._parser.feed(data):
+                self._dispatch(pkt, t_in, len(pkt.raw))
+
+    def _dispatch(self, pkt: P.Packet, t_in: float, n_bytes: int) -> None:
+        replies = self.bus.handle(pkt, t_in)
+        if self.wire_timing:
+            bt = self._byte_time()
+            t = max(t_in, self._wire_free) + n_bytes * bt  # end of the instruction on the wire
+            for r in replies:
+                t += r.delay + r.late + len(r.data) * bt
+                self._schedule(t, r.data)
+            self._wire_free = t
+        else:
+            for r in replies:
+                due = t_in + r.late
+                self._schedule(due, r.data)
+        self._flush_due()
+
+    def _schedule(self, due: float, data: bytes) -> None:
+        self._pending.append((due, data))
+        self._pending.sort(key=lambda p: p[0])
+
+    def _flush_due(self) -> None:
+        while self._pending:
+            due, data = self._pending[0]
+            now = time.monotonic()
+            if due > now:
+                if due - now > 0.0005:
+                    return
+                while time.monotonic() < due:  # the last half millisecond: spin for precision
+                    pass
+            self._pending.pop(0)
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
+        if self._master < 0:
+            return
+        view = memoryview(data)
+        deadline = time.monotonic() + 0.05
+        while view:
+            try:
+                n = os.write(self._master, view)
+                view = view[n:]
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    return  # nobody drains the port: drop the rest, as a wire would
+                time.sleep(0.0005)
+            except OSError:
+                return
+
+
+def _readable(fd: int) -> bool:
+    r, _, _ = select.select([fd], [], [], 0)
+    return bool(r)
+
+
+__all__ = ["SimulatedBus", "BusConfigError"]

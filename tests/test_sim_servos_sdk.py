@@ -1,0 +1,196 @@
+"""The unmodified dynamixel-sdk talks to the simulated bus through its pty (OP3: Protocol 2.0, 20 servos;
+Poppy Torso: Protocol 1.0)."""
+
+from __future__ import annotations
+
+import time
+
+import dynamixel_sdk as sdk
+import dynamixel_sdk.port_handler as port_handler
+import pytest
+
+from embody.robot import load_robot
+from embody.servo import tables as T
+from sim.servos import SimulatedBus
+
+OK = sdk.COMM_SUCCESS
+
+
+@pytest.fixture(autouse=True)
+def _short_latency(monkeypatch):
+    # A missing servo costs 2 * LATENCY_TIMER + 2 ms; 16 ms (the default) makes every timeout 34 ms.
+    # 4 ms leaves room for a loaded 2-core test machine to schedule the server thread.
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 4)
+
+
+def _open(bus, baud):
+    port = sdk.PortHandler(bus.port)
+    assert port.openPort()
+    assert port.setBaudRate(baud)
+    return port
+
+
+@pytest.fixture
+def op3():
+    spec = load_robot("op3")
+    with SimulatedBus.from_robot(spec) as bus:
+        port = _open(bus, spec.bus.baudrate)
+        yield spec, bus, port, sdk.PacketHandler(2.0)
+        port.closePort()
+
+
+def _retry(fn, tries=3):
+    """The SDK's own retry pattern (lerobot uses num_retry): a loaded CI box can miss one deadline."""
+    for _ in range(tries - 1):
+        out = fn()
+        res = out if isinstance(out, int) else out[-2] if len(out) == 3 else out[-1]
+        if res == OK:
+            return out
+    return fn()
+
+
+def test_ping_read_write_every_op3_servo(op3):
+    spec, bus, port, ph = op3
+    ids = [j.servo_id for j in spec.joints]
+    assert ids == list(range(1, 21))
+    for i in ids:
+        model, res, err = _retry(lambda i=i: ph.ping(port, i))
+        assert (model, res, err) == (1020, OK, 0)
+    _, res, _ = ph.ping(port, 42)
+    assert res == sdk.COMM_RX_TIMEOUT
+    res, err = _retry(lambda: ph.write1ByteTxRx(port, 5, 64, 1))
+    assert (res, err) == (OK, 0)
+    res, err = _retry(lambda: ph.write4ByteTxRx(port, 5, 116, 2500))
+    assert (res, err) == (OK, 0)
+    assert bus.goal_history(5)[-1] == 2500
+    fw, res, err = _retry(lambda: ph.read1ByteTxRx(port, 5, 6))
+    assert (res, err) == (OK, 0) and fw == bus.servo(5).get("Firmware_Version")
+
+
+def test_broadcast_ping_finds_all_20(op3):
+    _, _, port, ph = op3
+    found, res = ph.broadcastPing(port)
+    assert res == OK
+    assert sorted(found) == list(range(1, 21))
+    assert all(v[0] == 1020 for v in found.values())
+
+
+def test_group_sync_write_then_sync_read_and_fast_sync_read(op3):
+    spec, bus, port, ph = op3
+    ids = [j.servo_id for j in spec.joints]
+    tab = T.table_for("XM430-W350")
+    ten = sdk.GroupSyncWrite(port, ph, tab["Torque_Enable"].address, 1)
+    for i in ids:
+        ten.addParam(i, [1])
+    assert ten.txPacket() == OK
+    gsw = sdk.GroupSyncWrite(port, ph, tab["Goal_Position"].address, 4)
+    goals = {i: 1500 + 40 * i for i in ids}
+    for i in ids:
+        gsw.addParam(i, list(goals[i].to_bytes(4, "little")))
+    assert gsw.txPacket() == OK
+    assert bus.wait_idle()
+    for i in ids:
+        assert bus.goal_history(i) == [goals[i]]
+    time.sleep(0.6)  # no-load speed 4.8 rad/s: every servo reaches its goal well within this
+    gsr = sdk.GroupSyncRead(port, ph, tab["Present_Position"].address, 4)
+    for i in ids:
+        assert gsr.addParam(i)
+    assert _retry(gsr.txRxPacket) == OK
+    for i in ids:
+        assert gsr.isAvailable(i, 132, 4)
+        assert abs(gsr.getData(i, 132, 4) - goals[i]) <= 2
+    assert _retry(gsr.fastSyncRead) == OK
+    for i in ids:
+        assert abs(gsr.getData(i, 132, 4) - goals[i]) <= 2
+
+
+def test_fast_sync_read_of_current_velocity_position(op3):
+    spec, bus, port, ph = op3
+    gsr = sdk.GroupSyncRead(port, ph, 126, 10)
+    for j in spec.joints:
+        gsr.addParam(j.servo_id)
+    assert _retry(gsr.fastSyncRead) == OK
+    for j in spec.joints:
+        pos = gsr.getData(j.servo_id, 132, 4)
+        expect = bus.servo(j.servo_id).table.rad_to_tick(j.direction * j.rest + j.zero_offset)
+        assert abs(pos - expect) <= 1
+
+
+def test_group_bulk_read_and_fast_bulk_read(op3):
+    _, bus, port, ph = op3
+    bus.servo(3).poke("LED", 1)
+    gbr = sdk.GroupBulkRead(port, ph)
+    assert gbr.addParam(1, 132, 4)
+    assert gbr.addParam(2, 0, 2)
+    assert gbr.addParam(3, 65, 1)
+    assert _retry(gbr.txRxPacket) == OK
+    assert gbr.getData(2, 0, 2) == 1020 and gbr.getData(3, 65, 1) == 1
+    assert _retry(gbr.fastBulkRead) == OK
+    assert gbr.getData(2, 0, 2) == 1020 and gbr.getData(3, 65, 1) == 1
+    assert gbr.getData(1, 132, 4) == bus.servo(1).get("Present_Position")
+
+
+def test_bulk_write_reg_write_action_reboot(op3):
+    _, bus, port, ph = op3
+    gbw = sdk.GroupBulkWrite(port, ph)
+    assert gbw.addParam(1, 65, 1, [1])
+    assert gbw.addParam(2, 116, 4, list((1000).to_bytes(4, "little")))
+    assert gbw.txPacket() == OK
+    assert bus.wait_idle()
+    assert bus.servo(1).get("LED") == 1 and bus.goal_history(2) == [1000]
+    res, err = _retry(lambda: ph.regWriteTxRx(port, 4, 116, 4, list((3000).to_bytes(4, "little"))))
+    assert (res, err) == (OK, 0)
+    assert bus.goal_history(4) == []  # registered, not yet applied
+    assert ph.action(port, sdk.BROADCAST_ID) == OK
+    assert bus.wait_idle()
+    assert bus.goal_history(4) == [3000]
+    res, err = _retry(lambda: ph.reboot(port, 4))
+    assert (res, err) == (OK, 0)
+
+
+def test_protocol1_poppy_torso(shared_file):
+    spec = load_robot("poppy_torso")
+    import json
+
+    ref = json.loads(shared_file("robots", "poppy_torso", "poppy_torso.json").read_text())
+    ref_ids = sorted(m["id"] for m in ref["motors"].values())
+    assert sorted(j.servo_id for j in spec.joints) == ref_ids
+    with SimulatedBus.from_robot(spec) as bus:
+        port = _open(bus, spec.bus.baudrate)
+        ph = sdk.PacketHandler(1.0)
+        for j in spec.joints:
+            model, res, err = _retry(lambda j=j: ph.ping(port, j.servo_id))
+            assert (res, err) == (OK, 0)
+            assert model == T.model_number(j.model, 1.0)
+        mx = next(j for j in spec.joints if j.model == "MX-28")
+        res, err = _retry(lambda: ph.write1ByteTxRx(port, mx.servo_id, 24, 1))
+        assert (res, err) == (OK, 0)
+        res, err = _retry(lambda: ph.write2ByteTxRx(port, mx.servo_id, 30, 2100))
+        assert (res, err) == (OK, 0)
+        # out of range for a 12-bit servo: the Range error bit
+        res, err = _retry(lambda: ph.write2ByteTxRx(port, mx.servo_id, 30, 5000))
+        assert res == OK and err & T.P1_ERR_RANGE
+        gsw = sdk.GroupSyncWrite(port, ph, 30, 2)
+        for j in spec.joints:
+            gsw.addParam(j.servo_id, [0x00, 0x02])  # 512
+        assert gsw.txPacket() == OK
+        assert bus.wait_idle()
+        assert all(bus.goal_history(j.servo_id)[-1] == 512 for j in spec.joints)
+        mxs = [j.servo_id for j in spec.joints if j.model.startswith("MX")]
+        gbr = sdk.GroupBulkRead(port, ph)
+        for i in mxs:
+            assert gbr.addParam(i, 36, 2)
+        # dynamixel-sdk 4.1.0's GroupBulkRead.txPacket passes a stray argument to the Protocol 1.0
+        # bulkReadTx (TypeError), so send the group's own parameters through that handler directly.
+        gbr.makeParam()
+
+        def bulk_read():
+            res = ph.bulkReadTx(port, gbr.param, len(mxs) * 3)
+            return res if res != OK else gbr.rxPacket()
+
+        assert _retry(bulk_read) == OK
+        for i in mxs:
+            assert gbr.getData(i, 36, 2) == bus.servo(i).get("Present_Position")
+        pos, res, err = _retry(lambda: ph.read2ByteTxRx(port, 36, 36))  # AX-12A head: centre 512
+        assert (pos, res, err) == (512, OK, 0)
+        port.closePort()
