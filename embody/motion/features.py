@@ -159,7 +159,9 @@ def features_to_motion(
         raise MotionFormatError("features have zero frames; expected at least one")
     if not np.isfinite(f).all():
         frame, col = np.argwhere(~np.isfinite(f))[0]
-        raise MotionFormatError(f"features: frame {frame}, column {spec.names()[col]!r} is not finite")
+        raise MotionFormatError(
+            f"features: frame {frame}, column {spec.names()[col]!r} is not finite; expected a finite number"
+        )
     joints, trans = spec.indices(skeleton)
     T, J = f.shape[0], skeleton.n_joints
     if reference is not None:

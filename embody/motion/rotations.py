@@ -27,10 +27,16 @@ def unroll_rotvecs(rotvecs: np.ndarray) -> np.ndarray:
     axis = np.where(safe[..., None], r / np.where(safe, theta, 1.0)[..., None], 0.0)
     # Work in canonical angles [0, π] so frame 0 starts from scipy's own representation.
     for t in range(1, r.shape[0]):
-        proj = np.einsum("...i,...i->...", axis[t], r[t - 1])
+        prev = r[t - 1]
+        proj = np.einsum("...i,...i->...", axis[t], prev)
         k = np.round((proj - theta[t]) / TWO_PI)
-        k = np.where(safe[t], k, 0.0)
         r[t] = axis[t] * (theta[t] + TWO_PI * k)[..., None]
+        if not safe[t].all():
+            # Identity: any axis works, so the nearest equivalent is 2*pi*n along the previous axis.
+            norm = np.linalg.norm(prev, axis=-1)
+            turns = np.round(norm / TWO_PI)
+            ident = prev * np.where(norm > 0, TWO_PI * turns / np.where(norm > 0, norm, 1.0), 0.0)[..., None]
+            r[t] = np.where(safe[t][..., None], r[t], ident)
     return r
 
 
