@@ -8,8 +8,8 @@ Cache layout (format ``embody-gesture-cache/1``)::
     DIR/meta.json          {"format": "embody-gesture-cache/1", "fps": 30.0, "feature_dim": 768,
                             "motion_dim": D, "audio_model": "<hf id>", "text_model": "<hf id>",
                             "skeleton": "skeleton.bvh",            # BVH of the training skeleton
-                            "motion_features": {...}}              # settings of the motion feature
-                                                                   # vector (embody.motion), JSON
+                            "motion_features": {"joints": [...], "translation_joints": [...]}}
+                                               # = embody.motion.features.FeatureSpec
     DIR/skeleton.bvh       the training skeleton; its first frame is the reference pose that the
                            motion feature inverse uses for joints outside the feature vector
     DIR/trn/<take>.npz     one file per take (and DIR/val/, DIR/tst/ likewise; a cache without split

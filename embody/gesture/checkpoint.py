@@ -1,0 +1,109 @@
+"""Checkpoints: one ``torch.save`` file that alone is enough to generate (or to resume training).
+
+Format ``embody-gesture-checkpoint/1``, a dict:
+
+    format        "embody-gesture-checkpoint/1"
+    kind          "csmp" | "gesture"
+    config        ModelConfig.to_dict() (motion_dim set to the data's)
+    model         state_dict of the CSMP (kind csmp) or of the denoiser (kind gesture)
+    normalisers   {"speech": N, "motion": N} for csmp; {"cond": N, "motion": N} for gesture,
+                  each N = {"mean": list[float], "std": list[float]} fitted on the training set
+    csmp          (gesture only) the CSMP checkpoint dict it was trained with, minus optimiser state,
+                  so speech -> conditioning travels with the denoiser
+    skeleton_bvh  BVH text of the training skeleton (frame 0 = reference pose for joints outside the
+                  features), or None
+    motion_features  {"joints": [...], "translation_joints": [...]} (embody.motion.features.FeatureSpec)
+    features      {"audio_model", "text_model", "dim", "fps"}: how speech features were computed
+    step          optimiser steps taken
+    train_state   {"optimizer", "scheduler", "generator"} for resuming (dropped by ``for_inference``)
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from embody.gesture.config import ModelConfig, config_from_dict
+from embody.gesture.errors import CheckpointError
+
+CHECKPOINT_FORMAT = "embody-gesture-checkpoint/1"
+
+
+@dataclass
+class Normaliser:
+    """Per-dimension standardisation (sklearn StandardScaler's job); constant dims get std 1."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @classmethod
+    def fit(cls, arrays: list[np.ndarray]) -> Normaliser:
+        x = np.concatenate([np.asarray(a, dtype=np.float64) for a in arrays], axis=0)
+        std = x.std(axis=0)
+        std[~(std > 1e-8)] = 1.0
+        return cls(x.mean(axis=0).astype(np.float32), std.astype(np.float32))
+
+    def encode(self, x):
+        if isinstance(x, torch.Tensor):
+            return (x - torch.as_tensor(self.mean, device=x.device)) / torch.as_tensor(
+                self.std, device=x.device
+            )
+        return ((x - self.mean) / self.std).astype(np.float32)
+
+    def decode(self, x):
+        if isinstance(x, torch.Tensor):
+            return x * torch.as_tensor(self.std, device=x.device) + torch.as_tensor(
+                self.mean, device=x.device
+            )
+        return (x * self.std + self.mean).astype(np.float32)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {"mean": self.mean.tolist(), "std": self.std.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Normaliser:
+        return cls(np.asarray(d["mean"], dtype=np.float32), np.asarray(d["std"], dtype=np.float32))
+
+
+def save_checkpoint(ckpt: dict[str, Any], path: str | os.PathLike) -> Path:
+    """Write atomically (temp file + rename), so an interrupted save never leaves a broken file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"format": CHECKPOINT_FORMAT, **ckpt}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # torch raises many types for a truncated or foreign file
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{path}: not an embody gesture checkpoint (expected format {CHECKPOINT_FORMAT})"
+        )
+    if kind is not None and ckpt.get("kind") != kind:
+        raise CheckpointError(f"{path}: a {ckpt.get('kind')!r} checkpoint, expected a {kind!r} one")
+    for key in ("config", "model", "normalisers"):
+        if key not in ckpt:
+            raise CheckpointError(f"{path}: checkpoint lacks '{key}'")
+    return ckpt
+
+
+def checkpoint_config(ckpt: dict[str, Any], source: str = "checkpoint") -> ModelConfig:
+    return config_from_dict(ckpt["config"], source)
+
+
+def for_inference(ckpt: dict[str, Any]) -> dict[str, Any]:
+    """The checkpoint without its optimiser state (what a gesture checkpoint embeds of its CSMP)."""
+    return {k: v for k, v in ckpt.items() if k != "train_state"}

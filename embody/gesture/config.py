@@ -1,0 +1,227 @@
+"""Model configuration: plain dataclasses read from ``configs/model/*.yaml`` and saved in checkpoints.
+
+Why plain data: a checkpoint stores ``to_dict()`` of its config, so a checkpoint alone rebuilds the
+exact network; unknown keys are errors (a typo must not silently fall back to a default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from embody.gesture.errors import ConfigError
+
+
+@dataclass
+class FeatureConfig:
+    audio_model: str = "facebook/data2vec-audio-base-960h"
+    text_model: str = "facebook/data2vec-text-base"
+    dim: int = 768  # data2vec hidden size
+    fps: float = 30.0
+
+
+@dataclass
+class CSMPConfig:
+    width: int = 768
+    layers: int = 6
+    heads: int = 8
+    context: int = 500  # frames (16.7 s at 30 fps)
+    embed_dim: int = 512  # per-frame output
+    mlp_ratio: int = 4
+    # "concat": [text, audio] -> 1536-d input (the paper's wording, default); "sum": text + audio ->
+    # 768-d (the public GestCLIP code)
+    combine: str = "concat"
+    temperature_init: float = 0.07
+    # windows: training uses hop ``train_hop`` (paper 250; the public code effectively 500); inference
+    # blends windows every ``infer_hop`` frames with a raised-cosine cross-fade (no seams)
+    train_hop: int = 250
+    infer_hop: int = 250
+    agents: list[str] = field(default_factory=lambda: ["main", "interlocutor"])
+    batch_size: int = 64
+    lr: float = 5e-6
+    weight_decay: float = 1e-6
+    warmup_steps: int = 0
+    max_steps: int = 20000
+    grad_clip: float = 1.0
+
+
+@dataclass
+class DenoiserConfig:
+    residual_channels: int = 256
+    embedding_dim: int = 512  # diffusion-step embedding
+    residual_blocks: int = 15
+    tisa_layers_per_block: int = 3
+    heads: int = 8
+    ff_dim: int = 1024
+    dropout: float = 0.1
+    dilation_cycle: list[int] = field(default_factory=lambda: [0, 1, 2])
+    norm: str = "t5"  # "t5" (RMS, weight only; LDA gesture configs) or "ln" (LayerNorm; dance)
+    pre_ln: bool = False  # LDA uses post-LN
+    tisa_kernels: int = 21
+    seq_len: int = 150  # sets the fixed per-head decay: max field of view = seq_len // 2
+    min_fov: int = 5
+
+
+@dataclass
+class DiffusionConfig:
+    steps: int = 100
+    beta_start: float = 0.0074
+    beta_end: float = 0.78
+    # classifier-free guidance. "dropout": one model, conditioning replaced by a learned null vector
+    # with probability ``p_uncond`` while training (the paper); "none": a purely conditional model
+    # (the public LDA code, which instead mixes separately trained checkpoints at sampling).
+    guidance: str = "dropout"
+    p_uncond: float = 0.1
+    # eps = eps_c + scale * (eps_c - eps_u): scale 0 is the conditional model, 1 doubles the push
+    guidance_scale: float = 1.0
+    sampler: str = "ddpm"  # "ddpm" (all steps, the paper) or "ddim" (k steps, faster)
+    ddim_steps: int = 20
+
+
+@dataclass
+class TrainConfig:
+    window: int = 150
+    batch_size: int = 80
+    lr: float = 6e-4
+    warmup_steps: int = 3000
+    decay_gamma: float = 0.99995  # StepLR factor ...
+    decay_every: int = 10  # ... every this many steps (x0.61 per 100 k steps)
+    grad_clip: float = 25.0
+    max_steps: int = 200000
+    save_every: int = 2000
+    log_every: int = 50
+    seed: int = 553335
+
+
+@dataclass
+class GenerateConfig:
+    # long inputs are denoised in overlapping chunks of this many frames (each step's noise
+    # prediction cross-faded over ``chunk_overlap`` frames) so memory stays bounded; 0 = one pass
+    chunk_frames: int = 1800
+    chunk_overlap: int = 150
+
+
+@dataclass
+class ModelConfig:
+    name: str = "model"
+    motion_dim: int = 74  # the motion feature vector's size; replaced by the data's at training time
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    csmp: CSMPConfig = field(default_factory=CSMPConfig)
+    denoiser: DenoiserConfig = field(default_factory=DenoiserConfig)
+    diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    generate: GenerateConfig = field(default_factory=GenerateConfig)
+
+    @property
+    def conditioning_dim(self) -> int:
+        """CSMP(main agent) + CSMP(interlocutor), per frame."""
+        return 2 * self.csmp.embed_dim
+
+    @property
+    def csmp_input_dim(self) -> int:
+        return 2 * self.features.dim if self.csmp.combine == "concat" else self.features.dim
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def validate(self, source: str = "config") -> ModelConfig:
+        c = self
+        checks = [
+            (c.csmp.combine in ("concat", "sum"), "csmp.combine must be 'concat' or 'sum'"),
+            (c.csmp.width % c.csmp.heads == 0, "csmp.width must be a multiple of csmp.heads"),
+            (c.denoiser.residual_channels % c.denoiser.heads == 0, "denoiser.residual_channels % heads != 0"),
+            (c.denoiser.norm in ("t5", "ln"), "denoiser.norm must be 't5' or 'ln'"),
+            (c.diffusion.guidance in ("dropout", "none"), "diffusion.guidance must be 'dropout' or 'none'"),
+            (c.diffusion.sampler in ("ddpm", "ddim"), "diffusion.sampler must be 'ddpm' or 'ddim'"),
+            (0 <= c.diffusion.p_uncond < 1, "diffusion.p_uncond must be in [0, 1)"),
+            (0 < c.diffusion.beta_start <= c.diffusion.beta_end < 1, "need 0 < beta_start <= beta_end < 1"),
+            (c.diffusion.steps >= 1, "diffusion.steps must be >= 1"),
+            (1 <= c.diffusion.ddim_steps <= c.diffusion.steps, "need 1 <= diffusion.ddim_steps <= steps"),
+            (c.motion_dim >= 1, "motion_dim must be >= 1"),
+            (0 < c.csmp.train_hop <= c.csmp.context, "csmp.train_hop must be in (0, context]"),
+            (0 < c.csmp.infer_hop <= c.csmp.context, "csmp.infer_hop must be in (0, context]"),
+            (c.train.window >= 2, "train.window must be >= 2"),
+            (
+                all(d >= 0 for d in c.denoiser.dilation_cycle) and c.denoiser.dilation_cycle,
+                "bad dilation_cycle",
+            ),
+            (
+                set(c.csmp.agents) <= {"main", "interlocutor"} and c.csmp.agents,
+                "csmp.agents: main/interlocutor",
+            ),
+            (
+                c.generate.chunk_frames == 0 or c.generate.chunk_frames > 2 * c.generate.chunk_overlap,
+                "generate.chunk_frames must exceed twice chunk_overlap",
+            ),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(f"{source}: {message}")
+        return self
+
+
+def _build(cls: type, data: Any, where: str) -> Any:
+    if data is None:
+        return cls()
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; known: {sorted(fields)}")
+    kwargs = {}
+    for name, value in data.items():
+        f = fields[name]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        if dataclasses.is_dataclass(default):
+            kwargs[name] = _build(type(default), value, f"{where}.{name}")
+            continue
+        kwargs[name] = _coerce(value, default, f"{where}.{name}")
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, default: Any, where: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return list(value)
+    return value
+
+
+def config_from_dict(data: dict[str, Any], source: str = "config") -> ModelConfig:
+    return _build(ModelConfig, data, source).validate(source)
+
+
+def load_config(path: str | os.PathLike) -> ModelConfig:
+    """Read and check a model YAML."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: model config not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of settings at the top level")
+    return config_from_dict(data, str(path))

@@ -1,0 +1,206 @@
+"""Speech in, motion out: features -> CSMP conditioning -> guided diffusion sampling -> BVH.
+
+Why a class: ``embody serve`` keeps one ``GestureGenerator`` (model and data2vec weights loaded once)
+and calls it per request; ``embody generate`` is one call of it.
+
+Any length of speech: the output has exactly the speech's frame count at 30 fps. Long inputs are
+denoised in overlapping chunks (``generate.chunk_frames``), so memory does not grow with T^2. With
+no interlocutor, the interlocutor stream is silence (data2vec of a silent waveform, zero text).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from embody.gesture.checkpoint import Normaliser, checkpoint_config, load_checkpoint
+from embody.gesture.csmp import combine_speech
+from embody.gesture.denoiser import Denoiser
+from embody.gesture.diffusion import GaussianDiffusion, chunked, guided
+from embody.gesture.errors import CheckpointError, GestureError
+from embody.gesture.features import (
+    AudioFeatures,
+    SpeechFeatures,
+    TextFeatures,
+    silence_features,
+    speech_features,
+)
+from embody.gesture.train import load_csmp, speech_conditioning
+
+
+@dataclass
+class Sample:
+    features: np.ndarray  # (T, motion_dim) de-standardised motion feature vectors
+    fps: float
+
+
+class GestureGenerator:
+    """A loaded gesture checkpoint. ``audio_model``/``text_model`` override the data2vec sources."""
+
+    def __init__(
+        self,
+        checkpoint: str | os.PathLike | dict[str, Any],
+        device: str | None = None,
+        audio_model: Any = None,
+        text_model: Any = None,
+    ):
+        ckpt = checkpoint if isinstance(checkpoint, dict) else load_checkpoint(checkpoint, "gesture")
+        self.source = "checkpoint" if isinstance(checkpoint, dict) else str(checkpoint)
+        self.ckpt = ckpt
+        self.cfg = checkpoint_config(ckpt, self.source)
+        self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        cfg = self.cfg
+        self.model = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.conditioning_dim, cfg.diffusion.steps)
+        try:
+            self.model.load_state_dict(ckpt["model"])
+        except RuntimeError as exc:
+            raise CheckpointError(f"{self.source}: weights do not fit its config: {str(exc)[:200]}") from None
+        self.model.to(self.device).eval()
+        if not ckpt.get("csmp"):
+            raise CheckpointError(f"{self.source}: gesture checkpoint lacks its CSMP encoder")
+        self.csmp, self.csmp_norms = load_csmp(ckpt["csmp"], self.device)
+        self.combine = ckpt["csmp"]["config"]["csmp"]["combine"]
+        self.norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
+        self.diffusion = GaussianDiffusion(
+            cfg.diffusion.steps, cfg.diffusion.beta_start, cfg.diffusion.beta_end
+        )
+        feats = ckpt.get("features") or {}
+        self._audio_src = audio_model or feats.get("audio_model") or cfg.features.audio_model
+        self._text_src = text_model or feats.get("text_model") or cfg.features.text_model
+        self._audio_fx: AudioFeatures | None = None
+        self._text_fx: TextFeatures | None = None
+        self.fps = float(feats.get("fps", cfg.features.fps))
+
+    # ------------------------------------------------------------------------------------ features
+    @property
+    def audio_fx(self) -> AudioFeatures:
+        if self._audio_fx is None:
+            self._audio_fx = AudioFeatures(self._audio_src, device=str(self.device))
+        return self._audio_fx
+
+    @property
+    def text_fx(self) -> TextFeatures:
+        if self._text_fx is None:
+            self._text_fx = TextFeatures(self._text_src, device=str(self.device))
+        return self._text_fx
+
+    def speech(
+        self,
+        audio: str | os.PathLike,
+        transcript: str | os.PathLike | None,
+        interlocutor_audio: str | os.PathLike | None = None,
+        interlocutor_transcript: str | os.PathLike | None = None,
+    ) -> tuple[SpeechFeatures, SpeechFeatures]:
+        main = speech_features(audio, transcript, self.audio_fx, self.text_fx)
+        if interlocutor_audio is None:
+            if interlocutor_transcript is not None:
+                raise GestureError("--interlocutor-transcript needs --interlocutor-audio")
+            other = silence_features(self.audio_fx, self.text_fx, main.n_frames)
+        else:
+            other = speech_features(
+                interlocutor_audio, interlocutor_transcript, self.audio_fx, self.text_fx, main.n_frames
+            )
+        dim = self.cfg.features.dim
+        if main.audio.shape[1] != dim:
+            raise GestureError(
+                f"feature models give {main.audio.shape[1]}-d vectors, the checkpoint expects {dim}"
+            )
+        return main, other
+
+    # -------------------------------------------------------------------------------------- sample
+    def conditioning(self, main: SpeechFeatures, other: SpeechFeatures) -> torch.Tensor:
+        c = speech_conditioning(
+            self.csmp,
+            self.csmp_norms,
+            combine_speech(main.audio, main.text, self.combine),
+            combine_speech(other.audio, other.text, self.combine),
+            self.device,
+        )
+        return torch.from_numpy(self.norms["cond"].encode(c))[None].to(self.device)
+
+    @torch.no_grad()
+    def sample(
+        self,
+        main: SpeechFeatures,
+        other: SpeechFeatures,
+        seed: int = 0,
+        guidance_scale: float | None = None,
+        sampler: str | None = None,
+        steps: int | None = None,
+    ) -> Sample:
+        cfg = self.cfg.diffusion
+        scale = cfg.guidance_scale if guidance_scale is None else guidance_scale
+        if cfg.guidance == "none":
+            scale = 0.0  # a purely conditional model has no trained null conditioning
+        sampler = sampler or cfg.sampler
+        if sampler not in ("ddpm", "ddim"):
+            raise GestureError(f"sampler must be 'ddpm' or 'ddim', got {sampler!r}")
+        k = steps or cfg.ddim_steps
+        if sampler == "ddim" and not 1 <= k <= self.diffusion.steps:
+            raise GestureError(f"--steps must be in 1..{self.diffusion.steps}, got {k}")
+        cond = self.conditioning(main, other)
+        g = self.cfg.generate
+        net = chunked(self.model, g.chunk_frames, g.chunk_overlap)
+        eps_fn = guided(net, cond, scale)
+        gen = torch.Generator().manual_seed(int(seed))
+        autocast = (
+            torch.autocast("cuda", dtype=torch.bfloat16) if self.device.type == "cuda" else _nullcontext()
+        )
+        with autocast:
+            x = self.diffusion.sample(
+                eps_fn, (1, main.n_frames, self.cfg.motion_dim), gen, self.device, sampler, k
+            )
+        feats = self.norms["motion"].decode(x[0].float().cpu().numpy())
+        return Sample(features=feats, fps=self.fps)
+
+    # ---------------------------------------------------------------------------------------- BVH
+    def to_motion(self, sample: Sample):
+        """Motion feature vectors -> ``embody.motion.Motion`` on the training skeleton."""
+        from embody.motion import read_bvh
+        from embody.motion.features import FeatureSpec, features_to_motion
+
+        text = self.ckpt.get("skeleton_bvh")
+        spec_d = self.ckpt.get("motion_features") or {}
+        if not text or not spec_d.get("joints"):
+            raise CheckpointError(
+                f"{self.source}: checkpoint has no training skeleton / motion feature settings, so its "
+                "output cannot be written as BVH (train on a cache made by `embody prepare`)"
+            )
+        with tempfile.TemporaryDirectory() as tmp:
+            ref_path = Path(tmp) / "skeleton.bvh"
+            ref_path.write_text(text)
+            reference = read_bvh(ref_path)
+        spec = FeatureSpec(tuple(spec_d["joints"]), tuple(spec_d.get("translation_joints", ())))
+        return features_to_motion(sample.features, spec, reference.skeleton, sample.fps, reference=reference)
+
+    def generate_bvh(
+        self,
+        audio: str | os.PathLike,
+        transcript: str | os.PathLike | None,
+        out: str | os.PathLike,
+        interlocutor_audio: str | os.PathLike | None = None,
+        interlocutor_transcript: str | os.PathLike | None = None,
+        **sample_kwargs,
+    ) -> Path:
+        from embody.motion import write_bvh
+
+        main, other = self.speech(audio, transcript, interlocutor_audio, interlocutor_transcript)
+        motion = self.to_motion(self.sample(main, other, **sample_kwargs))
+        out = Path(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_bvh(motion, out)
+        return out
+
+
+class _nullcontext:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False

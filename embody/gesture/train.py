@@ -1,0 +1,438 @@
+"""Training of CSMP and of the gesture denoiser: one readable loop, CPU, one GPU or DDP via torchrun.
+
+Why one loop: both models are "sample a batch of windows, compute a loss, step Adam(W) with warm-up,
+decay and gradient clipping, log, checkpoint". Distributed training is switched on by the environment
+``torchrun`` sets (WORLD_SIZE > 1), not by a separate code path; each rank draws its own batches from
+its own seeded generator. On a GPU the forward pass runs under bf16 autocast.
+
+Outputs in OUT: ``csmp.pt`` / ``gesture.pt`` (see checkpoint.py), ``csmp-loss.jsonl`` /
+``gesture-loss.jsonl`` (one JSON line per ``log_every`` steps: step, loss, lr, seconds).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from embody.gesture.checkpoint import Normaliser, for_inference, load_checkpoint, save_checkpoint
+from embody.gesture.config import ModelConfig, config_from_dict, load_config
+from embody.gesture.csmp import CSMP, combine_speech
+from embody.gesture.dataset import CacheMeta, Take, crop, load_cache, sliding_windows
+from embody.gesture.denoiser import Denoiser
+from embody.gesture.diffusion import GaussianDiffusion
+from embody.gesture.errors import GestureError
+
+
+# ------------------------------------------------------------------------------------------ runtime
+@dataclass
+class Runtime:
+    rank: int = 0
+    world: int = 1
+    device: torch.device = torch.device("cpu")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def autocast(self):
+        if self.device.type == "cuda":
+            return torch.autocast("cuda", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+
+def setup_runtime(device: str | None = None) -> Runtime:
+    """Single process unless torchrun's WORLD_SIZE > 1; then one process group, one GPU per rank."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1:
+        import torch.distributed as dist
+
+        cuda = torch.cuda.is_available() and device != "cpu"
+        if not dist.is_initialized():
+            dist.init_process_group("nccl" if cuda else "gloo")
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        if cuda:
+            torch.cuda.set_device(local)
+        dev = torch.device(f"cuda:{local}" if cuda else "cpu")
+        return Runtime(dist.get_rank(), world, dev)
+    dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    return Runtime(0, 1, dev)
+
+
+def lr_lambda(warmup: int, gamma: float, every: int) -> Callable[[int], float]:
+    """Linear warm-up over ``warmup`` steps, then x``gamma`` every ``every`` steps (LDA's StepLR)."""
+
+    def f(step: int) -> float:
+        w = min(1.0, (step + 1) / warmup) if warmup > 0 else 1.0
+        return w * gamma ** (step // max(1, every))
+
+    return f
+
+
+# ------------------------------------------------------------------------------------- loss modules
+class CSMPLoss(nn.Module):
+    def __init__(self, csmp: CSMP):
+        super().__init__()
+        self.csmp = csmp
+
+    def forward(self, speech: torch.Tensor, motion: torch.Tensor) -> torch.Tensor:
+        return self.csmp.loss(speech, motion)
+
+
+class DenoiserLoss(nn.Module):
+    """L_simple for the batch; t, noise and the guidance drop mask are drawn outside (seeded)."""
+
+    def __init__(self, denoiser: Denoiser, diffusion: GaussianDiffusion):
+        super().__init__()
+        self.denoiser = denoiser
+        self.diffusion = diffusion
+
+    def forward(self, x0, cond, t, noise, drop) -> torch.Tensor:
+        eps_hat = self.denoiser(self.diffusion.q_sample(x0, t, noise), t, cond, drop)
+        return torch.mean((eps_hat.float() - noise.float()) ** 2)
+
+
+# ------------------------------------------------------------------------------------------ the loop
+def _fit(
+    loss_module: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    scheduler: torch.optim.lr_scheduler.LRScheduler,
+    batch_fn: Callable[[], tuple],
+    *,
+    rt: Runtime,
+    step0: int,
+    max_steps: int,
+    grad_clip: float,
+    log_every: int,
+    save_every: int,
+    save: Callable[[int], None],
+    log_path: Path,
+    progress: bool,
+    label: str,
+) -> list[float]:
+    from tqdm import tqdm
+
+    model: nn.Module = loss_module
+    if rt.world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        ids = [rt.device.index] if rt.device.type == "cuda" else None
+        model = DistributedDataParallel(loss_module, device_ids=ids)
+    model.train()
+    losses: list[float] = []
+    bar = tqdm(total=max_steps, initial=step0, desc=label, disable=not (progress and rt.main), unit="step")
+    t0, window = time.perf_counter(), []
+    with open(log_path, "a") if rt.main else contextlib.nullcontext() as log:
+        for step in range(step0, max_steps):
+            batch = batch_fn()
+            with rt.autocast():
+                loss = model(*batch)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(loss_module.parameters(), grad_clip)
+            optimizer.step()
+            scheduler.step()
+            value = float(loss.detach())
+            if not math.isfinite(value):
+                raise GestureError(
+                    f"{label}: loss became {value} at step {step + 1}; lower the learning rate"
+                )
+            losses.append(value)
+            window.append(value)
+            bar.update(1)
+            done = step + 1
+            if done % log_every == 0 or done == max_steps:
+                mean = float(np.mean(window))
+                window = []
+                bar.set_postfix(loss=f"{mean:.4f}")
+                if log is not None:
+                    rec = {"step": done, "loss": mean, "lr": scheduler.get_last_lr()[0]}
+                    rec["seconds"] = round(time.perf_counter() - t0, 3)
+                    log.write(json.dumps(rec) + "\n")
+                    log.flush()
+            if rt.main and (done % save_every == 0 or done == max_steps):
+                save(done)
+    bar.close()
+    return losses
+
+
+def _resolve(config: ModelConfig | str | os.PathLike) -> ModelConfig:
+    return config if isinstance(config, ModelConfig) else load_config(config)
+
+
+def _set_motion_dim(cfg: ModelConfig, meta: CacheMeta) -> ModelConfig:
+    d = cfg.to_dict()
+    d["motion_dim"] = meta.motion_dim
+    if meta.feature_dim != cfg.features.dim:
+        raise GestureError(
+            f"data cache features are {meta.feature_dim}-d, the config's features.dim is {cfg.features.dim}"
+        )
+    return config_from_dict(d, cfg.name)
+
+
+def _speech(take: Take, agent: str, mode: str) -> np.ndarray:
+    if agent == "main":
+        return combine_speech(take.speaker_audio, take.speaker_text, mode)
+    return combine_speech(take.interlocutor_audio, take.interlocutor_text, mode)
+
+
+def _meta_fields(meta: CacheMeta, cfg: ModelConfig) -> dict[str, Any]:
+    return {
+        "skeleton_bvh": meta.skeleton_bvh,
+        "motion_features": meta.motion_features,
+        "features": {
+            "audio_model": meta.audio_model or cfg.features.audio_model,
+            "text_model": meta.text_model or cfg.features.text_model,
+            "dim": cfg.features.dim,
+            "fps": meta.fps,
+        },
+    }
+
+
+def _generator_state(g: np.random.Generator) -> dict:
+    return g.bit_generator.state
+
+
+# --------------------------------------------------------------------------------------------- CSMP
+def train_csmp(
+    config: ModelConfig | str | os.PathLike,
+    data_dir: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    max_steps: int | None = None,
+    resume: bool = False,
+    device: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Contrastive pre-training on sliding windows of both agents; writes OUT/csmp.pt."""
+    rt = setup_runtime(device)
+    meta, takes = load_cache(data_dir, "trn")
+    cfg = _set_motion_dim(_resolve(config), meta)
+    c = cfg.csmp
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "csmp.pt"
+    # (agent, take) pairs with motion: the main agent always, the interlocutor when its mocap is cached
+    pairs = []
+    for i, tk in enumerate(takes):
+        if "main" in c.agents and tk.motion is not None:
+            pairs.append(("main", i, tk.motion))
+        if "interlocutor" in c.agents and tk.interlocutor_motion is not None:
+            pairs.append(("interlocutor", i, tk.interlocutor_motion))
+    speech = [_speech(takes[i], agent, c.combine) for agent, i, _ in pairs]
+    motion = [m for _, _, m in pairs]
+    ckpt = load_checkpoint(path, "csmp") if resume and path.exists() else None
+    if ckpt is not None:
+        norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
+    else:
+        norms = {"speech": Normaliser.fit(speech), "motion": Normaliser.fit(motion)}
+    speech = [norms["speech"].encode(s) for s in speech]
+    motion = [norms["motion"].encode(m) for m in motion]
+    windows = [(k, s) for k, m in enumerate(motion) for s in sliding_windows(len(m), c.context, c.train_hop)]
+    if len(windows) < 2:
+        raise GestureError(
+            f"{data_dir}: {len(windows)} CSMP window(s); the contrastive loss needs at least 2"
+        )
+    batch_size = min(c.batch_size, len(windows))
+
+    torch.manual_seed(cfg.train.seed)
+    model = CSMP(c, cfg.csmp_input_dim, cfg.motion_dim).to(rt.device)
+    opt = torch.optim.AdamW(model.parameters(), lr=c.lr, weight_decay=c.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(c.warmup_steps, 1.0, 1))
+    rng = np.random.default_rng(cfg.train.seed + rt.rank)
+    step0 = 0
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["train_state"]["optimizer"])
+        sched.load_state_dict(ckpt["train_state"]["scheduler"])
+        rng.bit_generator.state = ckpt["train_state"]["generator"]
+        step0 = int(ckpt["step"])
+    order: list[int] = []
+
+    def batch_fn():
+        nonlocal order
+        idx = []
+        while len(idx) < batch_size:
+            if not order:
+                order = rng.permutation(len(windows)).tolist()
+            idx.append(order.pop())
+        sp = np.stack([crop(speech[windows[i][0]], windows[i][1], c.context) for i in idx])
+        mo = np.stack([crop(motion[windows[i][0]], windows[i][1], c.context) for i in idx])
+        return torch.from_numpy(sp).to(rt.device), torch.from_numpy(mo).to(rt.device)
+
+    def save(step: int) -> None:
+        save_checkpoint(
+            {
+                "kind": "csmp",
+                "config": cfg.to_dict(),
+                "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+                "normalisers": {k: v.to_dict() for k, v in norms.items()},
+                "step": step,
+                "train_state": {
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "generator": _generator_state(rng),
+                },
+                **_meta_fields(meta, cfg),
+            },
+            path,
+        )
+
+    total = max_steps if max_steps is not None else c.max_steps
+    if step0 >= total:
+        return path
+    _fit(
+        CSMPLoss(model), opt, sched, batch_fn, rt=rt, step0=step0, max_steps=total, grad_clip=c.grad_clip,
+        log_every=cfg.train.log_every, save_every=cfg.train.save_every, save=save,
+        log_path=out / "csmp-loss.jsonl", progress=progress, label="csmp",
+    )  # fmt: skip
+    return path
+
+
+def load_csmp(ckpt: dict[str, Any], device: torch.device | str = "cpu") -> tuple[CSMP, dict[str, Normaliser]]:
+    cfg = config_from_dict(ckpt["config"], "csmp checkpoint")
+    model = CSMP(cfg.csmp, cfg.csmp_input_dim, cfg.motion_dim)
+    model.load_state_dict(ckpt["model"])
+    model.to(device).eval()
+    return model, {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
+
+
+def speech_conditioning(
+    csmp: CSMP, norms: dict[str, Normaliser], main: np.ndarray, interlocutor: np.ndarray, device
+) -> np.ndarray:
+    """(T, speech_dim) x 2 combined speech features -> (T, 2 * embed_dim) CSMP conditioning."""
+    parts = []
+    for s in (main, interlocutor):
+        x = torch.from_numpy(norms["speech"].encode(s)).to(device)
+        parts.append(csmp.embed_speech(x).cpu().numpy())
+    return np.concatenate(parts, axis=1).astype(np.float32)
+
+
+# ------------------------------------------------------------------------------------------ gesture
+def train_gesture(
+    config: ModelConfig | str | os.PathLike,
+    data_dir: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    csmp_checkpoint: str | os.PathLike | None = None,
+    max_steps: int | None = None,
+    resume: bool = False,
+    device: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Train the denoiser on 150-frame windows conditioned on frozen CSMP embeddings; OUT/gesture.pt."""
+    rt = setup_runtime(device)
+    meta, takes = load_cache(data_dir, "trn")
+    cfg = _set_motion_dim(_resolve(config), meta)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "gesture.pt"
+    ckpt = load_checkpoint(path, "gesture") if resume and path.exists() else None
+    csmp_ckpt = ckpt["csmp"] if ckpt is not None else None
+    if csmp_ckpt is None:
+        csmp_path = Path(csmp_checkpoint) if csmp_checkpoint else out / "csmp.pt"
+        if not csmp_path.is_file():
+            raise GestureError(
+                f"{csmp_path}: no CSMP checkpoint; run `embody train csmp` first or pass --csmp CKPT"
+            )
+        csmp_ckpt = for_inference(load_checkpoint(csmp_path, "csmp"))
+    csmp, csmp_norms = load_csmp(csmp_ckpt, rt.device)
+    if csmp_ckpt["config"]["motion_dim"] != cfg.motion_dim:
+        raise GestureError(
+            f"CSMP checkpoint has motion_dim {csmp_ckpt['config']['motion_dim']}, the data {cfg.motion_dim}"
+        )
+    mode = csmp_ckpt["config"]["csmp"]["combine"]
+    window = cfg.train.window
+    usable = [tk for tk in takes if tk.n_frames >= window]
+    if not usable:
+        raise GestureError(f"{data_dir}: no take has the {window} frames of one training window")
+    conds = [
+        speech_conditioning(
+            csmp, csmp_norms, _speech(tk, "main", mode), _speech(tk, "interlocutor", mode), rt.device
+        )
+        for tk in usable
+    ]
+    motions = [tk.motion for tk in usable]
+    if ckpt is not None:
+        norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
+    else:
+        norms = {"cond": Normaliser.fit(conds), "motion": Normaliser.fit(motions)}
+    conds = [norms["cond"].encode(x) for x in conds]
+    motions = [norms["motion"].encode(x) for x in motions]
+    counts = np.array([len(m) - window + 1 for m in motions], dtype=np.float64)
+    weights = counts / counts.sum()  # every frame starts a window, as LDA's stride-1 unfolding
+
+    torch.manual_seed(cfg.train.seed)
+    diffusion = GaussianDiffusion(cfg.diffusion.steps, cfg.diffusion.beta_start, cfg.diffusion.beta_end)
+    model = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.conditioning_dim, cfg.diffusion.steps).to(rt.device)
+    t = cfg.train
+    opt = torch.optim.Adam(model.parameters(), lr=t.lr, betas=(0.9, 0.999), eps=1e-8)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(t.warmup_steps, t.decay_gamma, t.decay_every))
+    rng = np.random.default_rng(t.seed + rt.rank)
+    step0 = 0
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["train_state"]["optimizer"])
+        sched.load_state_dict(ckpt["train_state"]["scheduler"])
+        rng.bit_generator.state = ckpt["train_state"]["generator"]
+        step0 = int(ckpt["step"])
+    p_uncond = cfg.diffusion.p_uncond if cfg.diffusion.guidance == "dropout" else 0.0
+
+    def batch_fn():
+        ks = rng.choice(len(motions), size=t.batch_size, p=weights)
+        starts = [int(rng.integers(0, len(motions[k]) - window + 1)) for k in ks]
+        x0 = np.stack([motions[k][s : s + window] for k, s in zip(ks, starts, strict=True)])
+        c = np.stack([conds[k][s : s + window] for k, s in zip(ks, starts, strict=True)])
+        steps = rng.integers(0, diffusion.steps, size=t.batch_size)
+        noise = rng.standard_normal(x0.shape).astype(np.float32)
+        drop = rng.random(t.batch_size) < p_uncond
+        dev = rt.device
+        return (
+            torch.from_numpy(x0).to(dev),
+            torch.from_numpy(c).to(dev),
+            torch.from_numpy(steps).to(dev),
+            torch.from_numpy(noise).to(dev),
+            torch.from_numpy(drop).to(dev),
+        )
+
+    def save(step: int) -> None:
+        save_checkpoint(
+            {
+                "kind": "gesture",
+                "config": cfg.to_dict(),
+                "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+                "normalisers": {k: v.to_dict() for k, v in norms.items()},
+                "csmp": csmp_ckpt,
+                "step": step,
+                "train_state": {
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "generator": _generator_state(rng),
+                },
+                **_meta_fields(meta, cfg),
+            },
+            path,
+        )
+
+    total = max_steps if max_steps is not None else t.max_steps
+    if step0 >= total:
+        return path
+    _fit(
+        DenoiserLoss(model, diffusion), opt, sched, batch_fn, rt=rt, step0=step0, max_steps=total,
+        grad_clip=t.grad_clip, log_every=t.log_every, save_every=t.save_every, save=save,
+        log_path=out / "gesture-loss.jsonl", progress=progress, label="gesture",
+    )  # fmt: skip
+    return path
+
+
+def read_loss_log(path: str | os.PathLike) -> list[dict[str, float]]:
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
