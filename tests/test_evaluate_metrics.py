@@ -101,7 +101,7 @@ def test_constant_velocity_has_zero_acceleration_and_known_speed():
 def test_hellinger_identical_is_zero_and_disjoint_is_one():
     rng = np.random.default_rng(4)
     s = [np.abs(rng.normal(size=(300, 5)))]
-    assert M.velocity_hellinger(s, s) == pytest.approx(0.0, abs=1e-7)
+    assert M.velocity_hellinger(s, s) == 0.0
     assert M.hellinger(np.array([1, 0]), np.array([0, 1])) == pytest.approx(1.0)
     slow = [s[0] * 0.5]
     assert 0.0 < M.velocity_hellinger(slow, s) < 1.0

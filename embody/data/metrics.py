@@ -116,7 +116,8 @@ def hellinger(p: np.ndarray, q: np.ndarray) -> float:
     if p.sum() <= 0 or q.sum() <= 0:
         raise MetricError("an empty histogram has no Hellinger distance")
     p, q = p / p.sum(), q / q.sum()
-    return float(np.sqrt(max(1.0 - np.sum(np.sqrt(p * q)), 0.0)))
+    # sqrt(1 - sum sqrt(pq)) written as a sum of squares: exactly 0 for identical histograms
+    return float(np.sqrt(0.5 * np.sum((np.sqrt(p) - np.sqrt(q)) ** 2)))
 
 
 def velocity_hellinger(

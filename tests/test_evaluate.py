@@ -1,0 +1,208 @@
+"""`embody evaluate` and the FGD autoencoder (`embody.gesture.fgd`) on small BVH sets."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from embody.cli import main
+
+pytest.importorskip("torch")
+
+
+@pytest.fixture(scope="module")
+def twh(tmp_path_factory):
+    """Two short TWH takes (cut from the shared samples) in a reference folder."""
+    from conftest import shared_path
+
+    from embody.motion import read_bvh, write_bvh
+
+    root = tmp_path_factory.mktemp("ref")
+    for i, name in enumerate(("twh_sample1.bvh", "twh_sample2.bvh")):
+        m = read_bvh(shared_path("genea2023", name))
+        write_bvh(m.slice(0, 150), root / f"take{i}.bvh")
+    return root
+
+
+@pytest.fixture(scope="module")
+def fgd_ckpt(twh, tmp_path_factory):
+    from embody.gesture.fgd import train_fgd
+
+    out = tmp_path_factory.mktemp("fgd")
+    return train_fgd("configs/model/fgd.yaml", twh, out, max_steps=4)
+
+
+def _run(args):
+    cmd = [sys.executable, "-m", "embody", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_identical_sets_give_fgd_zero(twh, fgd_ckpt, capsys):
+    assert main(["evaluate", str(twh), str(twh), "--json", "--fgd-checkpoint", str(fgd_ckpt)]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    m = rep["metrics"]
+    assert m["fgd_latent"] == pytest.approx(0.0, abs=1e-6)
+    assert m["fgd_raw"] == pytest.approx(0.0, abs=1e-6)
+    assert m["velocity_hellinger"] == 0.0
+    assert m["jerk"]["generated"] == m["jerk"]["reference"] > 0
+    assert rep["window"] == {"frames": 30, "stride": 15, "joints": 56}
+    assert rep["generated"]["windows"] == 2 * 9  # 150 frames: starts 0, 15, ..., 120
+
+
+def test_noisy_copy_has_larger_fgd_and_jerk(twh, fgd_ckpt, tmp_path, capsys):
+    from embody.motion import read_bvh, write_bvh
+
+    rng = np.random.default_rng(0)
+    for f in sorted(twh.glob("*.bvh")):
+        m = read_bvh(f).copy()
+        m.rotations += rng.normal(scale=0.05, size=m.rotations.shape)
+        m.euler_hint = None
+        write_bvh(m, tmp_path / f.name)
+    assert main(["evaluate", str(tmp_path), str(twh), "--json", "--fgd-checkpoint", str(fgd_ckpt)]) == 0
+    m = json.loads(capsys.readouterr().out)["metrics"]
+    assert m["fgd_latent"] > 1e-4 and m["fgd_raw"] > 1.0  # (a 4-step encoder: small, but not 0)
+    assert m["jerk"]["generated"] > 2 * m["jerk"]["reference"]
+    assert m["velocity_hellinger"] > 0.1
+
+
+def test_frozen_pose_has_zero_jerk_and_diversity(twh, tmp_path, capsys):
+    from embody.motion import read_bvh, write_bvh
+
+    m = read_bvh(twh / "take0.bvh")
+    still = m.slice(0, 1)
+    frozen = type(m)(
+        m.skeleton,
+        m.fps,
+        np.repeat(still.root_translation, 90, 0),
+        np.repeat(still.rotations, 90, 0),
+        None if still.translations is None else np.repeat(still.translations, 90, 0),
+    )
+    write_bvh(frozen, tmp_path / "frozen.bvh")
+    assert main(["evaluate", str(tmp_path), str(twh), "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)["metrics"]
+    assert m["jerk"]["generated"] == pytest.approx(0.0, abs=1e-9)
+    assert m["acceleration"]["generated"] == pytest.approx(0.0, abs=1e-9)
+    assert m["diversity"]["generated"] == pytest.approx(0.0, abs=1e-9)
+    assert m["fgd_latent"] is None and m["fgd_raw"] > 0
+
+
+def _beat_take(twh, folder, shift_frames):
+    """A take whose elbows pause exactly on the clicks of its WAV (rolled by shift_frames)."""
+    from embody.motion import read_bvh, write_bvh
+
+    sr, fps = 16000, 30.0
+    rng = np.random.default_rng(3)
+    beats = np.cumsum(rng.uniform(0.45, 0.8, size=14)) + 0.5
+    dur = beats[-1] + 1.0
+    n = int(dur * fps)
+    t = np.arange(n) / fps
+    phase = np.interp(t, np.concatenate([[0.0], beats, [dur]]), np.arange(len(beats) + 2, dtype=float))
+    base = read_bvh(twh / "take0.bvh").slice(0, 1)
+    rot = np.repeat(base.rotations, n, 0)
+    for j in ("b_l_forearm", "b_r_forearm"):
+        rot[:, base.skeleton.index(j), 1] += 0.6 * np.cos(np.pi * phase)
+    rot = np.roll(rot, shift_frames, axis=0)
+    tr = None if base.translations is None else np.repeat(base.translations, n, 0)
+    m = type(base)(base.skeleton, fps, np.repeat(base.root_translation, n, 0), rot, tr)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_bvh(m, folder / "beat.bvh")
+    audio = np.zeros(int(dur * sr))
+    for b in beats:
+        k = int(b * sr)
+        audio[k : k + 400] = 0.5 * rng.normal(size=400) * np.hanning(400)[::-1]
+    sf.write(folder / "beat.wav", audio, sr, subtype="PCM_16")
+
+
+def test_time_shifted_copy_lowers_beat_consistency(twh, tmp_path, capsys):
+    _beat_take(twh, tmp_path / "ref", 0)
+    _beat_take(twh, tmp_path / "gen", 7)
+    assert main(["evaluate", str(tmp_path / "gen"), str(tmp_path / "ref"), "--json"]) == 0
+    bc = json.loads(capsys.readouterr().out)["metrics"]["beat_consistency"]
+    assert bc["files_generated"] == 1 and bc["files_reference"] == 1
+    assert bc["reference"] > 0.8
+    assert bc["generated"] < bc["reference"] - 0.3
+
+
+def test_table_output(twh, capsys):
+    assert main(["evaluate", str(twh), str(twh)]) == 0
+    out = capsys.readouterr().out
+    assert "FGD raw" in out and "jerk m/s^3" in out and "velocity Hellinger" in out
+
+
+def test_genea_split_folder_is_accepted(twh, tmp_path, capsys):
+    d = tmp_path / "val" / "main-agent" / "bvh"
+    d.mkdir(parents=True)
+    for f in twh.glob("*.bvh"):
+        shutil.copy(f, d / f.name)
+    assert main(["evaluate", str(twh), str(tmp_path / "val"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["reference"]["files"] == 2
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("empty", "no BVH files"),
+        ("missing", "folder not found"),
+        ("skeleton", "lacks"),
+        ("short", "window(s) of 30 frames"),
+        ("ckpt", "not a readable torch checkpoint"),
+    ],
+)
+def test_bad_input_is_one_error_line_exit_2(twh, tmp_path, case, message):
+    from conftest import shared_path
+
+    gen = tmp_path / "gen"
+    gen.mkdir()
+    extra = []
+    if case == "missing":
+        gen = tmp_path / "nope"
+    elif case == "skeleton":
+        shutil.copy(shared_path("other-skeletons", "pymo_walk_120fps.bvh"), gen / "walk.bvh")
+    elif case == "short":
+        from embody.motion import read_bvh, write_bvh
+
+        write_bvh(read_bvh(twh / "take0.bvh").slice(0, 20), gen / "short.bvh")
+    elif case == "ckpt":
+        shutil.copy(twh / "take0.bvh", gen / "a.bvh")
+        shutil.copy(twh / "take1.bvh", gen / "b.bvh")
+        bad = tmp_path / "fgd.pt"
+        bad.write_bytes(b"not a checkpoint")
+        extra = ["--fgd-checkpoint", str(bad)]
+    rc, out, err = _run(["evaluate", str(gen), str(twh), *extra])
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], err
+    assert "Traceback" not in err
+
+
+def test_fgd_training_reduces_loss_and_round_trips(twh, tmp_path):
+    import torch
+
+    from embody.gesture.fgd import FGD_JOINTS, load_fgd, train_fgd
+
+    path = train_fgd("configs/model/fgd.yaml", twh, tmp_path, max_steps=30)
+    ck = torch.load(path, weights_only=True)
+    assert ck["final_loss"] < ck["first_loss"]
+    assert ck["pose_dim"] == 168 and ck["latent_dim"] == 32 and len(FGD_JOINTS) == 56
+    enc = load_fgd(path)
+    z = enc.encode(np.zeros((3, 30, 168)))
+    assert z.shape == (3, 32) and np.isfinite(z).all()
+
+
+def test_fgd_bad_config_and_data(tmp_path, twh):
+    from embody.gesture.errors import ConfigError
+    from embody.gesture.fgd import FGDError, train_fgd
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("n_frames: 30\nlearning_rate: 1\n")
+    with pytest.raises(ConfigError, match="unknown FGD setting.*learning_rate"):
+        train_fgd(cfg, twh, tmp_path / "o", max_steps=1)
+    with pytest.raises(FGDError, match="no BVH files"):
+        train_fgd("configs/model/fgd.yaml", tmp_path, tmp_path / "o", max_steps=1)
