@@ -1,0 +1,134 @@
+"""A RobotSpec's MJCF as a simulation: floor for floating bases, joint/actuator maps, a settled start.
+
+The robot MJCF stays a pure robot description (no floor, lights or cameras); this module adds what a
+simulation needs with ``mujoco.MjSpec``, so the same code serves the project's own models and
+Menagerie's (``mjcf: menagerie:robotis_op3/op3.xml`` with ``MENAGERIE_ROOT`` set).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from embody.robot import RobotSpec
+
+FLOOR = "embody_floor"
+
+
+@dataclass
+class SimModel:
+    """A compiled model plus the index maps validation and rendering need, in the spec's joint order."""
+
+    spec: RobotSpec
+    model: mujoco.MjModel
+    qpos_adr: np.ndarray  # (n,) qpos address of each spec joint
+    dof_adr: np.ndarray  # (n,) dof address of each spec joint
+    actuator: np.ndarray  # (n,) actuator id driving each spec joint, -1 if none
+    floor_geom: int  # -1 for a fixed base
+    root_body: int  # the body carrying the free joint (or the first robot body)
+    parent: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, int))
+
+    @property
+    def floating(self) -> bool:
+        return self.spec.base == "floating"
+
+
+def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = False) -> SimModel:
+    """Compile ``spec.mjcf`` for simulation. ``visual`` adds a light and a floor colour for rendering."""
+    mspec = mujoco.MjSpec.from_file(str(spec.mjcf))
+    if timestep is not None:
+        mspec.option.timestep = float(timestep)
+    if spec.base == "floating":
+        floor = mspec.worldbody.add_geom()
+        floor.name = FLOOR
+        floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+        floor.size = [5.0, 5.0, 0.05]
+        floor.rgba = [0.82, 0.84, 0.86, 1.0]
+        floor.contype = 1
+        floor.conaffinity = 1
+    if visual:
+        light = mspec.worldbody.add_light()
+        light.pos = [0.6, -0.8, 1.6]
+        light.dir = [-0.35, 0.5, -0.8]
+        light.castshadow = False
+        light2 = mspec.worldbody.add_light()
+        light2.pos = [-0.5, 0.6, 1.5]
+        light2.dir = [0.3, -0.4, -0.8]
+        light2.castshadow = False
+        light2.diffuse = [0.35, 0.35, 0.35]
+    model = mspec.compile()
+    return index(spec, model)
+
+
+def index(spec: RobotSpec, model: mujoco.MjModel) -> SimModel:
+    """Joint, dof and actuator addresses of the spec's joints in ``model``."""
+    qpos_adr, dof_adr, act = [], [], []
+    joint_to_act = {}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            joint_to_act.setdefault(int(model.actuator_trnid[a, 0]), a)
+    for j in spec.joints:
+        jid = model.joint(j.name).id
+        qpos_adr.append(model.jnt_qposadr[jid])
+        dof_adr.append(model.jnt_dofadr[jid])
+        act.append(joint_to_act.get(jid, -1))
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FLOOR)
+    free = [j for j in range(model.njnt) if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
+    root = int(model.jnt_bodyid[free[0]]) if free else int(np.argmax(model.body_parentid == 0))
+    return SimModel(
+        spec=spec,
+        model=model,
+        qpos_adr=np.asarray(qpos_adr, dtype=int),
+        dof_adr=np.asarray(dof_adr, dtype=int),
+        actuator=np.asarray(act, dtype=int),
+        floor_geom=int(floor),
+        root_body=root,
+        parent=np.asarray(model.body_parentid, dtype=int),
+    )
+
+
+def initial_state(sim: SimModel, q: np.ndarray) -> mujoco.MjData:
+    """Data at joint positions ``q`` (spec order); a floating base is set down with its soles on the floor."""
+    m = sim.model
+    d = mujoco.MjData(m)
+    mujoco.mj_resetData(m, d)
+    d.qpos[sim.qpos_adr] = q
+    if sim.floating:
+        free = [j for j in range(m.njnt) if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)][0]
+        adr = m.jnt_qposadr[free]
+        d.qpos[adr : adr + 3] = [0.0, 0.0, 1.0]
+        d.qpos[adr + 3 : adr + 7] = [1.0, 0.0, 0.0, 0.0]
+        mujoco.mj_kinematics(m, d)
+        d.qpos[adr + 2] -= _lowest_point(m, d, exclude=sim.floor_geom) - 0.0002
+    ctrl_targets(sim, d, q)
+    mujoco.mj_forward(m, d)
+    return d
+
+
+def ctrl_targets(sim: SimModel, d: mujoco.MjData, q: np.ndarray) -> None:
+    """Set the position actuators of the spec's joints to ``q``."""
+    has = sim.actuator >= 0
+    d.ctrl[sim.actuator[has]] = np.asarray(q)[has]
+
+
+def _lowest_point(m: mujoco.MjModel, d: mujoco.MjData, exclude: int) -> float:
+    """World z of the lowest point of any collision geom (boxes exactly, others by bounding sphere)."""
+    low = np.inf
+    for g in range(m.ngeom):
+        if g == exclude or (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0):
+            continue
+        t = int(m.geom_type[g])
+        if t == int(mujoco.mjtGeom.mjGEOM_BOX):
+            corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3) * m.geom_size[g]
+            z = d.geom_xpos[g][2] + (corners @ d.geom_xmat[g].reshape(3, 3).T)[:, 2].min()
+        elif t == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
+            axis = d.geom_xmat[g].reshape(3, 3)[:, 2]
+            z = d.geom_xpos[g][2] - abs(axis[2]) * m.geom_size[g][1] - m.geom_size[g][0]
+        elif t == int(mujoco.mjtGeom.mjGEOM_SPHERE):
+            z = d.geom_xpos[g][2] - m.geom_size[g][0]
+        else:
+            z = d.geom_xpos[g][2] - m.geom_rbound[g]
+        low = min(low, z)
+    return float(low)

@@ -1,0 +1,131 @@
+"""Replay a joint trajectory in MuJoCo the way the servos would receive it.
+
+Targets are linearly interpolated between frames at every physics step (the model's own timestep);
+joints held by the robot's standing pose get that pose whatever the trajectory says. A floating base is
+first set down on the floor and held at the first frame for ``settle_s`` so it lands before replay.
+The whole replay runs in ``mujoco.rollout`` (C++, no Python per step), which is what keeps 60 s of
+motion well under a second.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from sim.model import SimModel, initial_state
+
+
+@dataclass
+class Replay:
+    sim: SimModel
+    fps: float
+    commanded: np.ndarray  # (F, n) spec order, held joints replaced by the standing pose
+    achieved: np.ndarray  # (F, n) joint positions at the frame times
+    qpos: np.ndarray  # (F, nq) full state at the frame times (for rendering and kinematic checks)
+    step_q: np.ndarray  # (S, n) joint positions after every step
+    step_frame: np.ndarray  # (S,) the frame interval each step belongs to
+    saturated: np.ndarray | None  # (S,) any actuator at its force limit, None when not measurable
+    unstable_step: int | None  # first step with NaN/inf or runaway velocity
+    timestep: float
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.commanded)
+
+    def commanded_qpos(self) -> np.ndarray:
+        """(F, nq): the replay's qpos with the joints set to what was commanded (base as achieved)."""
+        out = self.qpos.copy()
+        out[:, self.sim.qpos_adr] = self.commanded
+        return out
+
+
+RUNAWAY_QVEL = 1e3  # rad/s or m/s: no servo-driven joint gets anywhere near this unless the sim diverged
+
+
+def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0) -> Replay:
+    m = sim.model
+    dt = float(m.opt.timestep)
+    n_frames = len(commanded)
+    d = initial_state(sim, commanded[0])
+    spec_state = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec_state))
+    n_settle = int(round(settle_s / dt))
+    if n_settle:
+        ctrl = np.tile(d.ctrl, (n_settle, 1))
+        mujoco.mj_getState(m, d, state0, spec_state)
+        states, _ = mujoco.rollout.rollout(m, d, state0[None], ctrl[None])
+        mujoco.mj_setState(m, d, states[0, -1], spec_state)
+        mujoco.mj_forward(m, d)
+    mujoco.mj_getState(m, d, state0, spec_state)
+
+    # Step i runs from t_i = i*dt to t_i + dt with the target interpolated at t_i.
+    duration = (n_frames - 1) / fps
+    n_steps = max(int(round(duration / dt)), 0)
+    t = np.arange(n_steps) * dt
+    frame_pos = t * fps
+    k0 = np.minimum(np.floor(frame_pos).astype(int), n_frames - 1)
+    k1 = np.minimum(k0 + 1, n_frames - 1)
+    w = (frame_pos - k0)[:, None]
+    targets = commanded[k0] * (1 - w) + commanded[k1] * w
+    ctrl = np.tile(d.ctrl, (n_steps, 1))
+    has = sim.actuator >= 0
+    ctrl[:, sim.actuator[has]] = targets[:, has]
+
+    nq, nv = m.nq, m.nv
+    if n_steps:
+        states, _ = mujoco.rollout.rollout(m, d, state0[None], ctrl[None])
+        states = states[0]
+    else:
+        states = np.zeros((0, state0.size))
+    step_qpos = states[:, 1 : 1 + nq]
+    step_qvel = states[:, 1 + nq : 1 + nq + nv]
+
+    # qpos at frame k: after round(k / fps / dt) steps (frame 0 is the settled start).
+    after = np.minimum(np.round(np.arange(n_frames) / fps / dt).astype(int), n_steps)
+    all_qpos = np.vstack([state0[1 : 1 + nq][None], step_qpos])
+    qpos = all_qpos[after]
+    bad = ~np.isfinite(step_qpos).all(axis=1) | ~np.isfinite(step_qvel).all(axis=1)
+    bad |= (np.abs(np.nan_to_num(step_qvel, nan=np.inf)) > RUNAWAY_QVEL).any(axis=1)
+    unstable = int(np.argmax(bad)) if bad.any() else None
+    return Replay(
+        sim=sim,
+        fps=fps,
+        commanded=commanded,
+        achieved=qpos[:, sim.qpos_adr],
+        qpos=qpos,
+        step_q=step_qpos[:, sim.qpos_adr],
+        step_frame=np.minimum(k0 + 1, n_frames - 1),
+        saturated=_saturation(m, ctrl, step_qpos, step_qvel),
+        unstable_step=unstable,
+        timestep=dt,
+    )
+
+
+def _saturation(m: mujoco.MjModel, ctrl: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray | None:
+    """Per step: is any joint actuator's (affine) force at its force limit? None if not computable."""
+    acts = [a for a in range(m.nu) if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)]
+    if not acts or len(ctrl) == 0:
+        return None
+    affine = (int(mujoco.mjtBias.mjBIAS_AFFINE), int(mujoco.mjtBias.mjBIAS_NONE))
+    if any(int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED)
+           or int(m.actuator_biastype[a]) not in affine
+           or int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE) for a in acts):
+        return None
+    acts = np.array(acts)
+    jid = m.actuator_trnid[acts, 0]
+    gear = m.actuator_gear[acts, 0]
+    length = qpos[:, m.jnt_qposadr[jid]] * gear
+    velocity = qvel[:, m.jnt_dofadr[jid]] * gear
+    c = ctrl[:, acts]
+    limited = m.actuator_ctrllimited[acts].astype(bool)
+    lo, hi = m.actuator_ctrlrange[acts, 0], m.actuator_ctrlrange[acts, 1]
+    c = np.where(limited, np.clip(c, lo, hi), c)
+    gain, bias = m.actuator_gainprm[acts, 0], m.actuator_biasprm[acts, :3]
+    force = gain * c + bias[:, 0] + bias[:, 1] * length + bias[:, 2] * velocity
+    flimited = m.actuator_forcelimited[acts].astype(bool)
+    flo, fhi = m.actuator_forcerange[acts, 0], m.actuator_forcerange[acts, 1]
+    at_limit = flimited & ((force <= flo * 0.999) | (force >= fhi * 0.999))
+    return at_limit.any(axis=1)

@@ -1,0 +1,210 @@
+"""Validate a joint trajectory for a robot in MuJoCo before any servo moves.
+
+``validate(spec, traj)`` checks the input (exit 2 on names the robot does not have, missing joints,
+NaN, empty, wrong fps), replays it (``sim.replay``), runs every check of ``sim.checks`` with the
+thresholds of the robot YAML's ``validation:`` section, and returns a ``ValidationReport``: ``passed``
+is true when every *hard* check passed. ``format_table`` gives the short table the CLI prints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from embody.errors import EmbodyError
+from embody.robot import RobotSpec
+from embody.trajectory import Trajectory, TrajectoryError
+from sim import replay as replay_mod
+from sim.checks import CheckResult, balance, collision, dynamics, limits, threshold_check, tracking
+from sim.model import SimModel, build
+
+DEFAULTS: dict[str, Any] = {
+    "settle_s": 0.5,
+    "achieved_limit_tolerance_deg": 2.0,
+    "velocity_factor": 1.0,
+    "acceleration_factor": 1.0,
+    "penetration_tolerance_mm": 1.0,
+    "tracking_max_deg": 15.0,
+    "tracking_rms_deg": 5.0,
+    "saturation_share_max": 0.05,
+    "tilt_max_deg": 15.0,
+    "foot_slide_max_mm": 15.0,
+    "feet_contact_min_share": 0.95,
+    "held_tolerance_deg": 1.0,
+    "fps_tolerance": 1e-6,
+    "soft_checks": ["saturation"],
+}
+
+
+class ValidationInputError(TrajectoryError):
+    """A trajectory that cannot be validated for this robot (exit 2)."""
+
+
+@dataclass
+class ValidationReport:
+    robot: str
+    source: str
+    fps: float
+    n_frames: int
+    timestep: float
+    checks: list[CheckResult]
+    replay: replay_mod.Replay | None = field(default=None, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks if c.hard)
+
+    def check(self, name: str) -> CheckResult:
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "passed": self.passed,
+            "robot": self.robot,
+            "trajectory": self.source,
+            "fps": self.fps,
+            "frames": self.n_frames,
+            "duration_s": round(self.n_frames / self.fps, 6),
+            "timestep": self.timestep,
+            "checks": {c.name: c.to_dict() for c in self.checks},
+        }
+
+
+def thresholds(spec: RobotSpec) -> dict[str, Any]:
+    return {**DEFAULTS, **(spec.validation or {})}
+
+
+def commanded_matrix(spec: RobotSpec, traj: Trajectory, source: str, cfg: dict[str, Any]) -> np.ndarray:
+    """(F, n) positions in the spec's joint order; raises ``ValidationInputError`` for bad input."""
+    try:
+        traj.validate(source)
+    except TrajectoryError as exc:
+        raise ValidationInputError(str(exc)) from None
+    unknown = [n for n in traj.names if n not in spec.joint_names]
+    if unknown:
+        raise ValidationInputError(
+            f"{source}: joint(s) {', '.join(unknown)} not in robot {spec.name!r} "
+            f"(its joints: {', '.join(spec.joint_names)})"
+        )
+    missing = [n for n in spec.joint_names if n not in traj.names and n not in spec.standing_pose]
+    if missing:
+        raise ValidationInputError(
+            f"{source}: missing joint(s) {', '.join(missing)} of robot {spec.name!r} "
+            "(only joints held by the standing pose may be left out)"
+        )
+    if abs(traj.fps - spec.rate_hz) > cfg["fps_tolerance"] * spec.rate_hz:
+        raise ValidationInputError(
+            f"{source}: fps {traj.fps:g} but robot {spec.name!r} streams at {spec.rate_hz:g} Hz; "
+            "resample first"
+        )
+    q = np.empty((traj.n_frames, len(spec.joints)))
+    pose = spec.pose()
+    for i, name in enumerate(spec.joint_names):
+        q[:, i] = traj.column(name) if name in traj.names else pose[name]
+    return q
+
+
+def validate(
+    spec: RobotSpec, traj: Trajectory, *, source: str = "trajectory", sim: SimModel | None = None,
+) -> ValidationReport:
+    cfg = thresholds(spec)
+    raw = commanded_matrix(spec, traj, source, cfg)
+    names = spec.joint_names
+    held = np.array([n in spec.standing_pose for n in names])
+    stand = np.array([spec.standing_pose.get(n, 0.0) for n in names])
+    soft = set(cfg.get("soft_checks") or [])
+
+    checks: list[CheckResult] = []
+    # What the file asks for (the streamer sends this): limits, speed, acceleration, held joints.
+    checks.append(limits.commanded(raw, spec.lower, spec.upper, names))
+    checks.append(dynamics.velocity(raw, traj.fps, spec.max_velocity, names, cfg["velocity_factor"]))
+    checks.append(dynamics.acceleration(raw, traj.fps, spec.max_acceleration, names,
+                                        cfg["acceleration_factor"]))
+    if held.any():
+        dev = np.degrees(np.abs(raw[:, held] - stand[held]))
+        checks.append(_per_frame("held_joints", dev, cfg["held_tolerance_deg"], "deg from standing pose",
+                                 [n for n, h in zip(names, held, strict=True) if h]))
+
+    # What the robot does: replay with the held joints at the standing pose.
+    commanded = raw.copy()
+    commanded[:, held] = stand[held]
+    sim = sim or build(spec)
+    rep = replay_mod.run(sim, commanded, traj.fps, settle_s=float(cfg["settle_s"]) if sim.floating else 0.0)
+
+    checks.append(_stability(rep))
+    if rep.unstable_step is None:
+        checks.append(limits.achieved(rep.step_q, rep.step_frame, rep.achieved, spec.lower, spec.upper, names,
+                                      cfg["achieved_limit_tolerance_deg"]))
+        checks.append(collision.check(sim.model, {"commanded": rep.commanded_qpos(), "achieved": rep.qpos},
+                                      sim.floor_geom, cfg["penetration_tolerance_mm"]))
+        active = ~held
+        checks.extend(tracking.tracking(commanded[:, active], rep.achieved[:, active],
+                                        [n for n, a in zip(names, active, strict=True) if a],
+                                        cfg["tracking_max_deg"], cfg["tracking_rms_deg"]))
+        checks.append(tracking.saturation(rep.saturated, rep.step_frame, rep.n_frames,
+                                          cfg["saturation_share_max"], hard="saturation" not in soft))
+        if sim.floating:
+            checks.extend(balance.check(sim.model, rep.qpos, sim.root_body, sim.floor_geom,
+                                        tilt_max_deg=cfg["tilt_max_deg"],
+                                        slide_max_mm=cfg["foot_slide_max_mm"],
+                                        contact_min_share=cfg["feet_contact_min_share"]))
+    for c in checks:
+        if c.name in soft:
+            c.hard = False
+    return ValidationReport(spec.name, source, traj.fps, traj.n_frames, rep.timestep, checks, rep)
+
+
+def _per_frame(name: str, values: np.ndarray, limit: float, unit: str, names: list[str]) -> CheckResult:
+    return threshold_check(name, values.max(axis=1), limit, unit, joint_of_frame=values.argmax(axis=1),
+                           names=names)
+
+
+def _stability(rep: replay_mod.Replay) -> CheckResult:
+    if rep.unstable_step is None:
+        return CheckResult("stability", True, 0.0, 0.0, "diverged steps")
+    frame = int(rep.step_frame[rep.unstable_step])
+    return CheckResult("stability", False, 1.0, 0.0, "diverged steps", frame, [frame], True,
+                       {"first_bad_step": rep.unstable_step,
+                        "note": "simulation diverged (NaN or runaway velocity); other checks skipped"})
+
+
+def _fmt(value: float | None) -> str:
+    if value is None:
+        return "-"
+    if value != 0 and (abs(value) >= 1e4 or abs(value) < 1e-3):
+        return f"{value:.3g}"
+    return f"{value:.3f}".rstrip("0").rstrip(".") if not math.isnan(value) else "nan"
+
+
+def format_table(report: ValidationReport) -> str:
+    """The short table: check, worst value, limit, unit, first bad frame, verdict."""
+    rows = [("check", "worst", "limit", "unit", "first bad", "verdict")]
+    for c in report.checks:
+        verdict = "pass" if c.passed else ("FAIL" if c.hard else "warn")
+        where = "-" if c.first_bad_frame is None else str(c.first_bad_frame)
+        joint = c.details.get("first_bad_joint")
+        if joint and c.first_bad_frame is not None:
+            where += f" ({joint})"
+        elif c.name == "self_collision" and c.details.get("pairs"):
+            p = c.details["pairs"][0]
+            where += f" ({p['bodies'][0]}/{p['bodies'][1]})"
+        rows.append((c.name, _fmt(c.worst), _fmt(c.limit), c.unit, where, verdict))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    verdict = "PASSED" if report.passed else "FAILED"
+    lines.append(f"{verdict}: {report.robot}, {report.n_frames} frames at {report.fps:g} fps "
+                 f"({report.n_frames / report.fps:.2f} s), replayed at {report.timestep * 1000:g} ms steps")
+    return "\n".join(lines)
+
+
+class ValidationFailed(EmbodyError):
+    """Raised by callers that want an exception rather than a report (exit 1)."""
+
+    exit_code = 1
