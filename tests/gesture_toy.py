@@ -94,3 +94,36 @@ def make_toy_cache(
             interlocutor_motion=toy_motion(other, k + 1),
         )  # fmt: skip
     return root
+
+
+CORPUS = ["hello there how are you doing today", "gestures are nice and robots speak while they move"]
+
+
+def make_tiny_data2vec(root: Path) -> tuple[Path, Path]:
+    """Tiny random data2vec audio/text models (32-d) and a small BPE tokenizer, as local model folders."""
+    import tokenizers
+    import torch
+    import transformers
+    from tokenizers import models, pre_tokenizers, trainers
+
+    torch.manual_seed(0)
+    acfg = transformers.Data2VecAudioConfig(
+        hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64,
+        conv_dim=(16,) * 7, num_conv_pos_embedding_groups=4,
+    )  # fmt: skip
+    transformers.Data2VecAudioModel(acfg).save_pretrained(root / "audio")
+    tok = tokenizers.Tokenizer(models.BPE(unk_token="<unk>"))
+    tok.pre_tokenizer = pre_tokenizers.Whitespace()
+    specials = ["<s>", "<pad>", "</s>", "<unk>"]
+    tok.train_from_iterator(CORPUS * 5, trainers.BpeTrainer(vocab_size=80, special_tokens=specials))
+    fast = transformers.PreTrainedTokenizerFast(
+        tokenizer_object=tok, bos_token="<s>", eos_token="</s>", cls_token="<s>", sep_token="</s>",
+        pad_token="<pad>", unk_token="<unk>",
+    )  # fmt: skip
+    fast.save_pretrained(root / "text")
+    tcfg = transformers.Data2VecTextConfig(
+        vocab_size=fast.vocab_size, hidden_size=32, num_hidden_layers=2, num_attention_heads=2,
+        intermediate_size=64, max_position_embeddings=40,
+    )  # fmt: skip
+    transformers.Data2VecTextModel(tcfg).save_pretrained(root / "text")
+    return root / "audio", root / "text"

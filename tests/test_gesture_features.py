@@ -25,51 +25,12 @@ from embody.gesture.features import (  # noqa: E402
     speech_features,
 )
 
-CORPUS = ["hello there how are you doing today", "gestures are nice and robots speak while they move"]
-
 
 @pytest.fixture(scope="session")
 def tiny_models(tmp_path_factory):
-    """Tiny data2vec audio/text models and a small BPE tokenizer, saved as local model folders."""
-    from tokenizers import models, pre_tokenizers, trainers
+    from gesture_toy import make_tiny_data2vec
 
-    root = tmp_path_factory.mktemp("hf")
-    torch = pytest.importorskip("torch")
-    torch.manual_seed(0)
-    acfg = transformers.Data2VecAudioConfig(
-        hidden_size=32,
-        num_hidden_layers=2,
-        num_attention_heads=2,
-        intermediate_size=64,
-        conv_dim=(16,) * 7,
-        num_conv_pos_embedding_groups=4,
-    )
-    transformers.Data2VecAudioModel(acfg).save_pretrained(root / "audio")
-    tok = tokenizers.Tokenizer(models.BPE(unk_token="<unk>"))
-    tok.pre_tokenizer = pre_tokenizers.Whitespace()
-    tok.train_from_iterator(
-        CORPUS * 5, trainers.BpeTrainer(vocab_size=80, special_tokens=["<s>", "<pad>", "</s>", "<unk>"])
-    )
-    fast = transformers.PreTrainedTokenizerFast(
-        tokenizer_object=tok,
-        bos_token="<s>",
-        eos_token="</s>",
-        cls_token="<s>",
-        sep_token="</s>",
-        pad_token="<pad>",
-        unk_token="<unk>",
-    )
-    fast.save_pretrained(root / "text")
-    tcfg = transformers.Data2VecTextConfig(
-        vocab_size=fast.vocab_size,
-        hidden_size=32,
-        num_hidden_layers=2,
-        num_attention_heads=2,
-        intermediate_size=64,
-        max_position_embeddings=40,
-    )
-    transformers.Data2VecTextModel(tcfg).save_pretrained(root / "text")
-    return root / "audio", root / "text"
+    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
 
 
 def _wav(path, seconds=1.0, rate=44100, channels=1, fmt=None):

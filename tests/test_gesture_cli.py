@@ -1,0 +1,143 @@
+"""``embody train``, ``embody model-info`` and ``embody generate`` end to end on tiny models."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+sf = pytest.importorskip("soundfile")
+
+from embody.cli import main  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = str(REPO / "configs" / "model" / "tiny.yaml")
+
+
+def _run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    from gesture_toy import make_tiny_data2vec, make_toy_cache
+
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("cli")
+    audio_model, text_model = make_tiny_data2vec(root / "hf")
+    data = make_toy_cache(root / "data")
+    out = root / "runs"
+    assert main(["train", "csmp", "--config", TINY, "--data", str(data), "--out", str(out),
+                 "--max-steps", "5", "--no-progress", "--device", "cpu"]) == 0  # fmt: skip
+    assert main(["train", "gesture", "--config", TINY, "--data", str(data), "--out", str(out),
+                 "--max-steps", "10", "--no-progress", "--device", "cpu"]) == 0  # fmt: skip
+    wav = root / "speech.wav"
+    sf.write(
+        str(wav), (0.1 * np.random.default_rng(0).standard_normal(int(4.2 * 44100))).astype(np.float32), 44100
+    )
+    tsv = root / "speech.tsv"
+    tsv.write_text("0.2\t0.7\thello there\n1.0\t1.8\trobots move\n")
+    return {"root": root, "ckpt": out / "gesture.pt", "wav": wav, "tsv": tsv,
+            "models": ["--audio-model", str(audio_model), "--text-model", str(text_model)]}  # fmt: skip
+
+
+def test_model_info_json_keys(capsys):
+    code, out, _ = _run(capsys, "model-info", str(REPO / "configs" / "model" / "genea2023.yaml"), "--json")
+    info = json.loads(out)
+    assert code == 0
+    for key in ("csmp_parameters", "denoiser_parameters", "residual_blocks", "tisa_layers_per_block",
+                "conditioning_dim", "motion_dim", "diffusion_steps"):  # fmt: skip
+        assert key in info
+    assert info["residual_blocks"] == 15 and info["diffusion_steps"] == 100
+
+
+def test_model_info_of_checkpoint(capsys, setup):
+    code, out, _ = _run(capsys, "model-info", str(setup["ckpt"]), "--json")
+    info = json.loads(out)
+    assert code == 0 and info["kind"] == "gesture" and info["step"] == 10 and info["motion_dim"] == 16
+
+
+def test_generate_writes_bvh_as_long_as_the_speech(capsys, setup, tmp_path):
+    from embody.motion import read_bvh
+
+    out = tmp_path / "out.bvh"
+    code, _, err = _run(capsys, "generate", str(setup["wav"]), "--transcript", str(setup["tsv"]),
+                        "--checkpoint", str(setup["ckpt"]), "-o", str(out), "--device", "cpu",
+                        "--sampler", "ddim", "--steps", "4", *setup["models"])  # fmt: skip
+    assert code == 0, err
+    motion = read_bvh(out)
+    assert motion.n_frames == 126 and motion.fps == pytest.approx(30.0)  # 4.2 s at 30 fps
+    assert motion.skeleton.names == ["hips", "spine", "head", "r_arm", "l_arm"]
+    # with an interlocutor, the same seed: a different (conditioned) result of the same length
+    out2 = tmp_path / "out2.bvh"
+    code, _, err = _run(capsys, "generate", str(setup["wav"]), "--transcript", str(setup["tsv"]),
+                        "--interlocutor-audio", str(setup["wav"]),
+                        "--interlocutor-transcript", str(setup["tsv"]),
+                        "--checkpoint", str(setup["ckpt"]), "-o", str(out2), "--device", "cpu",
+                        "--sampler", "ddim", "--steps", "4", *setup["models"])  # fmt: skip
+    assert code == 0, err
+    assert read_bvh(out2).n_frames == 126
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda d, s: ["--transcript", str(d / "none.tsv")], "none.tsv: --transcript file not found"),
+        (lambda d, s: ["--transcript", str(s["wav"])], "transcript is not UTF-8 text|binary"),
+        (lambda d, s: ["--transcript", str(s["tsv"]), "--steps", "0"], "--steps must be >= 1"),
+        (lambda d, s: ["--transcript", str(s["tsv"]), "--interlocutor-transcript", str(s["tsv"])],
+         "--interlocutor-transcript needs --interlocutor-audio"),
+    ],
+)  # fmt: skip
+def test_generate_bad_inputs_exit_2(capsys, setup, tmp_path, make, match):
+    code, _, err = _run(capsys, "generate", str(setup["wav"]), *make(tmp_path, setup),
+                        "--checkpoint", str(setup["ckpt"]), "-o", str(tmp_path / "o.bvh"),
+                        *setup["models"])  # fmt: skip
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1
+    assert __import__("re").search(match, err), err
+
+
+def test_generate_bad_audio_and_checkpoint_exit_2(capsys, setup, tmp_path):
+    bad = tmp_path / "bad.wav"
+    bad.write_text("not audio\n" * 20)
+    code, _, err = _run(capsys, "generate", str(bad), "--transcript", str(setup["tsv"]),
+                        "--checkpoint", str(setup["ckpt"]), "-o", str(tmp_path / "o.bvh"),
+                        *setup["models"])  # fmt: skip
+    assert code == 2 and "bad.wav: not readable as audio" in err
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"\x00" * 10)
+    code, _, err = _run(capsys, "generate", str(setup["wav"]), "--transcript", str(setup["tsv"]),
+                        "--checkpoint", str(junk), "-o", str(tmp_path / "o.bvh"))  # fmt: skip
+    assert code == 2 and "junk.pt: not a readable checkpoint" in err
+    code, _, err = _run(capsys, "generate", str(setup["wav"]), "--transcript", str(setup["tsv"]),
+                        "--checkpoint", str(setup["ckpt"]), "-o", str(tmp_path / "o.txt"))  # fmt: skip
+    assert code == 2 and "must be a .bvh" in err
+
+
+def test_generate_missing_feature_model_names_it(capsys, setup, tmp_path):
+    code, _, err = _run(capsys, "generate", str(setup["wav"]), "--transcript", str(setup["tsv"]),
+                        "--checkpoint", str(setup["ckpt"]), "-o", str(tmp_path / "o.bvh"))  # fmt: skip
+    assert code == 2 and "facebook/data2vec-audio-base-960h" in err and "huggingface-cli download" in err
+
+
+def test_train_bad_inputs_exit_2(capsys, tmp_path):
+    code, _, err = _run(capsys, "train", "csmp", "--config", TINY)
+    assert code == 2 and "needs --data" in err
+    code, _, err = _run(capsys, "train", "gesture", "--config", TINY, "--data", str(tmp_path / "nodata"))
+    assert code == 2 and "data cache folder not found" in err
+    code, _, err = _run(
+        capsys, "train", "csmp", "--config", str(tmp_path / "no.yaml"), "--data", str(tmp_path)
+    )
+    assert code == 2 and "no.yaml: model config not found" in err
+    code, _, err = _run(
+        capsys, "train", "csmp", "--config", TINY, "--data", str(tmp_path), "--max-steps", "0"
+    )
+    assert code == 2 and "--max-steps must be >= 1" in err
+    code, _, err = _run(capsys, "model-info", str(tmp_path / "none.yaml"))
+    assert code == 2 and "not found" in err
