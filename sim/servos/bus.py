@@ -93,6 +93,7 @@ class Bus:
         self.on_vanish: Callable[[], None] | None = None
         self.physics = None  # sim.servos.physics.Physics when coupled
         self._advanced = self.t_start
+        self.shadowed: list[SimServo] = []
 
     # --- time and timed faults ---------------------------------------------------------------------
     def rel(self, t: float) -> float:
@@ -135,7 +136,10 @@ class Bus:
             return
         new: dict[int, SimServo] = {}
         for s in self.servos.values():
-            new.setdefault(s.id, s)  # two servos now sharing an id: the first one wins the wire
+            if s.id in new:
+                self.shadowed.append(s)  # two servos sharing an id: the first keeps the wire
+            else:
+                new[s.id] = s
         self.servos = new
 
     def present(self, dxl_id: int, t: float) -> SimServo | None:
@@ -178,10 +182,16 @@ class Bus:
         return r
 
     # --- Protocol 2.0 ------------------------------------------------------------------------------
-    def _status2(self, s: SimServo, err: int, params: bytes = b"") -> Reply:
-        if s.hardware_error:
+    def _status2(self, s: SimServo, err: int, params: bytes = b"", reply_id: int | None = None,
+                 alert: bool | None = None) -> Reply:
+        if s.hardware_error if alert is None else alert:
             err |= T.ERR_ALERT
-        return Reply(s.id, P.status2(s.id, err, params), s.return_delay_s())
+        rid = s.id if reply_id is None else reply_id
+        return Reply(rid, P.status2(rid, err, params), s.return_delay_s())
+
+    def _ping2(self, s: SimServo) -> Reply:
+        number = s.get("Model_Number")
+        return self._status2(s, 0, bytes([number & 0xFF, number >> 8, s.get("Firmware_Version")]))
 
     def _answers(self, s: SimServo, instruction: int) -> bool:
         level = s.status_return_level()
@@ -203,8 +213,7 @@ class Bus:
             return [self._status2(s, T.ERR_CRC)] if self._answers(s, inst) and s.status_return_level() >= 2 \
                 else []
         if inst == PING:
-            return [self._status2(s, 0, bytes([s.table.model_number & 0xFF, s.table.model_number >> 8,
-                                               s.get("Firmware_Version")]))]
+            return [self._ping2(s)]
         if inst in (SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, BULK_WRITE, FAST_BULK_READ):
             return []  # group instructions need the broadcast id; a servo ignores them otherwise
         if inst == READ:
@@ -213,10 +222,12 @@ class Bus:
             else:
                 err, data = s.read(now, prm[0] | prm[1] << 8, prm[2] | prm[3] << 8)
             return [self._status2(s, err, data)] if self._answers(s, inst) else []
+        rid = s.id  # the status goes out under the id the instruction was sent to (ID write, reset)
+        alert = bool(s.hardware_error)  # ... and reports the state it arrived in (a reboot replies first)
         err = self._execute2(s, inst, prm, now, unicast=True)
         if err is None:
             return []
-        return [self._status2(s, err)] if self._answers(s, inst) else []
+        return [self._status2(s, err, reply_id=rid, alert=alert)] if self._answers(s, inst) else []
 
     def _execute2(self, s: SimServo, inst: int, prm: bytes, now: float, unicast: bool) -> int | None:
         """Run a single-servo instruction; the status error, or None for no reply at all."""
@@ -274,8 +285,7 @@ class Bus:
             if inst in (PING, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR):
                 s.note_rx(now)
         if inst == PING:
-            return [self._status2(s, 0, bytes([s.table.model_number & 0xFF, s.table.model_number >> 8,
-                                               s.get("Firmware_Version")])) for s in on_bus]
+            return [self._ping2(s) for s in on_bus]
         if inst in (WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR):
             for s in on_bus:
                 if inst == ACTION and s.registered is None:
@@ -433,8 +443,11 @@ class Bus:
                 return [self._status1(s, T.P1_ERR_INSTRUCTION)] if level >= 1 else []
             err, data = s.read(now, prm[0], prm[1])
             return [self._status1(s, self._p1_error(err), data)] if level >= 1 else []
+        rid = s.id
         err = self._execute1(s, inst, prm, now)
-        return [self._status1(s, err)] if level >= 2 else []
+        if level < 2:
+            return []
+        return [Reply(rid, P.packet1(rid, err | s.p1_error_bits()), s.return_delay_s())]
 
     def _execute1(self, s: SimServo, inst: int, prm: bytes, now: float) -> int:
         if inst in (WRITE, REG_WRITE):

@@ -38,8 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                       "'1:MX-28,2:AX-12A'")
     p.add_argument("--protocol", type=float, default=None, help="with --servos: 1.0 or 2.0 (default 2.0)")
     p.add_argument("--baud", type=int, default=None, help="baud rate for wire timing (default: the robot's)")
-    p.add_argument("--wire-timing", action="store_true",
-                   help="hold replies back as a real bus would (10 bits/byte at the baud + return delay)")
+    p.add_argument("--wire-timing", action=argparse.BooleanOptionalAction, default=True,
+                   help="hold replies back as a real bus would: 10 bits/byte at the baud + return delay "
+                        "(default on; --no-wire-timing answers at memory speed)")
     p.add_argument("--physics", action="store_true",
                    help="present positions come from a MuJoCo simulation of the robot driven by the goals")
     p.add_argument("--faults", default=None, help="fault script, e.g. 'silent:3@2-4,hwerror:5=overload@6' "
@@ -207,8 +208,7 @@ def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str
         cmd += ["--protocol", str(protocol)]
     if baud is not None:
         cmd += ["--baud", str(baud)]
-    if wire_timing:
-        cmd.append("--wire-timing")
+    cmd.append("--wire-timing" if wire_timing else "--no-wire-timing")
     if physics:
         cmd.append("--physics")
     if faults:

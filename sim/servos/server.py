@@ -110,14 +110,21 @@ class SimulatedBus:
         return self.bus.faults
 
     def goal_history(self, dxl_id: int) -> list[int]:
-        """Every Goal_Position (ticks) servo ``dxl_id`` accepted, in order."""
+        """Every Goal_Position (ticks) servo ``dxl_id`` accepted, in order (after the server has handled
+        everything already written to the port)."""
+        self._settle()
         with self.lock:
             return self.bus.servos[dxl_id].goal_positions()
 
     def commands(self, dxl_id: int):
         """Every write servo ``dxl_id`` received (accepted or refused), as :class:`Command` records."""
+        self._settle()
         with self.lock:
             return list(self.bus.servos[dxl_id].commands)
+
+    def _settle(self) -> None:
+        if self._thread is not None and threading.current_thread() is not self._thread:
+            self.wait_idle(0.5)
 
     def wait_idle(self, timeout: float = 2.0) -> bool:
         """Block until the server has read and handled every byte written to the port so far (tests use

@@ -141,6 +141,14 @@ class SimServo:
         if name == "Goal_Position":
             self._target = self.ticks_to_angle(self.get("Goal_Position"))
 
+    def place(self, angle: float, t: float | None = None) -> None:
+        """Put the shaft at ``angle`` (rad) at rest, as if moved by hand (test set-up)."""
+        self.angle = float(angle)
+        self.velocity = 0.0
+        self._hold_here()
+        self._last_pub = None
+        self._publish(self.t if t is None else t)
+
     def refresh(self, t: float) -> None:
         """Bring the present-state registers up to time ``t`` (reads do this themselves)."""
         self.advance(t)
