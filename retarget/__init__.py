@@ -1,3 +1,13 @@
-"""Human motion (exp-map skeleton) -> robot joint trajectories within the servos' limits."""
+"""Human motion (exp-map skeleton) -> robot joint trajectories within the servos' limits.
+
+``retarget_motion(motion, spec)`` is the whole job for a file; ``OnlineRetargeter`` does the same
+frame by frame for live motion. Everything robot-specific comes from the robot's YAML ``retarget:``
+section and its MJCF; everything skeleton-specific from ``configs/skeletons/*.yaml``.
+"""
 
 import embody as _embody  # noqa: F401  (sets the headless MUJOCO_GL default before mujoco loads)
+from retarget.api import retarget_motion
+from retarget.errors import RetargetError
+from retarget.online import OnlineRetargeter
+
+__all__ = ["OnlineRetargeter", "RetargetError", "retarget_motion"]

@@ -1,0 +1,112 @@
+"""Hard joint limits on a trajectory: position, velocity and acceleration, braking-aware, causal.
+
+A servo must never be asked to leave its range, move faster than ``max_velocity`` or change speed
+faster than ``max_acceleration``, and must never be asked for a velocity it cannot shed before the
+position limit. ``Limiter`` is a per-frame filter (the same code offline and online): each frame it
+picks the step closest to the one that tracks the target (itself braking so it does not overshoot a
+target it is catching up with), inside the interval every hard constraint allows.
+
+With ``h = a_max dt^2`` the per-frame change of step, a joint moving by step ``s`` towards a limit
+``room`` away can still stop in time iff ``s + (s - h) + (s - 2h) + ... <= room``; ``max_step`` inverts
+that exactly, so the admissible interval is never empty when the previous frame was admissible.
+Finite differences then satisfy ``|diff(y)| <= v_max dt``, ``|diff(y, 2)| <= a_max dt^2`` and
+``lower <= y <= upper`` for every frame (the first frame is taken from rest: zero velocity before it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Relative safety margin so rounding never lands a finite difference a hair above a limit.
+MARGIN = 1e-9
+
+
+def max_step(room: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Largest step s >= 0 with s + sum_{i>=1} max(s - i h, 0) <= room (exact, elementwise).
+
+    The left side is continuous, piecewise linear and increasing in s, equal to h k (k + 1) / 2 at
+    s = k h; find the segment k and solve the linear piece ``(k + 1) s - h k (k + 1) / 2 = room``.
+    """
+    room = np.maximum(room, 0.0)
+    k = np.floor((-1.0 + np.sqrt(1.0 + 8.0 * room / h)) * 0.5)
+    s = (room + h * k * (k + 1.0) * 0.5) / (k + 1.0)
+    return np.maximum(s * (1.0 - MARGIN), 0.0)
+
+
+class Limiter:
+    """Causal per-frame limiter for ``n`` joints; ``step(target)`` returns the admissible next position."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, max_velocity: np.ndarray,
+                 max_acceleration: np.ndarray, fps: float):
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        dt = 1.0 / float(fps)
+        self.vstep = np.asarray(max_velocity, dtype=np.float64) * dt * (1.0 - MARGIN)
+        self.h = np.asarray(max_acceleration, dtype=np.float64) * dt * dt * (1.0 - MARGIN)
+        if (self.upper < self.lower).any() or (self.vstep <= 0).any() or (self.h <= 0).any():
+            raise ValueError("limits: need lower <= upper and positive velocity and acceleration limits")
+        self.y: np.ndarray | None = None  # last output position
+        self.s = np.zeros_like(self.lower)  # last output step (position change per frame)
+        self.x_prev: np.ndarray | None = None  # last target
+        self.active = np.zeros_like(self.lower, dtype=bool)  # did the last step differ from the target?
+        self._x = self.lower.copy()
+
+    def reset(self) -> None:
+        self.y, self.x_prev = None, None
+        self.s = np.zeros_like(self.lower)
+
+    def plan(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For the next frame: (want, lower, upper) positions. ``[lower, upper]`` is everything the hard
+        constraints admit; ``want`` (inside it) is the braking-aware step towards ``target``."""
+        x = np.clip(np.asarray(target, dtype=np.float64), self.lower, self.upper)
+        if self.y is None:
+            return x, x, x
+        y, s_prev, h = self.y, self.s, self.h
+        # Tracking step: follow the target's own motion, plus a braking approach to remove the error.
+        s_tgt = x - self.x_prev
+        err = x - y - s_tgt
+        want = s_tgt + np.sign(err) * max_step(np.abs(err), h)
+        # Hard interval: acceleration, velocity, and able to stop before either position limit.
+        hi = np.minimum(np.minimum(s_prev + h, self.vstep), max_step(self.upper - y, h))
+        lo = np.maximum(np.maximum(s_prev - h, -self.vstep), -max_step(y - self.lower, h))
+        # Non-empty by construction when the previous frame was admissible; guard against rounding,
+        # keeping the position limits.
+        lo = np.minimum(lo, hi)
+        self._x = x
+        return y + np.clip(want, lo, hi), y + lo, y + hi
+
+    def commit(self, position: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
+        """Accept the next frame's position (which must lie in the last ``plan``'s interval)."""
+        y_new = np.clip(np.asarray(position, dtype=np.float64), self.lower, self.upper)
+        x = self._x if target is None else np.clip(target, self.lower, self.upper)
+        if self.y is None:
+            self.y, self.x_prev = y_new.copy(), x.copy()
+            self.s = np.zeros_like(y_new)
+        else:
+            self.s = y_new - self.y
+            self.y = y_new
+            self.x_prev = x
+        self.active = np.abs(y_new - x) > 1e-9
+        return y_new.copy()
+
+    def step(self, target: np.ndarray) -> np.ndarray:
+        """``plan`` + ``commit`` of the braking-aware step: the plain per-joint limiter."""
+        want, _, _ = self.plan(target)
+        return self.commit(want)
+
+
+def apply_limits(positions: np.ndarray, lower: np.ndarray, upper: np.ndarray, max_velocity: np.ndarray,
+                 max_acceleration: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T, n) targets -> (T, n) admissible positions and (T, n) bool "limiter changed this value"."""
+    lim = Limiter(lower, upper, max_velocity, max_acceleration, fps)
+    out = np.empty_like(np.asarray(positions, dtype=np.float64))
+    active = np.zeros(out.shape, dtype=bool)
+    for t in range(out.shape[0]):
+        out[t] = lim.step(positions[t])
+        active[t] = lim.active
+    return out, active
+
+
+def unwrap(positions: np.ndarray) -> np.ndarray:
+    """Angle continuity: remove 2 pi jumps along time (a no-op for bounded joints solved continuously)."""
+    return np.unwrap(np.asarray(positions, dtype=np.float64), axis=0)

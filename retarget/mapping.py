@@ -1,0 +1,311 @@
+"""The retargeting mapping as data: a skeleton file (human bone names) plus a robot's ``retarget:`` section.
+
+Both sides speak one small vocabulary of semantic names (``l_shoulder``, ``l_wrist``, ``head``, ...):
+``configs/skeletons/<name>.yaml`` says which BVH joint each name is on a given human skeleton, and the
+robot YAML's ``retarget:`` section says which MJCF body (plus an offset) or site it is on the robot,
+which terms to match with which weights, and which robot joints the solver may move. Nothing here
+knows any particular robot; a bad file is refused with one line naming the file and the entry.
+
+Robot ``retarget:`` section::
+
+    skeleton: twh                       # default human skeleton file in configs/skeletons/
+    frame: {body: body_link, forward: "+x", up: "+z", human: "heading:chest"}
+        # the robot's body frame (axes in that body) and the human frame it stands for: a bone of the
+        # skeleton file, or ``heading:BONE`` (the bone's turn about the vertical only, for robots that
+        # cannot lean); default the skeleton file's ``frame``
+    joints: [head_pan, l_sho_pitch, ...]                # robot joints the solver moves (others held)
+    bounds: {l_el: [-158, 0]}                           # optional, degrees: narrower than the servo
+        # limits where the rest of a joint's range is a second solution branch (an elbow bending back)
+    points:                                             # semantic name -> MJCF body + offset (m) or site
+      l_shoulder: {body: l_sho_pitch_link}
+      l_wrist: {body: l_el_link, pos: [-0.019, 0.145, 0.0]}
+    terms:                                              # what to match, in the frame, with weights
+      l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 10}
+      l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 1}
+      head: {kind: orientation, human: head, robot: head_tilt_link, weight: 1}
+    posture_weight: 0.02                # pulls joints no term observes towards the robot's rest pose
+    continuity_weight: 0.05             # pulls each frame towards the previous one (no branch jumps)
+    smoothing_hz: null                  # optional low-pass cut-off for the joint trajectories
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from retarget.errors import RetargetError
+
+REPO = Path(__file__).resolve().parents[1]
+SKELETON_DIR = REPO / "configs" / "skeletons"
+TERM_KINDS = ("reach", "direction", "orientation")
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def parse_axis(value: Any, where: str) -> np.ndarray:
+    """``"+x"``, ``"-z"`` or three numbers -> a unit vector (3,)."""
+    if isinstance(value, str):
+        text = value.strip().lower()
+        sign = -1.0 if text.startswith("-") else 1.0
+        name = text.lstrip("+-")
+        if name not in _AXES:
+            raise RetargetError(f"{where}: axis {value!r} is not one of +x, -x, +y, -y, +z, -z")
+        axis = np.zeros(3)
+        axis[_AXES[name]] = sign
+        return axis
+    try:
+        axis = np.asarray(value, dtype=np.float64).reshape(3)
+    except (TypeError, ValueError):
+        raise RetargetError(f"{where}: axis {value!r} must be like '+x' or three numbers") from None
+    norm = float(np.linalg.norm(axis))
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise RetargetError(f"{where}: axis {value!r} has no direction")
+    return axis / norm
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise RetargetError(f"{path}: no such skeleton mapping file") from None
+    except yaml.YAMLError as exc:
+        raise RetargetError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise RetargetError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+@dataclass(frozen=True)
+class SkeletonMap:
+    """Which BVH joint each semantic name is on one human skeleton, and how its rest pose is oriented."""
+
+    name: str
+    path: Path
+    up: np.ndarray
+    frame: str
+    bones: dict[str, str]
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> SkeletonMap:
+        """``"twh"`` -> ``configs/skeletons/twh.yaml``; any existing path works too."""
+        path = Path(name_or_path)
+        if not path.suffix:
+            path = SKELETON_DIR / f"{name_or_path}.yaml"
+        data = _read_yaml(path)
+        bones = data.get("bones")
+        if not isinstance(bones, dict) or not bones:
+            raise RetargetError(f"{path}: 'bones' must map semantic names to BVH joint names")
+        frame = str(data.get("frame", "chest"))
+        if frame not in bones:
+            raise RetargetError(f"{path}: frame bone {frame!r} is not one of its bones {sorted(bones)}")
+        for need in ("l_shoulder", "r_shoulder"):
+            if need not in bones:
+                raise RetargetError(f"{path}: bones must name {need!r} (it tells the body's left)")
+        return cls(
+            name=str(data.get("name", path.stem)),
+            path=path,
+            up=parse_axis(data.get("up", "+y"), f"{path}: up"),
+            frame=frame,
+            bones={str(k): str(v) for k, v in bones.items()},
+        )
+
+    def bone(self, semantic: str, where: str) -> str:
+        try:
+            return self.bones[semantic]
+        except KeyError:
+            raise RetargetError(
+                f"{where}: {semantic!r} is not a bone of skeleton mapping {self.path.name} "
+                f"(it has {sorted(self.bones)})"
+            ) from None
+
+    def resolve(self, joint_names: list[str], needed: list[str], source: str) -> dict[str, int]:
+        """Semantic name -> joint index in a motion's skeleton; a missing bone is named in the error."""
+        index = {n: i for i, n in enumerate(joint_names)}
+        out = {}
+        for sem in needed:
+            bvh = self.bone(sem, source)
+            if bvh not in index:
+                raise RetargetError(
+                    f"{source}: skeleton has no joint {bvh!r} (the {sem!r} bone of skeleton mapping "
+                    f"{self.path.name}); pick another skeleton mapping with --skeleton"
+                )
+            out[sem] = index[bvh]
+        return out
+
+
+@dataclass(frozen=True)
+class RobotPoint:
+    """A point on the robot: a site, or a body plus an offset (metres) in that body's frame."""
+
+    name: str
+    body: str | None
+    site: str | None
+    pos: np.ndarray
+
+
+@dataclass(frozen=True)
+class Term:
+    """One thing to match. ``reach``: vector from ``a`` to ``b`` as a fraction of the chain length
+    (direction and reach); ``direction``: unit vector from ``a`` to ``b``; ``orientation``: the human
+    bone's rotation (relative to rest, in the frame) applied to the robot body (relative to its zero pose).
+    """
+
+    name: str
+    kind: str
+    weight: float
+    a: str = ""
+    b: str = ""
+    via: tuple[str, ...] = ()
+    human: str = ""
+    robot_body: str = ""
+    human_frame: str = ""
+    robot_frame: str = ""
+
+    @property
+    def chain(self) -> tuple[str, ...]:
+        return (self.a, *self.via, self.b)
+
+
+@dataclass(frozen=True)
+class RetargetMapping:
+    skeleton: str
+    frame_body: str
+    frame_forward: np.ndarray
+    frame_up: np.ndarray
+    human_frame: str
+    joints: tuple[str, ...]
+    bounds: dict[str, tuple[float, float]]
+    points: dict[str, RobotPoint]
+    terms: tuple[Term, ...]
+    posture_weight: float = 0.02
+    continuity_weight: float = 0.05
+    damping: float = 1e-4
+    iterations: int = 4
+    smoothing_hz: float | None = None
+    source: str = "retarget"
+    extra: dict = field(default_factory=dict)
+
+    def human_names(self) -> list[str]:
+        """Semantic human bones the terms read (points and orientation bones; frames separately)."""
+        names: list[str] = []
+        for t in self.terms:
+            names += list(t.chain) if t.kind != "orientation" else [t.human]
+        return list(dict.fromkeys(n for n in names if n))
+
+
+def _number(raw: dict, key: str, default: float, where: str, minimum: float = 0.0) -> float:
+    value = raw.get(key, default)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise RetargetError(f"{where}: {key} must be a number, got {value!r}") from None
+    if not np.isfinite(value) or value < minimum:
+        raise RetargetError(f"{where}: {key} must be a finite number >= {minimum}, got {value}")
+    return value
+
+
+def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMapping:
+    """Check a robot's ``retarget:`` section against its joint list and turn it into a mapping."""
+    where = f"{source}: retarget"
+    if not isinstance(raw, dict) or not raw:
+        raise RetargetError(f"{where}: section missing or empty; the robot cannot be retargeted to")
+    frame = raw.get("frame")
+    if not isinstance(frame, dict) or "body" not in frame:
+        raise RetargetError(f"{where}.frame: expected {{body: NAME, forward: '+x', up: '+z'}}")
+    forward = parse_axis(frame.get("forward", "+x"), f"{where}.frame.forward")
+    up = parse_axis(frame.get("up", "+z"), f"{where}.frame.up")
+    if abs(float(forward @ up)) > 1e-6:
+        raise RetargetError(f"{where}.frame: forward and up must be perpendicular")
+
+    joints = raw.get("joints")
+    if not isinstance(joints, list) or not joints:
+        raise RetargetError(f"{where}.joints: expected the list of robot joints the solver moves")
+    known = set(robot_joints)
+    for j in joints:
+        if j not in known:
+            raise RetargetError(
+                f"{where}.joints: {j!r} is not a joint of this robot (joints: {', '.join(robot_joints)})"
+            )
+    bounds = {}
+    for j, b in (raw.get("bounds") or {}).items():
+        if j not in joints:
+            raise RetargetError(f"{where}.bounds: {j!r} is not one of retarget.joints")
+        try:
+            lo_deg, hi_deg = (float(x) for x in b)
+        except (TypeError, ValueError):
+            raise RetargetError(f"{where}.bounds.{j}: expected [lower, upper] in degrees") from None
+        if not lo_deg <= hi_deg:
+            raise RetargetError(f"{where}.bounds.{j}: lower {lo_deg} > upper {hi_deg}")
+        bounds[str(j)] = (np.radians(lo_deg), np.radians(hi_deg))
+    if len(set(joints)) != len(joints):
+        twice = sorted({j for j in joints if joints.count(j) > 1})
+        raise RetargetError(f"{where}.joints: listed twice: {twice}")
+
+    points_raw = raw.get("points") or {}
+    if not isinstance(points_raw, dict):
+        raise RetargetError(
+            f"{where}.points: expected name -> {{body: NAME, pos: [x, y, z]}} or {{site: NAME}}"
+        )
+    points = {}
+    for name, p in points_raw.items():
+        if not isinstance(p, dict) or ("body" in p) == ("site" in p):
+            raise RetargetError(
+                f"{where}.points.{name}: give exactly one of body (with optional pos) or site"
+            )
+        pos = np.asarray(p.get("pos", [0.0, 0.0, 0.0]), dtype=np.float64)
+        if pos.shape != (3,) or not np.isfinite(pos).all():
+            raise RetargetError(f"{where}.points.{name}: pos must be three finite numbers (metres)")
+        points[str(name)] = RobotPoint(str(name), p.get("body"), p.get("site"), pos)
+
+    terms_raw = raw.get("terms")
+    if not isinstance(terms_raw, dict) or not terms_raw:
+        raise RetargetError(f"{where}.terms: expected name -> {{kind: reach|direction|orientation, ...}}")
+    terms = []
+    for name, t in terms_raw.items():
+        tw = f"{where}.terms.{name}"
+        if not isinstance(t, dict) or t.get("kind") not in TERM_KINDS:
+            raise RetargetError(f"{tw}: kind must be one of {', '.join(TERM_KINDS)}")
+        weight = _number(t, "weight", 1.0, tw)
+        fr = t.get("frame") or {}
+        if t["kind"] == "orientation":
+            if not t.get("human") or not t.get("robot"):
+                raise RetargetError(f"{tw}: an orientation term needs human: BONE and robot: BODY")
+            term = Term(str(name), "orientation", weight, human=str(t["human"]), robot_body=str(t["robot"]),
+                        human_frame=str(fr.get("human", "")), robot_frame=str(fr.get("robot", "")))
+        else:
+            a, b = t.get("from"), t.get("to")
+            via = tuple(str(v) for v in (t.get("via") or ()))
+            for pt in (a, b, *via):
+                if pt not in points:
+                    raise RetargetError(f"{tw}: point {pt!r} is not in {where}.points ({sorted(points)})")
+            term = Term(str(name), t["kind"], weight, a=str(a), b=str(b), via=via,
+                        human_frame=str(fr.get("human", "")), robot_frame=str(fr.get("robot", "")))
+        terms.append(term)
+
+    smoothing = raw.get("smoothing_hz")
+    if smoothing is not None:
+        smoothing = _number(raw, "smoothing_hz", 0.0, where, minimum=1e-6)
+    iterations = int(_number(raw, "iterations", 4, where, minimum=1))
+    known_keys = {"skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
+                  "continuity_weight", "damping", "iterations", "smoothing_hz"}
+    return RetargetMapping(
+        skeleton=str(raw.get("skeleton", "twh")),
+        frame_body=str(frame["body"]),
+        frame_forward=forward,
+        frame_up=up,
+        human_frame=str(frame.get("human", "")),
+        joints=tuple(str(j) for j in joints),
+        bounds=bounds,
+        points=points,
+        terms=tuple(terms),
+        posture_weight=_number(raw, "posture_weight", 0.02, where),
+        continuity_weight=_number(raw, "continuity_weight", 0.05, where),
+        damping=_number(raw, "damping", 1e-4, where),
+        iterations=iterations,
+        smoothing_hz=smoothing,
+        source=source,
+        extra={k: v for k, v in raw.items() if k not in known_keys},
+    )

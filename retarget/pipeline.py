@@ -1,0 +1,145 @@
+"""The retargeting pipeline, one frame at a time so offline and online runs are the same code.
+
+Per frame: human targets (``targets``) -> inverse kinematics within the joint limits, warm-started
+from the previous frame (``solver``) -> optional smoothing (``smoothing``) -> hard velocity,
+acceleration and braking-aware position limits (``limits``). Joints the mapping does not move are
+held at the robot's standing pose (or rest). Offline, the IK pass runs over the whole clip first so
+that smoothing can be zero-phase; without smoothing both paths give identical numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from retarget.errors import RetargetError
+from retarget.limits import Limiter
+from retarget.mapping import RetargetMapping, SkeletonMap, parse_mapping
+from retarget.smoothing import CausalSmoother, zero_phase
+from retarget.solver import RobotKinematics, Solver
+from retarget.targets import HumanSide, human_targets, prepare_human
+
+#: Iterations for the very first frame (solved from the rest pose, not warm-started).
+FIRST_FRAME_ITERATIONS = 60
+
+
+def check_motion(motion, source: str) -> None:
+    """Zero-length and non-finite motions are refused, naming the first bad frame and joint."""
+    if motion.n_frames == 0:
+        raise RetargetError(f"{source}: motion has zero frames; nothing to retarget")
+    names = motion.skeleton.names
+    arrays = (("rotation", motion.rotations), ("translation", getattr(motion, "translations", None)))
+    for label, arr in arrays:
+        if arr is None:
+            continue
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            frame, joint = np.argwhere(bad.reshape(arr.shape[0], arr.shape[1], -1).any(axis=2))[0]
+            raise RetargetError(f"{source}: frame {frame}: joint {names[joint]!r} has a non-finite {label}")
+    bad = ~np.isfinite(motion.root_translation)
+    if bad.any():
+        frame = int(np.argwhere(bad.any(axis=1))[0][0])
+        raise RetargetError(f"{source}: frame {frame}: root translation is not finite")
+
+
+@dataclass
+class Prepared:
+    """Everything fixed for one robot + skeleton: mapping, kinematics, solver, limits, held joints."""
+
+    spec: object
+    mapping: RetargetMapping
+    skmap: SkeletonMap
+    solver: Solver
+    human: HumanSide
+    solved: np.ndarray  # (n_solved,) indices of solved joints in the robot's joint order
+    hold: np.ndarray  # (n,) value for every joint (held joints keep it)
+    lower: np.ndarray  # (n,) limits used: the servo limits, narrowed by retarget.bounds
+    upper: np.ndarray
+    max_velocity: np.ndarray
+    max_acceleration: np.ndarray
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.spec.joint_names)
+
+
+def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "motion") -> Prepared:
+    """Interpret ``spec.retarget`` against the robot's joints and MJCF and the motion's skeleton."""
+    where = spec.path.name if getattr(spec, "path", None) else spec.name
+    mapping = parse_mapping(spec.retarget, where, list(spec.joint_names))
+    skmap = SkeletonMap.load(skeleton_map or mapping.skeleton)
+    names = list(spec.joint_names)
+    solved = np.array([names.index(j) for j in mapping.joints], dtype=np.int64)
+    lower, upper = spec.lower.copy(), spec.upper.copy()
+    for j, (lo, hi) in mapping.bounds.items():
+        i = names.index(j)
+        lower[i], upper[i] = max(lower[i], lo), min(upper[i], hi)
+        if lower[i] > upper[i]:
+            raise RetargetError(f"{where}: retarget.bounds.{j} lies outside the joint's limits")
+    pose = spec.pose() if hasattr(spec, "pose") else {n: r for n, r in zip(names, spec.rest, strict=True)}
+    hold = np.clip(np.array([pose.get(n, 0.0) for n in names], dtype=np.float64), lower, upper)
+    kin = RobotKinematics(spec.mjcf, mapping)
+    rest = np.clip(spec.rest[solved], lower[solved], upper[solved])
+    solver = Solver(kin, mapping, lower[solved], upper[solved], rest)
+    human = prepare_human(mapping, skmap, list(skeleton.names), skeleton.rest_positions(), solver, source)
+    return Prepared(spec, mapping, skmap, solver, human, solved, hold, lower, upper,
+                    spec.max_velocity.copy(), spec.max_acceleration.copy())
+
+
+class FrameStepper:
+    """The causal per-frame core shared by offline and online retargeting."""
+
+    def __init__(self, prep: Prepared, fps: float, smoothing_hz: float | None = None):
+        self.prep = prep
+        self.fps = float(fps)
+        self.limiter = Limiter(prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, self.fps)
+        self.smoother = CausalSmoother(smoothing_hz, self.fps, len(prep.solved)) if smoothing_hz else None
+        self.q: np.ndarray | None = None  # last IK solution (solved joints)
+
+    def ideal(self, targets: np.ndarray) -> np.ndarray:
+        """IK for one frame's targets (n_terms, 3, 3), warm-started from the previous frame."""
+        solver = self.prep.solver
+        if self.q is None:
+            self.q = solver.solve(targets, solver.rest, iterations=FIRST_FRAME_ITERATIONS)
+        else:
+            self.q = solver.solve(targets, self.q)
+        return self.q
+
+    def full(self, q_solved: np.ndarray) -> np.ndarray:
+        out = self.prep.hold.copy()
+        out[self.prep.solved] = q_solved
+        return out
+
+    def limit(self, q_full: np.ndarray) -> np.ndarray:
+        return self.limiter.step(q_full)
+
+
+def retarget_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_hz: float | None = None,
+                     online: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All frames: (ideal IK (T, n_solved), final positions (T, n), limiter-active (T, n) bool)."""
+    T = targets.shape[0]
+    st = FrameStepper(prep, fps, smoothing_hz if online else None)
+    ideal = np.empty((T, len(prep.solved)))
+    for t in range(T):
+        ideal[t] = st.ideal(targets[t])
+    smoothed = ideal
+    if smoothing_hz and not online:
+        smoothed = zero_phase(ideal, smoothing_hz, fps)
+    elif st.smoother is not None:
+        smoothed = st.smoother.step(ideal)
+    out = np.empty((T, len(prep.names)))
+    active = np.zeros(out.shape, dtype=bool)
+    for t in range(T):
+        out[t] = st.limit(st.full(smoothed[t]))
+        active[t] = st.limiter.active
+    return ideal, out, active
+
+
+def motion_targets(prep: Prepared, motion) -> np.ndarray:
+    """(T, n_terms, 3, 3) human targets of a motion (see ``targets.human_targets``)."""
+    from embody.motion import forward_kinematics
+
+    positions, rotations = forward_kinematics(motion)
+    return human_targets(prep.mapping, prep.skmap, prep.human, prep.solver, positions, rotations)

@@ -1,0 +1,115 @@
+"""Quality report: how well the robot reproduces each mapped term, before and after the limits.
+
+Every term of the mapping is reported (weights included), so a lab can see what its choice of
+weights costs: for reach terms the direction error of the vector (degrees) and the reach error
+(fraction of arm length), for direction terms the angle, for orientation terms the rotation angle
+between target and achieved. "Before limits" is the per-frame IK optimum within the joint limits;
+"after limits" is the trajectory actually written (velocity, acceleration, braking, smoothing).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retarget.solver import Solver, log_so3
+
+
+def _stats(x: np.ndarray) -> dict:
+    x = np.asarray(x, dtype=np.float64)
+    return {"mean": float(np.mean(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x))}
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    na = np.linalg.norm(a, axis=-1)
+    nb = np.linalg.norm(b, axis=-1)
+    cos = (a * b).sum(-1) / np.maximum(na * nb, 1e-12)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def achieved(solver: Solver, Q: np.ndarray) -> np.ndarray:
+    """(T, n_terms, 3, 3) what the robot does at solved-joint positions ``Q`` (T, n_solved), in the
+    layout of the targets: reach vectors as a fraction of the robot's chain length, unit directions,
+    rotations in the frame."""
+    kin, vec = solver.kin, solver.vec
+    out = np.zeros((Q.shape[0], solver.n_terms, 3, 3))
+    for t in range(Q.shape[0]):
+        kin.set(Q[t])
+        if len(vec.rows):
+            P = kin.points()
+            W = np.einsum("kji,kj->ki", kin.rots(vec.frame), P[vec.b] - P[vec.a])
+            norm = np.linalg.norm(W, axis=1)
+            out[t, vec.rows, 0] = W / np.where(vec.is_reach, vec.length, np.maximum(norm, 1e-12))[:, None]
+        for o in solver.orient:
+            out[t, o.row] = kin.rot(o.frame).T @ kin.rot(o.body)
+    return out
+
+
+def term_errors(solver: Solver, got: np.ndarray, targets: np.ndarray) -> dict:
+    """Per term name: {metric: (T,) errors}."""
+    out = {}
+    for k, term in enumerate(solver.mapping.terms):
+        if term.kind == "orientation":
+            ang = [np.degrees(np.linalg.norm(log_so3(got[t, k] @ targets[t, k].T))) for t in range(len(got))]
+            out[term.name] = {"orientation_error_deg": np.array(ang)}
+            continue
+        g, h = got[:, k, 0], targets[:, k, 0]
+        errs = {"direction_error_deg": _angle(g, h)}
+        if term.kind == "reach":
+            errs["reach_error"] = np.abs(np.linalg.norm(g, axis=1) - np.linalg.norm(h, axis=1))
+        out[term.name] = errs
+    return out
+
+
+def _jerk_rms(x: np.ndarray, fps: float) -> float:
+    if x.shape[0] < 4:
+        return 0.0
+    j = np.diff(x, n=3, axis=0) * fps**3
+    return float(np.sqrt(np.mean(np.sum(j.reshape(j.shape[0], -1) ** 2, axis=1))))
+
+
+def quality_report(prep, targets: np.ndarray, ideal: np.ndarray, final: np.ndarray, active: np.ndarray,
+                   fps: float) -> dict:
+    """The report's figures for one retargeted clip (JSON-ready)."""
+    solver = prep.solver
+    solved = prep.solved
+    before = term_errors(solver, achieved(solver, ideal), targets)
+    got_after = achieved(solver, final[:, solved])
+    after = term_errors(solver, got_after, targets)
+    terms = {}
+    for term in prep.mapping.terms:
+        terms[term.name] = {
+            "kind": term.kind,
+            "weight": term.weight,
+            "before_limits": {m: _stats(v) for m, v in before[term.name].items()},
+            "after_limits": {m: _stats(v) for m, v in after[term.name].items()},
+        }
+    names = prep.names
+    tol = 1e-6
+    on_limit = (final <= prep.lower + tol) | (final >= prep.upper - tol)
+    per_joint = {}
+    for i in solved:
+        per_joint[names[i]] = {"on_position_limit": float(on_limit[:, i].mean()),
+                               "limiter_active": float(active[:, i].mean())}
+    dt = 1.0 / fps
+    vel = np.abs(np.diff(final, axis=0)) / dt if final.shape[0] > 1 else np.zeros((1, final.shape[1]))
+    acc = np.abs(np.diff(final, n=2, axis=0)) / dt**2 if final.shape[0] > 2 else np.zeros((1, final.shape[1]))
+    reach_rows = [k for k, t in enumerate(prep.mapping.terms) if t.kind == "reach"]
+    jerk = {
+        "joints_rms_rad_s3": {"ideal": _jerk_rms(ideal, fps), "result": _jerk_rms(final[:, solved], fps)},
+    }
+    if reach_rows:
+        jerk["hands_rms_arm_lengths_s3"] = {
+            "human": _jerk_rms(targets[:, reach_rows, 0], fps),
+            "robot": _jerk_rms(got_after[:, reach_rows, 0], fps),
+        }
+    return {
+        "terms": terms,
+        "limits": {
+            "frames_on_position_limit": float(on_limit[:, solved].any(axis=1).mean()),
+            "frames_limiter_active": float(active[:, solved].any(axis=1).mean()),
+            "max_velocity_ratio": float((vel / prep.max_velocity).max()),
+            "max_acceleration_ratio": float((acc / prep.max_acceleration).max()),
+            "per_joint": per_joint,
+        },
+        "jerk": jerk,
+    }

@@ -1,0 +1,332 @@
+"""Per-frame inverse kinematics on the robot's own MJCF: damped least squares with box bounds.
+
+Why not a general QP (``mink`` + a QP solver): the problem per frame is tiny (8-13 joints, a few
+3-vector residuals) and the only inequality constraints are the joint bounds, so a Levenberg-Marquardt
+step with an active set on the bounds gives the same optimum for a fraction of the cost; warm-started
+from the previous frame it needs 1-4 steps. Measured in ``bench/bench_retarget.py``.
+
+The MJCF is the single source of truth for the kinematics: it is compiled without geoms or meshes
+(only bodies, joints and sites matter here), positions and Jacobians come from ``mj_kinematics`` /
+``mj_comPos`` / ``mj_jac``, and nothing about any particular robot is written in this file.
+
+Objective per frame (all residuals expressed in the robot's frame body, see ``calibration``)::
+
+    sum_terms w_k |r_k(q)|^2 + w_posture |q - q_rest|^2 + w_continuity |q - q_prev|^2,
+    lower <= q <= upper
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
+from retarget.errors import RetargetError
+from retarget.mapping import RetargetMapping
+
+
+def load_kinematic_model(mjcf: str | Path):
+    """Compile ``mjcf`` with every geom and mesh removed: kinematics only, fast, needs no mesh files."""
+    import mujoco
+
+    try:
+        spec = mujoco.MjSpec.from_file(str(mjcf))
+        for geom in list(spec.geoms):
+            spec.delete(geom)
+        for mesh in list(spec.meshes):
+            spec.delete(mesh)
+        spec.compiler.boundmass = 1e-6
+        spec.compiler.boundinertia = 1e-9
+        return spec.compile()
+    except (ValueError, RuntimeError, FileNotFoundError) as exc:
+        raise RetargetError(f"{mjcf}: cannot load the robot model ({str(exc).splitlines()[0]})") from None
+
+
+_MOVING_JOINTS = (3, 2)  # mjJNT_HINGE, mjJNT_SLIDE
+
+
+def log_so3(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) of a rotation matrix; exact near 0 and near pi (scalar math: it is hot)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    cos = min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) * 0.5))
+    angle = math.acos(cos)
+    wx, wy, wz = r21 - r12, r02 - r20, r10 - r01
+    if angle < 1e-6:
+        return np.array([0.5 * wx, 0.5 * wy, 0.5 * wz])
+    if math.pi - angle < 1e-4:
+        # axis from the symmetric part: (R + I) / 2 = a a^T at angle pi
+        B = (np.asarray(R) + np.eye(3)) * 0.5
+        k = int(np.argmax(np.diag(B)))
+        axis = B[:, k] / math.sqrt(max(B[k, k], 1e-12))
+        if axis @ np.array([wx, wy, wz]) < 0:
+            axis = -axis
+        return axis * angle
+    f = angle / (2.0 * math.sin(angle))
+    return np.array([wx * f, wy * f, wz * f])
+
+
+class RobotKinematics:
+    """The robot's MJCF compiled for kinematics, with the mapping's points, frames and solved joints.
+
+    Point Jacobians are MuJoCo's (``mj_jac``); rotational ones are read off MuJoCo's joint axes
+    after ``mj_kinematics`` (``xaxis``: a hinge's column is its world axis, a slide's is zero), which is
+    what ``mj_jacBody`` returns without needing a second pass.
+    """
+
+    def __init__(self, mjcf: str | Path, mapping: RetargetMapping):
+        import mujoco
+
+        self._mj = mujoco
+        self.mjcf = Path(mjcf)
+        self.model = load_kinematic_model(mjcf)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        where = f"{mapping.source}: retarget"
+        jids, qadr = [], []
+        for name in mapping.joints:
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if jid < 0:
+                raise RetargetError(f"{where}.joints: {name!r} is not a joint of {self.mjcf.name}")
+            if int(m.jnt_type[jid]) not in _MOVING_JOINTS:
+                raise RetargetError(
+                    f"{where}.joints: {name!r} in {self.mjcf.name} is not a hinge or slide joint"
+                )
+            jids.append(jid)
+            qadr.append(int(m.jnt_qposadr[jid]))
+        self.jids = np.array(jids, dtype=np.int64)
+        self.qadr = np.array(qadr, dtype=np.int64)
+        self.hinge = np.array([int(m.jnt_type[j]) == _MOVING_JOINTS[0] for j in jids], dtype=bool)
+        self.n = len(jids)
+        # anc[b, i]: solved joint i moves body b (it sits on b or on one of b's ancestors).
+        self.anc = np.zeros((m.nbody, self.n), dtype=bool)
+        jbody = m.jnt_bodyid[self.jids]
+        for b in range(m.nbody):
+            a = b
+            while a > 0:
+                self.anc[b] |= jbody == a
+                a = int(m.body_parentid[a])
+        self.point_names = list(mapping.points)
+        self.point_index = {n: i for i, n in enumerate(self.point_names)}
+        bodies, local = [], []
+        for name, p in mapping.points.items():
+            if p.site is not None:
+                sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, p.site)
+                if sid < 0:
+                    raise RetargetError(f"{where}.points.{name}: no site {p.site!r} in {self.mjcf.name}")
+                bodies.append(int(m.site_bodyid[sid]))
+                local.append(np.array(m.site_pos[sid]))
+            else:
+                bodies.append(self.body_id(p.body, f"{where}.points.{name}"))
+                local.append(p.pos)
+        self.point_body = np.array(bodies, dtype=np.int64)
+        self.point_local = np.array(local, dtype=np.float64).reshape(-1, 3)
+        self.frame_body = self.body_id(mapping.frame_body, f"{where}.frame")
+        self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
+        self._qpos = m.qpos0.copy()
+        self._jacp = np.zeros((3, m.nv))
+        self._jp_out = np.zeros((len(bodies), 3, self.n))
+
+    def body_id(self, name: str, where: str) -> int:
+        bid = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, name)
+        if bid < 0:
+            raise RetargetError(f"{where}: {name!r} is not a body of {self.mjcf.name}")
+        return int(bid)
+
+    def body_moves(self, body: int) -> bool:
+        """Whether any solved joint moves ``body`` (else its Jacobian is zero)."""
+        return bool(self.anc[body].any())
+
+    def set(self, q: np.ndarray) -> None:
+        """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK."""
+        self._qpos[self.qadr] = q
+        self.data.qpos[:] = self._qpos
+        self._mj.mj_kinematics(self.model, self.data)
+
+    def points(self) -> np.ndarray:
+        """(k, 3) world positions of every mapping point at the current configuration."""
+        d = self.data
+        R = d.xmat[self.point_body].reshape(-1, 3, 3)
+        return d.xpos[self.point_body] + np.einsum("kij,kj->ki", R, self.point_local)
+
+    def point(self, name: str) -> np.ndarray:
+        return self.points()[self.point_index[name]]
+
+    def rot(self, body: int) -> np.ndarray:
+        return self.data.xmat[body].reshape(3, 3).copy()
+
+    def rots(self, bodies: np.ndarray) -> np.ndarray:
+        return self.data.xmat[bodies].reshape(-1, 3, 3)
+
+    def jac_points(self, P: np.ndarray) -> np.ndarray:
+        """(k, 3, n) translational Jacobians (``mj_jac``) of the mapping points at world positions ``P``."""
+        mj, m, d = self._mj, self.model, self.data
+        mj.mj_comPos(m, d)
+        out = self._jp_out
+        for k in range(P.shape[0]):
+            mj.mj_jac(m, d, self._jacp, None, P[k], int(self.point_body[k]))
+            out[k] = self._jacp[:, self.dadr]
+        return out
+
+    def jac_rots(self, bodies: np.ndarray) -> np.ndarray:
+        """(k, 3, n) rotational Jacobians (world angular velocity) of ``bodies``."""
+        axis = self.data.xaxis[self.jids] * self.hinge[:, None]  # (n, 3)
+        return (axis[None, :, :] * self.anc[bodies][:, :, None]).transpose(0, 2, 1)
+
+
+@dataclass
+class _Vectors:
+    """Reach and direction terms, vectorised: rows 3k..3k+2 of the residual for term k."""
+
+    rows: np.ndarray  # (k,) term positions in the stacked residual
+    a: np.ndarray
+    b: np.ndarray
+    frame: np.ndarray  # (k,) frame body per term
+    sqrt_w: np.ndarray
+    length: np.ndarray
+    is_reach: np.ndarray
+    moving_frame: bool
+    any_direction: bool
+
+
+@dataclass
+class _Orientation:
+    row: int
+    body: int
+    frame: int
+    sqrt_w: float
+    zero_rel: np.ndarray
+
+
+class Solver:
+    """Damped least-squares IK with box bounds, warm-started from the previous frame."""
+
+    def __init__(self, kin: RobotKinematics, mapping: RetargetMapping, lower: np.ndarray, upper: np.ndarray,
+                 rest: np.ndarray):
+        self.kin = kin
+        self.mapping = mapping
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        self.rest = np.clip(np.asarray(rest, dtype=np.float64), self.lower, self.upper)
+        where = f"{mapping.source}: retarget"
+        kin.set(np.zeros(kin.n))
+        P0 = kin.points()
+        self.robot_lengths: dict[str, float] = {}
+        vec_rows, a, b, fr, sw, ln, reach = [], [], [], [], [], [], []
+        self.orient: list[_Orientation] = []
+        for k, t in enumerate(mapping.terms):
+            frame = kin.frame_body
+            if t.robot_frame:
+                frame = kin.body_id(t.robot_frame, f"{where}.terms.{t.name}.frame")
+            if t.kind == "orientation":
+                body = kin.body_id(t.robot_body, f"{where}.terms.{t.name}.robot")
+                zero_rel = kin.rot(frame).T @ kin.rot(body)
+                self.orient.append(_Orientation(k, body, frame, float(np.sqrt(t.weight)), zero_rel))
+                self.robot_lengths[t.name] = 1.0
+                continue
+            idx = [kin.point_index[p] for p in t.chain]
+            length = float(np.linalg.norm(np.diff(P0[idx], axis=0), axis=1).sum())
+            if length < 1e-6:
+                raise RetargetError(
+                    f"{where}.terms.{t.name}: robot points {t.chain} coincide at the zero pose"
+                )
+            self.robot_lengths[t.name] = length
+            vec_rows.append(k)
+            a.append(idx[0])
+            b.append(idx[-1])
+            fr.append(frame)
+            sw.append(np.sqrt(t.weight))
+            ln.append(length)
+            reach.append(t.kind == "reach")
+        fr_arr = np.array(fr, dtype=np.int64)
+        self.vec = _Vectors(np.array(vec_rows, dtype=np.int64), np.array(a, dtype=np.int64),
+                            np.array(b, dtype=np.int64), fr_arr, np.array(sw), np.array(ln),
+                            np.array(reach, dtype=bool), bool(len(fr) and kin.anc[fr_arr].any()),
+                            not all(reach))
+        self.n_terms = len(mapping.terms)
+        self.m = 3 * self.n_terms
+
+    # ------------------------------------------------------------------ residuals
+    def residuals(self, q: np.ndarray, targets: np.ndarray, with_jac: bool = True):
+        """Stacked weighted residuals (m,) and Jacobian (m, n) at ``q``.
+
+        ``targets`` is (n_terms, 3, 3): ``[k, 0]`` the target vector of a reach/direction term, ``[k]``
+        the target rotation (frame coordinates) of an orientation term.
+        """
+        kin = self.kin
+        kin.set(q)
+        n = kin.n
+        r = np.empty((self.n_terms, 3))
+        J = np.empty((self.n_terms, 3, n)) if with_jac else None
+        vec = self.vec
+        if len(vec.rows):
+            P = kin.points()
+            V = P[vec.b] - P[vec.a]  # (k, 3) world
+            RfT = kin.rots(vec.frame).transpose(0, 2, 1)  # (k, 3, 3)
+            W = (RfT @ V[:, :, None])[:, :, 0]  # frame coordinates
+            norm = np.maximum(np.sqrt((W * W).sum(1)), 1e-9)
+            scale = np.where(vec.is_reach, 1.0 / vec.length, 1.0 / norm)  # reach: /L, direction: unit
+            U = W * scale[:, None]
+            r[vec.rows] = vec.sqrt_w[:, None] * (U - targets[vec.rows, 0])
+            if with_jac:
+                JP = kin.jac_points(P)
+                dV = JP[vec.b] - JP[vec.a]  # (k, 3, n)
+                if vec.moving_frame:
+                    Jf = kin.jac_rots(vec.frame)
+                    dV = dV + np.cross(V[:, :, None], Jf, axis=1)  # d(Rf^T v) = Rf^T (dv + [v]x dw_f)
+                dW = RfT @ dV
+                if vec.any_direction:
+                    # unit vector: (I - u u^T) dW / |w|, only for direction rows
+                    dirn = ~vec.is_reach
+                    u = W[dirn] / norm[dirn][:, None]
+                    dWd = dW[dirn]
+                    dW[dirn] = dWd - u[:, :, None] * (u[:, None, :] @ dWd)
+                J[vec.rows] = (vec.sqrt_w * scale)[:, None, None] * dW
+        for o in self.orient:
+            Rf = kin.rot(o.frame)
+            r[o.row] = o.sqrt_w * log_so3(Rf.T @ kin.rot(o.body) @ targets[o.row].T)
+            if with_jac:
+                Jw = kin.jac_rots(np.array([o.body, o.frame]))
+                J[o.row] = o.sqrt_w * (Rf.T @ (Jw[0] - Jw[1]))
+        if with_jac:
+            return r.reshape(-1), J.reshape(self.m, n)
+        return r.reshape(-1), None
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, targets: np.ndarray, q_start: np.ndarray, lower: np.ndarray | None = None,
+              upper: np.ndarray | None = None, q_ref: np.ndarray | None = None, iterations: int | None = None,
+              tol: float = 1e-5) -> np.ndarray:
+        """One frame: the bounded least-squares optimum near ``q_start``.
+
+        ``q_ref`` (default ``q_start``) is what the continuity term pulls towards; ``lower``/``upper``
+        (default the joint limits) are hard bounds, e.g. the box a velocity/acceleration limiter allows.
+        """
+        mp = self.mapping
+        iters = iterations or mp.iterations
+        wp, wc = mp.posture_weight, mp.continuity_weight
+        lo = self.lower if lower is None else lower
+        hi = self.upper if upper is None else upper
+        q = np.clip(q_start, lo, hi)
+        ref = q if q_ref is None else q_ref
+        diag = np.full(self.kin.n, wp + wc + mp.damping)
+        for _ in range(iters):
+            r, J = self.residuals(q, targets)
+            g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
+            H = J.T @ J
+            H[np.diag_indices_from(H)] += diag
+            step = -np.linalg.solve(H, g)
+            # Active set on the bounds: joints at a bound whose step points outward are held there.
+            blocked = ((q <= lo + 1e-12) & (step < 0)) | ((q >= hi - 1e-12) & (step > 0))
+            if blocked.any():
+                free = ~blocked
+                step = np.zeros_like(step)
+                if free.any():
+                    step[free] = -np.linalg.solve(H[np.ix_(free, free)], g[free])
+            q_new = np.clip(q + step, lo, hi)
+            moved = float(np.max(np.abs(q_new - q)))
+            q = q_new
+            if moved < tol:
+                break
+        return q
