@@ -111,6 +111,7 @@ def test_empty_transcript_is_silence(tmp_path):
         ("0.1\t0.5\thi\n0.9\t0.3\tyou\n", r"line 2: end time 0.3 s is before start time 0.9"),
         ("-1\t0.5\thi\n", "negative"),
         ('{"words": 3}', "'words' list"),
+        ('[{"no": 1}]', "Google ASR"),
         ("{not json", "invalid JSON"),
     ],
 )
@@ -200,3 +201,54 @@ def test_sliding_windows_cover_take():
     assert dataset.sliding_windows(1000, 500, 250) == [0, 250, 500]
     assert dataset.sliding_windows(1100, 500, 250) == [0, 250, 500, 750]
     assert dataset.crop(np.ones((10, 2)), 8, 5).tolist() == [[1, 1], [1, 1], [0, 0], [0, 0], [0, 0]]
+
+
+# ------------------------------------------------------------------------------ third-party samples
+@pytest.mark.parametrize(
+    "name, n_words, first",
+    [
+        ("genea2023/trn_2023_v0_000_main-agent.tsv", 164, Word(0.0, 0.2, "Yeah")),
+        ("genea2023/trn_2023_v0_057_main-agent.tsv", 544, Word(1.24, 2.05, "um.")),
+        ("speech/tts_24k_words_space_separated.tsv", 21, Word(0.13, 0.43, "Nice")),
+        ("speech/tts_24k_gentle_alignment.json", 21, Word(0.13, 0.43, "Nice")),
+        ("speech/google_asr_words.json", None, Word(0.4, 0.8, "deep")),
+    ],
+)
+def test_real_transcripts(shared_file, name, n_words, first):
+    words = read_word_timings(shared_file(*name.split("/")))
+    assert words[0] == first and all(w.end >= w.start for w in words)
+    if n_words is not None:
+        assert len(words) == n_words
+
+
+def test_real_genea_multiword_entries(shared_file):
+    words = read_word_timings(shared_file("genea2023", "trn_2023_v0_057_main-agent.tsv"))
+    assert any(len(w.text.split()) > 1 for w in words)
+
+
+@pytest.mark.parametrize(
+    "name, seconds",
+    [
+        ("speech/tts_24k.wav", 9.264),
+        ("speech/beat_16k_62s.wav", 62.0),
+        ("speech/trinity_stereo_44k.wav", 20.0),
+        ("speech/beat_mp3_named_as.wav", 28.68),  # MP3 behind a .wav name: decoded by content
+    ],
+)
+def test_real_audio(shared_file, name, seconds):
+    x, rate = load_audio(shared_file(*name.split("/")))
+    assert rate == 16000 and abs(len(x) / rate - seconds) < 0.05
+    assert 0.05 < np.abs(x).max() < 2.0 and np.isfinite(x).all()
+
+
+def test_real_speech_features_on_tiny_models(shared_file, tiny_models):
+    audio_fx, text_fx = AudioFeatures(str(tiny_models[0])), TextFeatures(str(tiny_models[1]))
+    sp = speech_features(
+        shared_file("speech", "tts_24k.wav"),
+        shared_file("speech", "tts_24k_gentle_alignment.json"),
+        audio_fx,
+        text_fx,
+    )
+    assert sp.audio.shape == sp.text.shape == (278, 32)  # 9.264 s at 30 fps
+    speaking = np.abs(sp.text).sum(axis=1) > 0
+    assert not speaking[:3].any() and speaking[5:12].all()  # first word "Nice" at 0.13-0.43 s

@@ -15,7 +15,9 @@ Public API (stable; ``embody.data`` relies on it):
 - ``Word(start, end, text)`` and ``read_word_timings(path) -> list[Word]``: GENEA TSV
   (``start<TAB>end<TAB>text``, no header), the same with spaces, multi-word entries (kept as one
   entry; split evenly in time when aligned), and Gentle JSON (``{"words": [{"start", "end", "word",
-  "case"}]}``; words Gentle could not align are skipped). An empty file is an empty transcript.
+  "case"}]}``; words Gentle could not align are skipped), and Google Speech-to-Text JSON (a list of
+  results whose first alternative has ``words`` with ``start_time``/``end_time`` like "1.300s").
+  An empty file is an empty transcript.
   Malformed lines -> ``FeatureError`` naming file and line.
 - ``AudioFeatures(model="facebook/data2vec-audio-base-960h", device="cpu")``: callable
   ``(samples16k, n_frames) -> (n_frames, 768) float32``: last hidden layer at 50 Hz (long clips run in
@@ -132,8 +134,8 @@ def read_word_timings(path: str | os.PathLike) -> list[Word]:
         raise FeatureError(f"{path}: transcript is not UTF-8 text (is it an audio file?)") from None
     if "\x00" in text:
         raise FeatureError(f"{path}: transcript is binary, expected TSV lines 'start<TAB>end<TAB>text'")
-    if text.lstrip().startswith("{"):
-        words = _read_gentle(path, text)
+    if text.lstrip().startswith(("{", "[")):
+        words = _read_json(path, text)
     else:
         words = _read_tsv(path, text)
     return sorted(words, key=lambda w: (w.start, w.end))
@@ -160,22 +162,44 @@ def _read_tsv(path: Path, text: str) -> list[Word]:
     return [w for w in words if w.text]
 
 
-def _read_gentle(path: Path, text: str) -> list[Word]:
+def _seconds(value: Any) -> float:
+    """A time in seconds: a number, or a string such as Google ASR's "1.300s"."""
+    if isinstance(value, str):
+        value = value.strip().removesuffix("s")
+    return float(value)
+
+
+def _read_json(path: Path, text: str) -> list[Word]:
+    """Gentle (``{"words": [...]}``) or Google Speech-to-Text (``[{"alternatives": [{"words": ...}]}]``)."""
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise FeatureError(f"{path}:{exc.lineno}: invalid JSON transcript: {exc.msg}") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("words"), list):
-        raise FeatureError(f"{path}: JSON transcript needs a 'words' list (Gentle format)")
+    if isinstance(doc, list):  # Google ASR: the first alternative of every result
+        entries = []
+        for r in doc:
+            alts = r.get("alternatives") if isinstance(r, dict) else None
+            if not alts or not isinstance(alts[0], dict) or not isinstance(alts[0].get("words", []), list):
+                raise FeatureError(
+                    f"{path}: JSON list transcript needs results with 'alternatives' (Google ASR)"
+                )
+            entries += alts[0].get("words", [])
+        start_key, end_key = "start_time", "end_time"
+    elif isinstance(doc, dict) and isinstance(doc.get("words"), list):
+        entries, start_key, end_key = doc["words"], "start", "end"
+    else:
+        raise FeatureError(
+            f"{path}: JSON transcript needs a 'words' list (Gentle) or a list of results (Google ASR)"
+        )
     words = []
-    for i, entry in enumerate(doc["words"]):
+    for i, entry in enumerate(entries):
         if not isinstance(entry, dict):
             raise FeatureError(f"{path}: words[{i}] is not an object")
-        if entry.get("case", "success") != "success" or "start" not in entry or "end" not in entry:
+        if entry.get("case", "success") != "success" or start_key not in entry or end_key not in entry:
             continue  # Gentle could not align this word: it has no time, so it cannot be placed
         body = str(entry.get("word", entry.get("alignedWord", ""))).strip()
         try:
-            start, end = float(entry["start"]), float(entry["end"])
+            start, end = _seconds(entry[start_key]), _seconds(entry[end_key])
         except (TypeError, ValueError):
             raise FeatureError(f"{path}: words[{i}] has non-numeric start/end") from None
         words.append(_checked(path, f"words[{i}]", start, end, body))
