@@ -84,4 +84,30 @@ monitoring:
   voltage_max_v: 16.0
 
 # Human -> robot mapping (owner: retargeting; interpreted by retarget/, passed through raw here).
-retarget: {}
+retarget:
+  skeleton: twh                # human skeleton mapping (configs/skeletons/twh.yaml); --skeleton overrides
+  # The robot's body frame: body_link (forward +x, up +z). The OP3 has no waist, so the human frame is the
+  # chest's heading only: a lean of the human's upper body reaches neither the arms nor the head.
+  frame: {body: body_link, forward: "+x", up: "+z", human: "heading:chest"}
+  joints: [head_pan, head_tilt, l_sho_pitch, l_sho_roll, l_el, r_sho_pitch, r_sho_roll, r_el]
+  # Elbows bend one way only, like a human's: the servo range past straight would be a second branch.
+  bounds: {l_el: [-158, 0], r_el: [0, 158]}
+  points:                      # robot keypoints (MJCF body + offset in metres, as in BODY_25 keypoint models)
+    l_shoulder: {body: l_sho_pitch_link}
+    l_elbow: {body: l_el_link, pos: [-0.019, 0.0, 0.0]}
+    l_wrist: {body: l_el_link, pos: [-0.019, 0.145, 0.0]}
+    r_shoulder: {body: r_sho_pitch_link}
+    r_elbow: {body: r_el_link, pos: [-0.019, 0.0, 0.0]}
+    r_wrist: {body: r_el_link, pos: [-0.019, -0.145, 0.0]}
+  # 3 joints per arm cannot match hand and elbow at once: the hand (direction + reach as a fraction of
+  # arm length) wins, the upper-arm direction takes what is left (see docs/retarget.md for the trade-off).
+  terms:
+    l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 30.0}
+    r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 30.0}
+    l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 1.0}
+    r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 1.0}
+    head: {kind: orientation, human: head, robot: head_tilt_link, weight: 0.5}
+  posture_weight: 0.01         # pulls joints no term observes (none here) towards rest
+  continuity_weight: 0.1       # pulls each frame towards the previous one: no jumps between IK branches
+  iterations: 3                # LM steps per frame, warm-started from the previous frame
+  smoothing_hz: null           # optional low-pass before the limits (--smooth HZ)
