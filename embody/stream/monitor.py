@@ -1,14 +1,18 @@
 """Monitoring: each reading is checked against the robot's thresholds; a breach becomes an abort reason.
 
-Thresholds come from the robot YAML's ``monitoring`` section (keys below, all optional; see
-docs/hardware.md). Missed replies and tracking error must persist for a number of consecutive ticks
-before they abort: one lost packet is retried by the next tick's read, a servo that stays silent is not.
+Thresholds come from the robot YAML's ``monitoring`` section (keys in ``Thresholds.from_mapping``, all
+optional; see docs/hardware.md). The tracking error of a joint is the distance from its present
+position to the nearest of the last ``tracking_window_ticks`` goals: servos lag their goals by a few
+periods when moving fast, and that is not a fault; a servo that stalls or is pushed away is.
+Missed replies and tracking error must persist for a number of consecutive ticks before they abort:
+one lost packet is retried by the next tick's read, a servo that stays silent is not.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -23,6 +27,7 @@ log = logging.getLogger(__name__)
 class Thresholds:
     max_tracking_error: float = math.radians(20.0)  # rad between a goal and the position read after it
     tracking_error_ticks: int = 3  # consecutive ticks over max_tracking_error before aborting
+    tracking_window_ticks: int = 4  # error = distance to the nearest of the last N goals (servo lag)
     warn_temperature: float = 65.0  # degrees C: logged once per servo
     max_temperature: float = 75.0  # degrees C: abort (the XM430's own Temperature_Limit is 80)
     min_voltage: float = 0.0  # volts, 0 = not checked
@@ -42,6 +47,7 @@ class Thresholds:
             "temperature_abort_c": ("max_temperature", float),
             "voltage_min_v": ("min_voltage", float),
             "voltage_max_v": ("max_voltage", float),
+            "tracking_window_ticks": ("tracking_window_ticks", int),
             "max_missed_replies": ("max_missed_replies", int),
             "abort_on_hardware_error": ("abort_on_hardware_error", bool),
         }
@@ -64,11 +70,16 @@ class Monitor:
         self.total_missed = 0
         self.corrupt = 0
         self.warned: set[int] = set()
+        self.recent: deque[np.ndarray] = deque(maxlen=max(1, thresholds.tracking_window_ticks))
 
     def _who(self, i: int) -> str:
         return f"servo {self.ids[i]} ({self.names[i]})"
 
-    def check(self, reading: Reading | None, goal_before: np.ndarray | None) -> str | None:
+    def sent(self, goal: np.ndarray) -> None:
+        """Record a goal put on the bus (the tracking error looks at the last few)."""
+        self.recent.append(np.asarray(goal, dtype=np.float64))
+
+    def check(self, reading: Reading | None) -> str | None:
         th = self.th
         if reading is None:
             self.missed += 1
@@ -110,8 +121,11 @@ class Monitor:
                         f"{self._who(i)} supply at {volts[i]:.1f} V, outside "
                         f"[{th.min_voltage:.1f}, {th.max_voltage:.1f}] V"
                     )
-            if goal_before is not None:
-                err = np.abs(np.nan_to_num(reading.position - goal_before, nan=0.0))
+            if self.recent:
+                # A servo follows its goals with some lag: measure the distance to the nearest of the
+                # last few goals, so a servo that keeps up scores ~0 and one that is stuck grows.
+                diffs = np.abs(np.stack(self.recent) - reading.position[None, :])
+                err = np.nan_to_num(diffs.min(axis=0), nan=0.0)
                 self.over = np.where(err > th.max_tracking_error, self.over + 1, 0)
                 bad = np.flatnonzero(self.over >= th.tracking_error_ticks)
                 if bad.size:
@@ -123,5 +137,6 @@ class Monitor:
         gone = np.flatnonzero(self.missed >= th.max_missed_replies)
         if gone.size:
             who = ", ".join(self._who(int(i)) for i in gone)
-            return f"{who} stopped answering: {int(self.missed[gone[0]])} consecutive missed replies"
+            n = int(self.missed[gone[0]])
+            return f"no valid reply from {who} for {n} consecutive reads (stopped answering)"
         return None

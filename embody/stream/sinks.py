@@ -139,10 +139,18 @@ class DynamixelSink:
             bus.configure(servo_settings(self.robot, self.codecs))
         bus.read_mode = bus._probe_read_mode()  # noqa: SLF001 - after configure: return delay 0 first
         state = bus.read_state_retry()
+        reading = self._reading(state)
+        tol = 2 * max(c.table.rad_per_tick for c in self.codecs)
+        for i, (c, q) in enumerate(zip(self.codecs, reading.position, strict=True)):
+            if not c.lower - tol <= q <= c.upper + tol:
+                raise ServoError(
+                    f"joint {self.names[i]} (servo {c.servo_id}) is at {q:.3f} rad, outside its limits "
+                    f"[{c.lower:.3f}, {c.upper:.3f}]: not enabling torque; move it inside by hand"
+                )
         # Goal := present before torque on, or enabling torque would jump to a stale goal.
         bus.write_goals({sid: state.position[sid] for sid in self.ids})
         bus.set_torque(True)
-        return self._reading(state)
+        return reading
 
     def send(self, goal: np.ndarray) -> float:
         self.bus.write_goals(encode(self.codecs, goal))

@@ -129,7 +129,6 @@ class Streamer:
         self.monitor = Monitor(names, servo_ids, options.thresholds)
         self.tel = telemetry
         self._tick_no = 0
-        self._prev_goal: np.ndarray | None = None
         self._signals: list[str] = []
         self._signals_seen = 0
         self._monitoring = True
@@ -174,7 +173,7 @@ class Streamer:
         self._check_stop()
         reading = self._read(reply_by=t_sched - min(0.2 * self.dt, 0.003))
         if self._monitoring:
-            reason = self.monitor.check(reading, self._prev_goal)
+            reason = self.monitor.check(reading)
             if reason:
                 raise _Abort(reason)
         goal = self.gate(target)
@@ -186,7 +185,7 @@ class Streamer:
             raise _Abort(str(exc), port_lost=True) from None
         except ServoError as exc:
             raise _Abort(str(exc)) from None
-        self._prev_goal = goal
+        self.monitor.sent(goal)
         present = None if reading is None else reading.position
         self.tel.tick(k, t_sched, t_sent, goal, present, self.dt)
 
@@ -220,6 +219,11 @@ class Streamer:
             present = self.sink.open()
         except PortLost as exc:
             raise _Abort(str(exc), port_lost=True) from None
+        except ServoError as exc:
+            raise _Abort(str(exc)) from None
+        except BaseException:  # bad configuration (exit 2): nothing moved; release the port
+            self.sink.close(torque_off=False)
+            raise
         self.last_reading = present
         bad = self.gate.outside_limits(present.position)
         if bad:
@@ -228,7 +232,7 @@ class Streamer:
                 "not moving (move them inside with torque off)"
             )
         self.gate.reset(present.position)
-        self._prev_goal = present.position.copy()
+        self.monitor.sent(present.position)
         speed = self.max_velocity * self.opt.ramp_speed
         if self.opt.soft_start:
             first = np.where(np.isfinite(frames[0]), frames[0], present.position)

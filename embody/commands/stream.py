@@ -1,0 +1,145 @@
+"""``embody stream TRAJ.npz --robot NAME --port DEVICE|sim``: play a trajectory on servos at 30 Hz."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "stream", help="stream a joint trajectory to Dynamixel servos (or the emulator)"
+    )
+    p.add_argument("trajectory", metavar="TRAJ.npz", help="trajectory file (names, positions rad, fps)")
+    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument(
+        "--port", required=True, help="serial device (/dev/ttyUSB0) or 'sim' to start the emulator"
+    )
+    p.add_argument("--baud", type=int, default=None, help="baud rate (default: the robot's)")
+    p.add_argument("--telemetry", metavar="T.jsonl", default=None, help="write per-tick telemetry here")
+    p.add_argument("--physics", action="store_true", help="with --port sim: couple the emulator to MuJoCo")
+    p.add_argument("--faults", default=None, help="with --port sim: emulator fault spec (docs/servos.md)")
+    p.add_argument("--rate", type=float, default=None, help="tick rate in Hz (default: the robot's rate_hz)")
+    p.add_argument("--no-soft-start", action="store_true", help="skip the ramp from the present pose")
+    p.add_argument("--no-ramp", action="store_true", help="no ramp to rest after the last frame")
+    p.add_argument(
+        "--ramp-speed",
+        type=float,
+        default=0.25,
+        help="soft start / ramp peak speed as a fraction of max velocity (default 0.25)",
+    )
+    p.add_argument(
+        "--torque-at-exit",
+        choices=("keep", "off"),
+        default="keep",
+        help="keep: servos hold the last goal; off: torque off at exit (default keep)",
+    )
+    p.add_argument(
+        "--start-at",
+        type=float,
+        default=None,
+        help="wall-clock time (Unix seconds, shared with the audio player) of frame 0",
+    )
+    p.add_argument(
+        "--latency-offset-ms",
+        type=float,
+        default=0.0,
+        help="send each goal this much before its frame time (servo lag), default 0",
+    )
+    p.add_argument("--audio", default=None, help="play this WAV on the same clock (needs sounddevice)")
+    p.add_argument(
+        "--latency-ms",
+        type=float,
+        default=None,
+        help="adapter latency timer to assume (default: read from sysfs)",
+    )
+    p.add_argument("--no-configure", action="store_true", help="do not write servo registers at start-up")
+    p.set_defaults(func=run)
+
+
+def _audio_hook(path: str):
+    from embody.errors import EmbodyError
+
+    try:
+        import sounddevice  # type: ignore[import-not-found]
+    except ImportError:
+        raise EmbodyError("--audio needs the sounddevice package (pip install sounddevice)") from None
+    import soundfile
+
+    try:
+        data, rate = soundfile.read(path, dtype="float32")
+    except (RuntimeError, OSError) as exc:
+        raise EmbodyError(f"{path}: cannot read audio ({exc})") from None
+    return lambda: sounddevice.play(data, rate)
+
+
+def run(args: argparse.Namespace) -> int:
+    from embody.errors import SafeAbort, UsageError
+    from embody.robot import load_robot
+    from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
+    from embody.stream.simport import start_simulator
+    from embody.trajectory import load_trajectory
+
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s", stream=sys.stderr)
+    if args.port != "sim" and (args.physics or args.faults):
+        raise UsageError("--physics and --faults only apply with --port sim")
+    if not 0 < args.ramp_speed <= 1:
+        raise UsageError(f"--ramp-speed must be in (0, 1], got {args.ramp_speed}")
+    robot = load_robot(args.robot)
+    traj = load_trajectory(args.trajectory)
+    rate = float(args.rate or robot.rate_hz)
+    if not rate > 0:
+        raise UsageError(f"--rate must be positive, got {rate}")
+    frames = plan_frames(traj, robot.joint_names, robot.rest, rate)
+    on_start = _audio_hook(args.audio) if args.audio else None
+    start_at = args.start_at
+    if start_at is not None and start_at < time.time() - 3600:
+        raise UsageError(f"--start-at {start_at} is more than an hour in the past (Unix seconds expected)")
+
+    sim = (
+        start_simulator(args.robot, baudrate=args.baud, physics=args.physics, faults=args.faults)
+        if args.port == "sim"
+        else None
+    )
+    try:
+        port = sim.port if sim else args.port
+        sink = DynamixelSink(
+            robot, port, args.baud, latency_ms=args.latency_ms, configure=not args.no_configure
+        )
+        header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port}
+        options = StreamOptions(
+            rate_hz=rate,
+            soft_start=not args.no_soft_start,
+            end_ramp=not args.no_ramp,
+            ramp_speed=args.ramp_speed,
+            torque_off_at_exit=args.torque_at_exit == "off",
+            start_at=start_at,
+            latency_offset=args.latency_offset_ms / 1000.0,
+            on_start=on_start,
+            thresholds=Thresholds.from_mapping(robot.monitoring),
+        )
+        streamer = Streamer(
+            sink,
+            robot.joint_names,
+            [j.servo_id for j in robot.joints],
+            robot.lower,
+            robot.upper,
+            robot.max_velocity,
+            robot.rest,
+            options,
+            Telemetry(args.telemetry, header),
+        )
+        try:
+            summary = streamer.run(frames)
+        except SafeAbort:
+            print(streamer.tel.summary.human(rate), file=sys.stderr)
+            raise
+        print(summary.human(rate))
+        if sink.bus.latency is not None and sink.bus.latency.warning:
+            print(f"note: {sink.bus.latency.warning}", file=sys.stderr)
+        return 0
+    finally:
+        if sim is not None:
+            sim.close()

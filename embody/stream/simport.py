@@ -1,0 +1,83 @@
+"""``--port sim``: start the servo emulator for a robot and hand back its pty path.
+
+The emulator runs as a separate process (``sim.servos.runner.start_process``, the same server as
+``embody sim-servos``), as the design wants, so the streamer's timing is not disturbed by an emulator
+sharing its interpreter. ``separate_process=False`` runs ``SimulatedBus`` in this process instead.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import dataclass
+
+from embody.errors import EmbodyError
+
+
+class SimulatorError(EmbodyError):
+    """The emulator could not be started (exit 2)."""
+
+
+@dataclass
+class SimHandle:
+    port: str
+    process: object | None = None  # sim.servos.runner.BusProcess
+    bus: object | None = None  # the in-process SimulatedBus, when used
+
+    def close(self) -> None:
+        if self.process is not None:
+            with contextlib.suppress(Exception):
+                self.process.stop()  # type: ignore[attr-defined]
+        if self.bus is not None:
+            with contextlib.suppress(Exception):
+                self.bus.stop()  # type: ignore[attr-defined]
+
+    def commands(self) -> list[dict]:
+        """After close(): every write the servos received, from the emulator's side (needs ``record``)."""
+        if self.process is not None:
+            return self.process.commands()  # type: ignore[attr-defined]
+        return []
+
+    def __enter__(self) -> SimHandle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def start_simulator(
+    robot: str,
+    *,
+    baudrate: int | None = None,
+    physics: bool = False,
+    faults: str | None = None,
+    wire_timing: bool = True,
+    separate_process: bool = True,
+    record: str | os.PathLike | None = None,
+) -> SimHandle:
+    """Start the emulator for ``robot`` (a name or YAML path); close the returned handle when done."""
+    try:
+        if separate_process:
+            from sim.servos.runner import start_process
+
+            proc = start_process(
+                robot=str(robot),
+                baud=baudrate,
+                wire_timing=wire_timing,
+                physics=physics,
+                faults=faults,
+                record=record,
+            )
+            return SimHandle(proc.port, process=proc)
+        from embody.robot import load_robot
+        from sim.servos.server import SimulatedBus
+
+        bus = SimulatedBus.from_robot(
+            load_robot(robot), baudrate=baudrate, physics=physics, wire_timing=wire_timing, faults=faults
+        )
+        bus.start()
+        return SimHandle(bus.port, bus=bus)
+    except EmbodyError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any start-up failure is one line for the user
+        raise SimulatorError(f"cannot start the servo emulator for {robot}: {exc}") from None
