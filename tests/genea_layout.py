@@ -7,6 +7,7 @@ timings, real speech), otherwise generated. Every WAV gets a planted DC offset a
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,12 +66,19 @@ def _words(kind: int, seconds: float, rng: np.random.Generator) -> list[tuple[fl
     return out
 
 
+@functools.cache
+def _read_sample(path: Path):
+    from embody.motion import read_bvh
+
+    return read_bvh(path)
+
+
 def _motion(kind: int, n_frames: int):
     from embody.motion import read_bvh
 
     src = _shared("genea2023", "twh_sample1.bvh" if kind == 0 else "twh_sample2.bvh")
     if src is not None:
-        return read_bvh(src).slice(0, n_frames)
+        return _read_sample(src).slice(0, n_frames).copy()
     try:
         from embody.data.synthetic_skeleton import rest_pose_bvh
     except ImportError:  # pragma: no cover - only on a machine with neither samples nor the corpus

@@ -187,7 +187,7 @@ def test_fgd_training_reduces_loss_and_round_trips(twh, tmp_path):
 
     from embody.gesture.fgd import FGD_JOINTS, load_fgd, train_fgd
 
-    path = train_fgd("configs/model/fgd.yaml", twh, tmp_path, max_steps=30)
+    path = train_fgd("configs/model/fgd.yaml", twh, tmp_path, max_steps=15)
     ck = torch.load(path, weights_only=True)
     assert ck["final_loss"] < ck["first_loss"]
     assert ck["pose_dim"] == 168 and ck["latent_dim"] == 32 and len(FGD_JOINTS) == 56

@@ -1,0 +1,113 @@
+"""`embody prepare genea2023` with feature extraction, on tiny random data2vec models (no downloads)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from genea_layout import build_genea
+
+from embody.cli import main
+
+torch = pytest.importorskip("torch")
+transformers = pytest.importorskip("transformers")
+tokenizers = pytest.importorskip("tokenizers")
+
+CORPUS = ["yeah like and do you know what I mean", "so we went there and it was big and round"]
+
+
+@pytest.fixture(scope="module")
+def tiny_models(tmp_path_factory):
+    from tokenizers import models, pre_tokenizers, trainers
+
+    root = tmp_path_factory.mktemp("hf")
+    torch.manual_seed(0)
+    acfg = transformers.Data2VecAudioConfig(
+        hidden_size=16,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        intermediate_size=32,
+        conv_dim=(8,) * 7,
+        num_conv_pos_embedding_groups=2,
+    )
+    transformers.Data2VecAudioModel(acfg).save_pretrained(root / "audio")
+    tok = tokenizers.Tokenizer(models.BPE(unk_token="<unk>"))
+    tok.pre_tokenizer = pre_tokenizers.Whitespace()
+    tok.train_from_iterator(
+        CORPUS * 5, trainers.BpeTrainer(vocab_size=80, special_tokens=["<s>", "<pad>", "</s>", "<unk>"])
+    )
+    fast = transformers.PreTrainedTokenizerFast(
+        tokenizer_object=tok,
+        bos_token="<s>",
+        eos_token="</s>",
+        cls_token="<s>",
+        sep_token="</s>",
+        pad_token="<pad>",
+        unk_token="<unk>",
+    )
+    fast.save_pretrained(root / "text")
+    tcfg = transformers.Data2VecTextConfig(
+        vocab_size=fast.vocab_size,
+        hidden_size=16,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        intermediate_size=32,
+        max_position_embeddings=64,
+    )
+    transformers.Data2VecTextModel(tcfg).save_pretrained(root / "text")
+    return root / "audio", root / "text"
+
+
+def test_prepare_with_features_writes_the_training_cache(tmp_path, tiny_models):
+    from embody.gesture import dataset
+
+    lay = build_genea(tmp_path / "src", n_takes=2, seconds=3.0, splits=("trn", "val", "tst"), pop_frame=45)
+    out = tmp_path / "out"
+    audio, text = tiny_models
+    args = ["prepare", "genea2023", str(lay.root), str(out), "--audio-model", str(audio)]
+    args += ["--text-model", str(text), "--workers", "1", "--quiet"]
+    assert main(args) == 0
+
+    meta = dataset.read_meta(out)
+    assert meta.feature_dim == 16 and meta.motion_dim == 97 and meta.skeleton_bvh is not None
+    assert meta.motion_features["joints"][0] == "body_world"
+    # the take with the planted pop is in exclude.txt, so it is kept out of the cache
+    assert lay.pop[0] in (out / "exclude.txt").read_text()
+    names = [p.stem for p in dataset.take_files(out, "trn")]
+    assert names == ["trn_2023_v0_001", "trn_2023_v0_001_mirrored"]
+    _, trn = dataset.load_cache(out, "trn")
+    orig, mirr = trn
+    assert orig.n_frames == 90 and orig.motion.shape == (90, 97)
+    assert orig.interlocutor_motion.shape == (90, 97)
+    for k in ("speaker_audio", "speaker_text", "interlocutor_audio", "interlocutor_text"):
+        assert np.array_equal(getattr(orig, k), getattr(mirr, k))  # mirrored takes share the speech
+    assert not np.allclose(orig.motion, mirr.motion)
+    # the empty interlocutor transcript of trn 001 gives all-zero text features
+    assert not orig.interlocutor_text.any() and orig.speaker_text.any()
+    _, val = dataset.load_cache(out, "val")
+    assert [t.name for t in val] == ["val_2023_v0_000", "val_2023_v0_001"]  # no mirrors outside trn
+    _, tst = dataset.load_cache(out, "tst", need_motion=False)
+    assert all(t.motion is None and t.interlocutor_motion is not None for t in tst)
+
+    # The user keeps the flagged take after all: rerun picks it up, leaves the others alone.
+    before = (out / "trn" / "trn_2023_v0_001.npz").stat().st_mtime_ns
+    (out / "exclude.txt").write_text("# nothing excluded\n")
+    assert main(args) == 0
+    names = [p.stem for p in dataset.take_files(out, "trn")]
+    assert names == [f"trn_2023_v0_00{i}{m}" for i in (0, 1) for m in ("", "_mirrored")]
+    assert (out / "trn" / "trn_2023_v0_001.npz").stat().st_mtime_ns == before
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["features"]["trn_2023_v0_000"]["status"] == "processed"
+    assert m["summary"]["processed"] == []  # the cleaning was up to date
+
+
+def test_missing_feature_model_is_a_clear_error(tmp_path, capsys):
+    lay = build_genea(tmp_path / "src", n_takes=1, seconds=1.0, splits=("val",), pop_frame=None)
+    out = tmp_path / "out"
+    args = ["prepare", "genea2023", str(lay.root), str(out), "--audio-model", str(tmp_path / "no-model")]
+    assert main(args + ["--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "no-model" in err
+    # the cleaning itself was done and recorded before the feature stage failed
+    assert (out / "cleaning_report.json").is_file()
