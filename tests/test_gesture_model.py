@@ -309,3 +309,27 @@ def test_gesture_training_needs_csmp(tmp_path, trained):
     data, _ = trained
     with pytest.raises(GestureError, match="run `embody train csmp` first"):
         train_gesture(TINY, data, tmp_path, max_steps=1, progress=False)
+
+
+@pytest.mark.slow
+def test_torchrun_ddp_uses_the_same_code_path(trained, tmp_path):
+    """Two CPU processes (gloo) through torchrun: the environment switches DDP on, nothing else changes."""
+    import os
+    import subprocess
+    import sys
+
+    data, out = trained
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import torch\n"
+        "from embody.gesture.train import train_gesture\n"
+        "torch.set_num_threads(1)\n"
+        f"train_gesture({str(TINY)!r}, {str(data)!r}, {str(tmp_path / 'ddp')!r},\n"
+        f"              csmp_checkpoint={str(out / 'csmp.pt')!r}, max_steps=10, progress=False)\n"
+    )
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", str(script)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert load_checkpoint(tmp_path / "ddp" / "gesture.pt")["step"] == 10
+    assert [r["step"] for r in read_loss_log(tmp_path / "ddp" / "gesture-loss.jsonl")] == [10]
