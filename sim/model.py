@@ -45,7 +45,7 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
         floor.name = FLOOR
         floor.type = mujoco.mjtGeom.mjGEOM_PLANE
         floor.size = [5.0, 5.0, 0.05]
-        floor.rgba = [0.82, 0.84, 0.86, 1.0]
+        floor.rgba = [0.78, 0.80, 0.83, 1.0]
         floor.contype = 1
         floor.conaffinity = 1
     if visual:

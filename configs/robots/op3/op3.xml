@@ -19,7 +19,7 @@
   <default>
     <!-- XM430-W350 through its 353.5:1 gear: reflected rotor inertia, viscous and Coulomb friction. -->
     <joint damping="1.084" armature="0.045" frictionloss="0.03"/>
-    <geom contype="1" conaffinity="1" group="3" rgba="0.25 0.25 0.28 1" solref="0.008 1"/>
+    <geom contype="1" conaffinity="1" group="3" rgba="0.42 0.45 0.52 1" solref="0.008 1"/>
     <!-- Position loop: kp 21.1 N m/rad; torque limited to the 4.1 N m stall torque at 12 V. -->
     <position kp="21.1" inheritrange="1" forcerange="-4.1 4.1"/>
     <site group="5" type="sphere" size="0.005"/>

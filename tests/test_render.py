@@ -1,0 +1,100 @@
+"""Rendering a replay offscreen: h264 mp4 at the trajectory's fps, speech muxed in, avatar drawn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from embody.cli import main
+from embody.robot import load_robot
+from embody.trajectory import Trajectory, save_trajectory
+from sim import render
+from sim.validate import validate
+
+imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+
+
+def _gl_works() -> bool:
+    import mujoco
+
+    try:
+        r = mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16)
+        r.close()
+        return True
+    except Exception:  # noqa: BLE001
+        return False
+
+
+pytestmark = pytest.mark.skipif(not _gl_works(), reason="no offscreen GL (install Mesa EGL or OSMesa)")
+
+
+@pytest.fixture(scope="module")
+def replay():
+    spec = load_robot("op3")
+    q = np.tile(np.array([spec.pose()[n] for n in spec.joint_names]), (12, 1))
+    q[:, spec.index("l_sho_pitch")] += np.linspace(0, -0.5, 12)
+    return validate(spec, Trajectory(spec.joint_names, q, 30.0)).replay
+
+
+def _meta(path):
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    return meta, list(gen)
+
+
+def test_frames_show_the_robot(replay):
+    imgs = list(render.frames(replay, 160, 90))
+    assert len(imgs) == replay.n_frames and imgs[0].shape == (90, 160, 3) and imgs[0].dtype == np.uint8
+    assert imgs[0].std() > 10  # not a blank image
+    assert not np.array_equal(imgs[0], imgs[-1])  # the arm moved
+
+
+def test_video_is_h264_at_the_trajectory_fps(replay, tmp_path):
+    out = render.render_video(replay, tmp_path / "v.mp4", width=160, height=90)
+    meta, frames = _meta(out)
+    assert meta["codec"] == "h264" and meta["size"] == (160, 90) and meta["fps"] == 30.0
+    assert len(frames) == replay.n_frames
+    assert "audio_codec" not in meta or not meta["audio_codec"]
+
+
+def test_audio_is_muxed(replay, tmp_path, shared_file):
+    wav = shared_file("genea2023", "welcome.wav")
+    meta, _ = _meta(render.render_video(replay, tmp_path / "a.mp4", width=160, height=90, audio=wav))
+    assert meta["audio_codec"] == "aac"
+
+
+def test_avatar_is_drawn_beside_the_robot(replay, shared_file):
+    bvh = shared_file("genea2023", "welcome.bvh")
+    avatar = render.load_avatar(bvh, 30.0, replay.n_frames)
+    assert avatar.starts.shape[0] == replay.n_frames
+    plain = next(render.frames(replay, 320, 180))
+    drawn = next(render.frames(replay, 320, 180, avatar))
+    orange = (drawn[..., 0].astype(int) - drawn[..., 2] > 60).sum()
+    assert orange > 100 and (plain[..., 0].astype(int) - plain[..., 2] > 60).sum() < orange / 10
+
+
+def test_cli_render_with_audio(tmp_path, capsys, shared_file):
+    spec = load_robot("poppy_torso")
+    traj = save_trajectory(Trajectory(spec.joint_names, np.tile(spec.rest, (8, 1)), 30.0), tmp_path / "t.npz")
+    wav = shared_file("genea2023", "welcome.wav")
+    out = tmp_path / "p.mp4"
+    assert main(["validate", str(traj), "--robot", "poppy_torso", "--render", str(out), "--audio", str(wav),
+                 "--size", "160x90"]) == 0
+    assert f"video: {out}" in capsys.readouterr().out
+    assert _meta(out)[0]["audio_codec"] == "aac"
+
+
+def test_cli_view_without_display_exits_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    spec = load_robot("poppy_torso")
+    traj = save_trajectory(Trajectory(spec.joint_names, np.tile(spec.rest, (4, 1)), 30.0), tmp_path / "t.npz")
+    assert main(["validate", str(traj), "--robot", "poppy_torso", "--view"]) == 2
+    assert "--view needs a display" in capsys.readouterr().err
+
+
+def test_cli_bad_size_exits_2(tmp_path, capsys):
+    spec = load_robot("poppy_torso")
+    traj = save_trajectory(Trajectory(spec.joint_names, np.tile(spec.rest, (4, 1)), 30.0), tmp_path / "t.npz")
+    assert main(["validate", str(traj), "--robot", "poppy_torso", "--render", "x.mp4", "--size", "big"]) == 2
+    assert "expected WxH" in capsys.readouterr().err
