@@ -467,6 +467,7 @@ class SimServo:
         self.current_ma = 0.0
         self.temperature += (AMBIENT_C - self.temperature) * (1.0 - math.exp(-dt / 300.0))
         self.t = now
+        self._check_limits(self.cfg())
 
     def _step(self, t: float, dt: float) -> None:
         c = self.cfg()
@@ -536,14 +537,18 @@ class SimServo:
         # thermal model: heating ~ I^2 (70 K above ambient at stall), time constant 5 min
         heat = 70.0 * (self.current_ma / stall) ** 2
         self.temperature += (AMBIENT_C + heat - self.temperature) * (dt / 300.0)
-        if self.temperature > c["temp_limit"] and not self.hardware_error & T.HW_OVERHEATING:
-            self._set_hw(self.hardware_error | T.HW_OVERHEATING)
         if active and abs(self.current_ma) >= 0.99 * stall:
             self._stall_time += dt
             if self._stall_time > 1.0 and not self.hardware_error & T.HW_OVERLOAD:
                 self._set_hw(self.hardware_error | T.HW_OVERLOAD)
         else:
             self._stall_time = 0.0
+        self._check_limits(c)
+
+    def _check_limits(self, c: dict) -> None:
+        """Temperature and supply voltage against their limits: the firmware's alarms."""
+        if self.temperature > c["temp_limit"] and not self.hardware_error & T.HW_OVERHEATING:
+            self._set_hw(self.hardware_error | T.HW_OVERHEATING)
         if not c["vmin"] <= self.supply_v <= c["vmax_lim"] and not self.hardware_error & T.HW_INPUT_VOLTAGE:
             self._set_hw(self.hardware_error | T.HW_INPUT_VOLTAGE)
 

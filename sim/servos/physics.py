@@ -1,0 +1,97 @@
+"""``--physics``: the servos' shafts are joints of a MuJoCo simulation of the robot.
+
+Each servo's profile output (what the firmware's trajectory generator asks for, Position_Trajectory)
+becomes the control of the MJCF position actuator on its joint, through the robot's servo convention
+``servo_angle = direction * joint_angle + zero_offset``; after stepping, the joint angle becomes the
+servo's shaft angle, so Present_Position/Velocity/Current report what the simulated robot did (a
+blocked joint stalls, draws current and can trip the overload shutdown). Torque off makes the actuator
+limp (gain 0). A floating base is pinned where it starts: the emulator drives gestures, not balance.
+
+The simulation runs in real time, stepped lazily up to the bus clock whenever the server looks at
+the bus; at most ``MAX_CATCH_UP`` seconds are simulated at once (a stalled server skips time rather than
+freezing while it catches up).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from embody.errors import EmbodyError
+
+MAX_CATCH_UP = 0.1  # s
+
+
+class PhysicsError(EmbodyError, ValueError):
+    """The robot's MJCF cannot drive the emulated servos (exit 2)."""
+
+
+class Physics:
+    def __init__(self, spec, bus) -> None:
+        import mujoco
+
+        import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
+
+        self.mujoco = mujoco
+        self.model = mujoco.MjModel.from_xml_path(str(spec.mjcf))
+        self.data = mujoco.MjData(self.model)
+        self.links = []  # (servo, qpos adr, dof adr, actuator id, direction, zero_offset)
+        for j in spec.joints:
+            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+            if jid < 0:
+                raise PhysicsError(f"{spec.mjcf}: no joint {j.name!r} for servo {j.servo_id}")
+            act = next((a for a in range(self.model.nu)
+                        if self.model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+                        and self.model.actuator_trnid[a, 0] == jid), -1)
+            if act < 0:
+                raise PhysicsError(f"{spec.mjcf}: joint {j.name!r} (servo {j.servo_id}) has no actuator")
+            servo = bus.servos.get(j.servo_id)
+            if servo is None:
+                continue
+            qadr, dadr = self.model.jnt_qposadr[jid], self.model.jnt_dofadr[jid]
+            self.data.qpos[qadr] = (servo.angle - j.zero_offset) / j.direction
+            self.data.ctrl[act] = self.data.qpos[qadr]
+            self.links.append((servo, qadr, dadr, act, j.direction, j.zero_offset))
+        self.gain = self.model.actuator_gainprm[:, 0].copy()
+        self.bias = self.model.actuator_biasprm[:, :3].copy()
+        mujoco.mj_forward(self.model, self.data)
+        self.free = [int(self.model.jnt_qposadr[k]) for k in range(self.model.njnt)
+                     if self.model.jnt_type[k] == mujoco.mjtJoint.mjJNT_FREE]
+        self.free_dof = [int(self.model.jnt_dofadr[k]) for k in range(self.model.njnt)
+                         if self.model.jnt_type[k] == mujoco.mjtJoint.mjJNT_FREE]
+        self.base_qpos = [self.data.qpos[a: a + 7].copy() for a in self.free]
+        self.t = bus.clock()
+        for servo, *_ in self.links:
+            servo.external_angle = servo.angle
+        self.steps = 0
+
+    def sync(self, bus, now: float) -> None:
+        """Advance the simulation to ``now`` with the servos' current commands."""
+        dt = self.model.opt.timestep
+        if now - self.t < dt:
+            return
+        if now - self.t > MAX_CATCH_UP:
+            self.t = now - MAX_CATCH_UP
+        m, d = self.model, self.data
+        for servo, _qadr, _dadr, act, direction, zero in self.links:
+            servo.advance(self.t)
+            limp = not servo.torque or servo.watchdog_expired
+            if limp:
+                m.actuator_gainprm[act, 0] = 0.0
+                m.actuator_biasprm[act, :3] = 0.0
+            else:
+                m.actuator_gainprm[act, 0] = self.gain[act]
+                m.actuator_biasprm[act, :3] = self.bias[act]
+                d.ctrl[act] = (servo._profile.pos - zero) / direction  # noqa: SLF001
+        n = int((now - self.t) / dt)
+        for _ in range(n):
+            self.mujoco.mj_step(m, d)
+            for adr, q0, dof in zip(self.free, self.base_qpos, self.free_dof, strict=True):
+                d.qpos[adr: adr + 7] = q0
+                d.qvel[dof: dof + 6] = 0.0
+        self.steps += n
+        self.t += n * dt
+        for servo, qadr, _dadr, _act, direction, zero in self.links:
+            servo.external_angle = float(direction * d.qpos[qadr] + zero)
+
+    def joint_angles(self) -> np.ndarray:
+        return np.array([self.data.qpos[qadr] for _, qadr, *_ in self.links])

@@ -1,0 +1,117 @@
+"""`embody sim-servos`, the separate-process runner, the vanishing port, bad inputs and exit codes."""
+
+from __future__ import annotations
+
+import termios
+import time
+
+import dynamixel_sdk as sdk
+import dynamixel_sdk.port_handler as port_handler
+import pytest
+import serial
+
+from embody.cli import main
+from sim.servos import SimServosError, SimulatedBus, start_process
+
+OK = sdk.COMM_SUCCESS
+
+
+@pytest.fixture(autouse=True)
+def _short_latency(monkeypatch):
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 4)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--robot", "no_such_robot"], "unknown robot 'no_such_robot'"),
+    (["--servos", "1:XM430-W350", "--faults", "silent:1@x"], "fault 'silent:1@x': start must be seconds"),
+    (["--servos", "1:XM999"], "servo 1: unknown Dynamixel model 'XM999'"),
+    (["--servos", "1-3:XM430-W350"], "--servos: expected ID[..ID]:MODEL"),
+    (["--servos", "1:AX-12A"], "no Protocol 2.0 control table"),
+    (["--servos", "1:XM430-W350", "--registers", "Nope=3"], "has no register 'Nope'"),
+    (["--servos", "1:XM430-W350", "--registers", "ID"], "--registers: expected NAME=INT"),
+    (["--servos", "1:XM430-W350", "--physics"], "--physics needs --robot"),
+    (["--robot", "op3", "--protocol", "1.0"], "contradicts op3.yaml"),
+])
+def test_bad_input_is_one_error_line_and_exit_2(argv, message, capsys):
+    assert main(["sim-servos", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1
+
+
+def test_broken_robot_yaml_is_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nmjcf: nowhere.xml\njoints: [ {name: a, id: 1, model: XM999} ]\n")
+    assert main(["sim-servos", "--robot", str(bad)]) == 2
+    assert "error: " in capsys.readouterr().err
+    bad.write_text("name: [unclosed\n")
+    assert main(["sim-servos", "--robot", str(bad)]) == 2
+
+
+def test_separate_process_serves_the_sdk_and_records_commands(tmp_path):
+    record = tmp_path / "record.jsonl"
+    with start_process(robot="op3", wire_timing=True, record=record) as proc:
+        assert proc.port.startswith("/dev/")
+        port = sdk.PortHandler(proc.port)
+        assert port.openPort() and port.setBaudRate(2_000_000)
+        ph = sdk.PacketHandler(2.0)
+        for _ in range(3):
+            model, res, _ = ph.ping(port, 20)
+            if res == OK:
+                break
+        assert (model, res) == (1020, OK)
+        gsw = sdk.GroupSyncWrite(port, ph, 116, 4)
+        for i in range(1, 21):
+            gsw.addParam(i, list((2000 + i).to_bytes(4, "little")))
+        assert gsw.txPacket() == OK
+        time.sleep(0.05)
+        port.closePort()
+        assert proc.stop() == 0
+    lines = proc.commands()
+    goals = {d["id"]: d["value"] for d in lines if d["item"] == "Goal_Position"}
+    assert goals == {i: 2000 + i for i in range(1, 21)}
+
+
+def test_start_process_reports_a_failure_to_start():
+    with pytest.raises(SimServosError, match="did not start: error: unknown robot"):
+        start_process(robot="no_such_robot")
+
+
+def test_vanishing_port_looks_like_an_unplugged_adapter():
+    with SimulatedBus.from_servos([(1, "XM430-W350")], faults="vanish@0.3") as bus:
+        port = sdk.PortHandler(bus.port)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        ph = sdk.PacketHandler(2.0)
+        assert ph.ping(port, 1)[1] == OK or ph.ping(port, 1)[1] == OK
+        assert bus.closed.wait(2.0)
+        # the SDK's clearPort (tcflush) or read then fails with EIO, as after unplugging a USB adapter
+        with pytest.raises((serial.SerialException, termios.error, OSError)):
+            for _ in range(5):
+                ph.ping(port, 1)
+        port.ser.close()
+
+
+def test_in_process_fault_api_silence_restore_and_hardware_error():
+    with SimulatedBus.from_servos([(1, "XM430-W350"), (2, "XM430-W350")]) as bus:
+        port = sdk.PortHandler(bus.port)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        ph = sdk.PacketHandler(2.0)
+
+        def ping(i):
+            for _ in range(3):
+                r = ph.ping(port, i)
+                if r[1] == OK:
+                    break
+            return r
+
+        assert ping(2)[1] == OK
+        bus.silence(2)
+        assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
+        bus.restore(2)
+        assert ping(2)[1] == OK
+        bus.inject_hardware_error(1, 0x20)
+        assert ping(1)[2] & 0x80  # Alert bit on every status
+        value, res, err = ph.read1ByteTxRx(port, 1, 70)
+        assert value == 0x20
+        bus.add_fault("crc:2")
+        assert ph.ping(port, 2)[1] == sdk.COMM_RX_CORRUPT
+        port.closePort()
