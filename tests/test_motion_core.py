@@ -219,3 +219,52 @@ def test_programmatic_skeleton_defaults_and_write(tmp_path):
     back = read_bvh(tmp_path / "p.bvh")
     assert back.skeleton.scale == 1.0  # a 1.5 m figure is read back as metres
     np.testing.assert_allclose(forward_kinematics(back)[0], forward_kinematics(m)[0], atol=1e-7)
+
+
+def test_write_refuses_motion_the_channels_cannot_carry(tmp_path):
+    sk = Skeleton(
+        ["root", "a"],
+        [-1, 0],
+        [[0, 1, 0], [0, 0.5, 0]],
+        channels=[("Zrotation", "Xrotation", "Yrotation"), ()],
+    )
+    rv = np.zeros((2, 2, 3))
+    m = Motion(sk, 30, np.tile([0.0, 1.0, 0.0], (2, 1)), rv.copy())
+    write_bvh_ok = tmp_path / "ok.bvh"
+    save_motion(m, write_bvh_ok)  # nothing is lost: fine
+    rv[1, 1, 0] = 0.2
+    with pytest.raises(
+        MotionFormatError, match=r"joint 'a' rotates in frame 1.*expected three rotation channels"
+    ):
+        save_motion(Motion(sk, 30, np.tile([0.0, 1.0, 0.0], (2, 1)), rv), tmp_path / "a.bvh")
+    with pytest.raises(MotionFormatError, match=r"root 'root' moves in frame 0.*no position channels"):
+        save_motion(Motion(sk, 30, np.zeros((2, 3)), np.zeros((2, 2, 3))), tmp_path / "b.bvh")
+
+
+orders = st.lists(st.permutations("XYZ").map("".join), min_size=5, max_size=5)
+
+
+@settings(max_examples=20, deadline=None)
+@given(orders, arrays(np.float64, (3, 5, 3), elements=st.floats(-179.0, 179.0, allow_nan=False)))
+def test_any_rotation_order_round_trips_through_bvh(tmp_path_factory, ords, a):
+    text = S.HIERARCHY
+    lines = text.splitlines()
+    k = 0
+    for i, ln in enumerate(lines):
+        if "CHANNELS" in ln:
+            head, _, _ = ln.partition("CHANNELS")
+            pos = "Xposition Yposition Zposition " if k == 0 else ""
+            n = 6 if k == 0 else 3
+            lines[i] = f"{head}CHANNELS {n} {pos}" + " ".join(f"{c}rotation" for c in ords[k])
+            k += 1
+    hierarchy = "\n".join(lines) + "\n"
+    a = np.round(a, 6)  # what the text holds
+    data = np.concatenate([np.tile([0.0, 90.0, 0.0], (3, 1)), a.reshape(3, -1)], axis=1)
+    d = tmp_path_factory.mktemp("o")
+    m = read_bvh(S.write(d / "a.bvh", S.bvh_text(data, hierarchy=hierarchy)))
+    assert m.skeleton.rotation_orders == list(ords)
+    for j, o in enumerate(ords):
+        want = Rotation.from_euler(o, a[:, j], degrees=True)
+        assert ((want.inv() * Rotation.from_rotvec(m.rotations[:, j])).magnitude() < 1e-9).all()
+    save_motion(m, d / "b.bvh")
+    np.testing.assert_allclose(motion_to_channels(read_bvh(d / "b.bvh")), data, atol=1e-5)

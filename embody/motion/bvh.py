@@ -417,6 +417,7 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> None:
     sk = motion.skeleton
     if motion.n_frames == 0:
         raise MotionFormatError(f"{path}: motion has zero frames; expected at least one to write")
+    _check_writable(motion, path)
     out: list[str] = ["HIERARCHY"]
     ends: dict[int, list[np.ndarray]] = {}
     for p, o in sk.end_sites:
@@ -455,3 +456,26 @@ def write_bvh(motion: Motion, path: str | Path, precision: int = 6) -> None:
     with open(path, "w", newline="\n") as fh:
         fh.write("\n".join(out) + "\n")
         np.savetxt(fh, data, fmt=fmts, delimiter=" ")
+
+
+def _check_writable(motion: Motion, path: Path) -> None:
+    """Refuse to drop motion the channel layout cannot carry (a rotating joint without rotation
+    channels, a moving root without position channels) instead of writing a silently different clip."""
+    sk = motion.skeleton
+    for j, chans in enumerate(sk.channels):
+        n_rot = sum(c not in POSITION_CHANNELS for c in chans)
+        if n_rot < 3:
+            angle = np.linalg.norm(motion.rotations[:, j], axis=-1)
+            if (angle > 1e-9).any():
+                f = int(np.argmax(angle > 1e-9))
+                raise MotionFormatError(
+                    f"{path}: joint {sk.names[j]!r} rotates in frame {f} but has channels {list(chans)}; "
+                    f"expected three rotation channels to write it"
+                )
+    if not sk.has_position[0]:
+        moved = np.abs(motion.root_translation - sk.offsets[0]).max(axis=1) > 1e-9
+        if moved.any():
+            raise MotionFormatError(
+                f"{path}: the root {sk.names[0]!r} moves in frame {int(np.argmax(moved))} but has no"
+                f" position channels; expected Xposition Yposition Zposition on the root to write it"
+            )
