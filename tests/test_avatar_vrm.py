@@ -243,7 +243,7 @@ def test_minimal_mapping_works_without_optional_bones(tmp_path, twh):
         (lambda t: t.replace("end: b_spine1", "end: b_root"), "end 'b_root' is not below 'b_spine0'"),
         (lambda t: t.replace("[b_head]}", "[b_head], end: end_site}"), "'b_head' has no End Site"),
         (lambda t: t.replace("{joints: [b_l_wrist]}", "{joints: [b_l_foot]}"), "not below its VRM parent"),
-        (lambda t: t + "tpose: {b_nothing: [0, 0, 90]}\n", "tpose.b_nothing: no such joint"),
+        (lambda t: t + "tpose: {b_nothing: [0, 0, 90]}\n", "tpose.b_nothing: joint 'b_nothing' is not in"),
         (lambda t: t + "tpose: {b_root: [0, 90]}\n", r"tpose.b_root: expected \[x, y, z\]"),
         (lambda t: t + "extra: 1\n", r"unknown keys \['extra'\]"),
         (lambda t: "bones: [hips]\n", "'bones:' must map VRM bone names"),

@@ -18,6 +18,9 @@ from scipy import signal
 from embody.avatar.errors import AvatarError
 
 BAND_HZ = (100.0, 4000.0)
+#: Frames quieter than this (dB re full scale, in the speech band) keep the mouth shut, so a recording
+#: of room noise alone does not make the avatar chatter.
+SILENCE_DBFS = -60.0
 
 
 @dataclass(frozen=True)
@@ -63,9 +66,9 @@ def envelope(
     sample_rate: int,
     fps: float,
     *,
-    floor_db: float = -35.0,
+    floor_db: float = -25.0,
     attack_s: float = 0.02,
-    release_s: float = 0.10,
+    release_s: float = 0.08,
 ) -> np.ndarray:
     """(N,) mouth openings in [0, 1] at ``fps`` for ``samples`` (mono) at ``sample_rate``.
 
@@ -93,6 +96,7 @@ def envelope(
         return np.zeros(n)
     db = 20.0 * np.log10(np.maximum(rms, 1e-12) / loud)
     target = np.clip(1.0 - db / floor_db, 0.0, 1.0)
+    target[20.0 * np.log10(np.maximum(rms, 1e-12)) < SILENCE_DBFS] = 0.0
     a_up = 1.0 - np.exp(-1.0 / (attack_s * fps)) if attack_s > 0 else 1.0
     a_down = 1.0 - np.exp(-1.0 / (release_s * fps)) if release_s > 0 else 1.0
     out = np.empty(n)

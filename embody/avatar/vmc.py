@@ -120,7 +120,11 @@ class VMCSink:
 
     # ----------------------------------------------------------------------------- the sink interface
     def open(self) -> None:
-        """Resolve the target and make the socket; a bad target is an ``AvatarTargetError`` (exit 2)."""
+        """Resolve the target and make the socket; a bad target is an ``AvatarTargetError`` (exit 2).
+
+        Opening an open sink does nothing (a command may open it early to fail before streaming)."""
+        if self._sock is not None:
+            return
         where = f"VMC target {self.host}:{self.port}"
         try:
             infos = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_DGRAM)

@@ -333,7 +333,10 @@ def bind(mapping: VRMMapping, skeleton: Skeleton) -> _Bound:
 
     for joint in mapping.tpose:
         if joint not in skeleton.names:
-            raise AvatarError(f"{where}: tpose.{joint}: no such joint in the skeleton")
+            raise AvatarError(
+                f"{where}: tpose.{joint}: joint {joint!r} is not in the skeleton (root "
+                f"{skeleton.names[0]!r}, joints such as {skeleton.names[1:5]}); is this the right mapping?"
+            )
     P0, G0 = _tpose_fk(skeleton, mapping.tpose)
     par = skeleton.parents
     names = mapping.bone_names

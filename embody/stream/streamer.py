@@ -48,6 +48,9 @@ class StreamOptions:
     start_at: float | None = None  # wall-clock (time.time()) instant of frame 0: the clock shared with audio
     latency_offset: float = 0.0  # s; each goal is sent this much before its frame time (servo lag)
     on_start: Callable[[], None] | None = None  # called at frame 0's instant (audio playback)
+    # Avatars (embody.avatar.vmc.VMCSink) on this same loop: open() before the sink, send(frame_index,
+    # t_frame, goal) right after each trajectory frame's write, close() at the end. They never block.
+    frame_sinks: Sequence = ()
     thresholds: Thresholds = field(default_factory=Thresholds)
 
 
@@ -162,7 +165,7 @@ class Streamer:
             self.last_reading = reading
         return reading
 
-    def _tick(self, target: np.ndarray, t_sched: float) -> None:
+    def _tick(self, target: np.ndarray, t_sched: float, frame: int | None = None) -> None:
         """One period. The reply to the previous read is taken and the goal computed *before* the
         deadline (waiting in select, no CPU), so at the deadline only the write remains."""
         k = self._tick_no
@@ -188,6 +191,9 @@ class Streamer:
         self.monitor.sent(goal)
         present = None if reading is None else reading.position
         self.tel.tick(k, t_sched, t_sent, goal, present, self.dt)
+        if frame is not None:
+            for fs in self.opt.frame_sinks:  # after the bus write: an avatar never delays the robot
+                fs.send(frame, frame * self.dt, goal)
 
     def _play(self, targets: np.ndarray, schedule: Schedule, start_k: int = 0) -> None:
         for i in range(start_k, len(targets)):
@@ -202,12 +208,16 @@ class Streamer:
         old = self._install_signals()
         try:
             try:
+                for fs in self.opt.frame_sinks:  # a bad avatar target fails before anything moves
+                    fs.open()
                 self._run(frames)
             except _Abort as abort:
                 self._abort(abort)
             else:
                 self.sink.close(torque_off=self.opt.torque_off_at_exit)
         finally:
+            for fs in self.opt.frame_sinks:
+                fs.close()
             for sig, handler in old.items():
                 signal.signal(sig, handler)
             self.tel.summary.clamps = self.gate.clamps
@@ -254,7 +264,7 @@ class Streamer:
                 sleep_until(t0)
                 hook()
                 hook = None
-            self._tick(frames[i], sched.at(i))
+            self._tick(frames[i], sched.at(i), frame=i)
         if hook is not None:
             sleep_until(t0)
             hook()

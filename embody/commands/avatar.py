@@ -1,0 +1,82 @@
+"""``embody avatar MOTION.bvh``: stream a motion to a VRM avatar over the VMC protocol (OSC/UDP)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "avatar",
+        help="stream a motion to a VRM avatar app over VMC (VSeeFace, Warudo, VMagicMirror, EVMC4U)",
+        description=(
+            "Map MOTION (BVH or motion .npz) onto the VRM humanoid and stream it over the VMC protocol "
+            "(OSC over UDP), one bundle per frame, on the streamer's clock. Nothing needs to be "
+            "listening: UDP never waits for the receiver."
+        ),
+    )
+    p.add_argument("motion", metavar="MOTION", help="BVH or motion .npz (TWH/GENEA or ZEGGS skeleton)")
+    p.add_argument("--host", default="127.0.0.1", help="VMC receiver host (default 127.0.0.1)")
+    p.add_argument("--port", default="39539", help="VMC receiver port (default 39539, the VMC default)")
+    p.add_argument("--audio", metavar="WAV", help="speech audio: drives the mouth blend shape 'A'")
+    p.add_argument(
+        "--skeleton",
+        metavar="NAME|PATH",
+        help="VRM mapping (configs/skeletons/vrm_NAME.yaml or a path); default: the one that fits",
+    )
+    p.add_argument("--rate", type=float, default=30.0, help="stream rate in Hz (default 30; resamples)")
+    p.add_argument("--speed", type=float, default=1.0, help="play faster (>1) or slower (<1) than real time")
+    p.add_argument("--bind-port", metavar="N", help="send from this local UDP port (default: any)")
+    p.add_argument("--telemetry", metavar="T.jsonl", help="write the streamer's telemetry (JSON lines)")
+    p.add_argument("--no-root-motion", action="store_true", help="keep the avatar in place (no hips travel)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from embody.avatar.errors import AvatarError
+    from embody.avatar.mouth import mouth_track
+    from embody.avatar.streaming import stream_avatars
+    from embody.avatar.vmc import VMCSink, check_port
+    from embody.avatar.vrm import retarget_vrm
+    from embody.motion import load_motion
+
+    for name in ("rate", "speed"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            raise AvatarError(f"--{name} must be a positive number, got {value}")
+    port = check_port(args.port, f"VMC target {args.host}")
+    bind_port = None if args.bind_port is None else check_port(args.bind_port, "--bind-port")
+    motion = load_motion(args.motion)
+    if motion.n_frames == 0:
+        raise AvatarError(f"{args.motion}: the motion has no frames")
+    if not math.isclose(motion.fps, args.rate, rel_tol=1e-6):
+        motion = motion.resample(args.rate)
+    animation = retarget_vrm(motion, args.skeleton)
+    mouth = None if args.audio is None else mouth_track(args.audio, args.rate)
+    sink = VMCSink(
+        animation, args.host, port, mouth=mouth, bind_port=bind_port, root_motion=not args.no_root_motion
+    )
+    sink.open()  # a bad target fails here, before anything is printed or streamed
+    stream_rate = args.rate * args.speed
+    sys.stderr.write(
+        f"avatar: {animation.n_frames} frames ({animation.n_frames / args.rate:.2f} s) of {args.motion}, "
+        f"{len(animation.bones)} VRM bones (mapping {animation.mapping.name}) -> VMC {args.host}:{port} "
+        f"at {stream_rate:g} Hz" + (f", mouth from {args.audio}" if mouth else "") + "\n"
+    )
+    summary = stream_avatars(
+        [sink],
+        animation.n_frames,
+        stream_rate,
+        telemetry=args.telemetry,
+        header={"avatar": f"{args.host}:{port}", "motion": str(args.motion)},
+    )
+    st = sink.stats
+    sys.stderr.write(summary.human(stream_rate) + "\n")
+    last = f" (last: {st.last_error})" if st.last_error else ""
+    sys.stderr.write(
+        f"avatar: {st.sent} bundles sent, {st.refused} refused (no receiver listening), "
+        f"{st.dropped} dropped, {st.errors} send errors{last}\n"
+    )
+    return 0
