@@ -124,7 +124,6 @@ def test_streamed_pose_rebuilt_from_vmc_matches_the_human_clip(clip, tmp_path):
     for bone, child, a, b in SEGMENTS:
         worst[bone] = float(_angle_deg(rig[child] - rig[bone], P[:, sk.index(b)] - P[:, sk.index(a)]).max())
     assert max(worst.values()) < 2.0, worst
-    # Head: its orientation carries the top-of-head direction (rotation of the received head bone).
     # Left stays left: the avatar's left hand is on its left (-X in Unity, the avatar facing +Z).
     left = rig["LeftHand"] - rig["Hips"]
     right = rig["RightHand"] - rig["Hips"]

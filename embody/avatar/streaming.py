@@ -17,6 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from embody.avatar.errors import AvatarError
+from embody.avatar.mouth import mouth_track
+from embody.avatar.vmc import VMCSink, parse_target
+from embody.avatar.vrm import retarget_vrm
+from embody.motion import Motion, load_motion
 from embody.stream import Streamer, StreamOptions, Summary, Telemetry
 from embody.stream.schedule import now
 from embody.stream.sinks import Reading
@@ -68,3 +73,27 @@ def stream_avatars(
     empty = np.zeros(0)
     streamer = Streamer(NoRobot(), (), (), empty, empty, empty, empty, options, tel)
     return streamer.run(np.zeros((int(n_frames), 0)))
+
+
+def avatar_sink(
+    motion: Motion | str | Path,
+    target: str,
+    rate_hz: float,
+    *,
+    audio: str | Path | None = None,
+    skeleton: str | Path | None = None,
+    bind_port: int | None = None,
+) -> VMCSink:
+    """A ready ``VMCSink`` for ``StreamOptions.frame_sinks``: ``motion`` (a Motion or a BVH/npz path)
+    resampled to the stream's ``rate_hz``, so trajectory frame i is motion frame i; ``target`` is
+    ``"HOST:PORT"``; ``audio`` drives the mouth. This is what ``perform --avatar HOST:PORT`` and
+    ``stream --avatar`` use, beside the robot's ``DynamixelSink``."""
+    if not isinstance(motion, Motion):
+        motion = load_motion(motion)
+    if motion.n_frames == 0:
+        raise AvatarError("the motion for the avatar has no frames")
+    if abs(motion.fps - rate_hz) > 1e-6 * rate_hz:
+        motion = motion.resample(rate_hz)
+    host, port = parse_target(target)
+    mouth = None if audio is None else mouth_track(audio, rate_hz)
+    return VMCSink(retarget_vrm(motion, skeleton), host, port, mouth=mouth, bind_port=bind_port)
