@@ -148,7 +148,15 @@ def test_frame_time_snaps_to_integer_rate(tmp_path):
 
 
 @pytest.mark.parametrize("height,unit", [(1.7, "m"), (170.0, "cm"), (67.0, "in"), (1700.0, "mm")])
-def test_detect_units_from_rest_height(height, unit):
+def test_detect_units_from_a_standing_figure(height, unit):
+    # Root (hips) at half height, a leg down to the floor and a spine up to the head.
+    offsets = np.array([[0, height / 2, 0], [0, -height / 2, 0], [0, height / 2, 0]], dtype=float)
+    assert detect_units(offsets, np.array([-1, 0, 0])) == unit
+
+
+@pytest.mark.parametrize("height,unit", [(1.7, "m"), (0.7, "m"), (170.0, "cm"), (70.0, "cm"), (700.0, "mm")])
+def test_detect_units_root_on_the_floor_never_guesses_inches(height, unit):
+    # TWH-like (root body_world on the floor) or an upper body rigged at the origin.
     offsets = np.array([[0, 0, 0], [0, height / 2, 0], [0, height / 2, 0]], dtype=float)
     assert detect_units(offsets, np.array([-1, 0, 1])) == unit
 

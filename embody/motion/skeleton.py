@@ -147,12 +147,13 @@ def detect_units(
 ) -> str:
     """Guess a BVH file's length unit from the height of the figure it describes.
 
-    BVH files do not state their unit. A human stands 1-2.5 tall in metres, 40-100 in inches (CMU-
-    style and the PyMO walk sample), 100-250 in centimetres (TWH/GENEA, ZEGGS) and above 800 in
-    millimetres. The height is measured on the rest pose (End Sites included) placed at the root's
-    first-frame position, from the floor (or the lowest joint, if below it) to the top, so an upper-
-    body-only skeleton standing at hip height still reads as a human. A figure too small to tell is
-    taken as centimetres, the most common BVH unit.
+    BVH files do not state their unit. The height is measured on the rest pose (End Sites included)
+    placed at the root's first-frame position, from the floor (or the lowest joint, if below it) to
+    the top. A standing human is 1-2.5 tall in metres, 40-100 in inches (CMU-style files and the PyMO
+    walk sample), 100-250 in centimetres (TWH/GENEA, ZEGGS) and above 800 in millimetres. When the
+    root stands on the floor with nothing below it (TWH's ``body_world``, an upper-body-only rig at
+    the origin) the figure may be half a human, so inches are not guessed: up to 3 is metres, from
+    400 millimetres, otherwise centimetres, the most common BVH unit.
     """
     offsets = np.asarray(offsets_file_units, dtype=np.float64)
     pos = np.zeros_like(offsets)
@@ -162,11 +163,21 @@ def detect_units(
         pos += np.asarray(root_position, dtype=np.float64) - pos[0]
     tips = [pos[p] + np.asarray(o, dtype=np.float64) for p, o in end_sites]
     ys = np.concatenate([pos[:, 1], np.array([t[1] for t in tips])])
-    height = float(ys.max() - min(ys.min(), 0.0)) if len(ys) > 1 else 0.0
-    if 0.5 <= height <= 3.0:
+    bottom = min(float(ys.min()), 0.0)
+    height = float(ys.max() - bottom) if len(ys) > 1 else 0.0
+    below_root = float(pos[0, 1] - bottom)
+    if height <= 0.0:
+        return "cm"
+    if below_root > 0.3 * height:  # a root high above the floor: a whole standing figure
+        if 0.5 <= height <= 3.0:
+            return "m"
+        if 30.0 <= height < 100.0:
+            return "in"
+        if height >= 800.0:
+            return "mm"
+        return "cm"
+    if height <= 3.0:
         return "m"
-    if 30.0 <= height < 100.0:
-        return "in"
-    if height >= 800.0:
+    if height >= 400.0:
         return "mm"
     return "cm"
