@@ -280,9 +280,10 @@ class Bus:
         inst, prm = pkt.instruction, pkt.params
         if not pkt.ok:
             return []
-        on_bus = [s for i, s in sorted(self.servos.items()) if self.present(i, now) is not None]
-        for s in on_bus:
-            if inst in (PING, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR):
+        on_bus: list[SimServo] = []
+        if inst in (PING, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR):
+            on_bus = [s for i, s in sorted(self.servos.items()) if self.present(i, now) is not None]
+            for s in on_bus:
                 s.note_rx(now)
         if inst == PING:
             return [self._ping2(s) for s in on_bus]
@@ -371,10 +372,13 @@ class Bus:
         if complete:
             head = P.HEADER2 + bytes([P.BROADCAST_ID, length_field & 0xFF, length_field >> 8, P.STATUS])
         out = bytearray(head)
+        c = P.crc16(head)
         for s, err, data in segments:
-            out += bytes([err, s.id]) + data
-            c = P.crc16(out)
+            seg = bytes([err, s.id]) + data
+            c = P.crc16(seg, c)  # running CRC over everything so far
+            out += seg
             out += bytes([c & 0xFF, c >> 8])
+            c = P.crc16(out[-2:], c)
         if not complete:
             out = out[:-2]  # the chain broke: no final CRC ever comes
         faulted_id = next((s.id for s, _, _ in segments if self.faults.window("crc", s.id, self.rel(now))),
@@ -400,7 +404,6 @@ class Bus:
         if pkt.id == P.BROADCAST_ID:
             if not pkt.ok:
                 return []
-            on_bus = [s for i, s in sorted(self.servos.items()) if self.present(i, now) is not None]
             if inst == 0x83:  # sync write
                 if len(prm) < 2 or prm[1] == 0 or len(prm[2:]) % (prm[1] + 1):
                     return []
@@ -424,7 +427,7 @@ class Bus:
                     err, data = s.read(now, addr, length)
                     out.append(self._status1(s, self._p1_error(err), data if not err else b""))
                 return out
-            for s in on_bus:
+            for s in [s for i, s in sorted(self.servos.items()) if self.present(i, now) is not None]:
                 s.note_rx(now)
                 if inst in (WRITE, REG_WRITE, ACTION, FACTORY_RESET):
                     self._execute1(s, inst, prm, now)

@@ -31,6 +31,7 @@ from sim.servos import packets as P
 from sim.servos.bus import Bus, BusConfigError
 from sim.servos.faults import Fault, parse_faults
 
+SPIN_S = 0.0002  # wire timing: select() sleeps until this close to a reply's due time, then spins
 IDLE_EXPIRE_S = 0.010  # a partial packet with no new byte for this long is dropped (firmware timeout)
 
 
@@ -263,7 +264,7 @@ class SimulatedBus:
                 timeout = max(0.0, min(timeout, self._pending[0][0] - now))
             if self._parser.pending:
                 timeout = min(timeout, max(0.0, last_byte + IDLE_EXPIRE_S - now))
-            if timeout > 0.0005 or not self._pending:
+            if timeout > SPIN_S or not self._pending:
                 r, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
             else:
                 r = [self._master] if _readable(self._master) else []
@@ -324,9 +325,9 @@ class SimulatedBus:
             due, data = self._pending[0]
             now = time.monotonic()
             if due > now:
-                if due - now > 0.0005:
+                if due - now > SPIN_S:
                     return
-                while time.monotonic() < due:  # the last half millisecond: spin for precision
+                while time.monotonic() < due:  # the last fraction of a millisecond: spin for precision
                     pass
             self._pending.pop(0)
             self._write(data)

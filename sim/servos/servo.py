@@ -276,11 +276,11 @@ class SimServo:
             return T.ERR_ACCESS
         if not self.p2 and self.get("Lock") == 1 and any(it.eeprom for it in items):
             return T.ERR_ACCESS
-        new = bytearray(self.regs)
-        new[address:end] = data
+        new = {it.name: int.from_bytes(data[it.address - address: it.address - address + it.size], "little",
+                                       signed=it.signed) for it in items}
         for it in items:
-            v = int.from_bytes(new[it.address: it.address + it.size], "little", signed=it.signed)
-            if it.name in FIRMWARE_GOAL_ITEMS and self.watchdog_expired:
+            v = new[it.name]
+            if self.watchdog_expired and it.name in FIRMWARE_GOAL_ITEMS:
                 return T.ERR_DATA_RANGE
             if not self._in_range(it, v, new):
                 if not self.p2 and it.name == "Goal_Position" and it.lo <= v <= it.hi:
@@ -288,11 +288,12 @@ class SimServo:
                 return T.ERR_DATA_RANGE
         return 0
 
-    def _value_in(self, name: str, regs: bytearray) -> int:
-        it = self.table[name]
-        return int.from_bytes(regs[it.address: it.address + it.size], "little", signed=it.signed)
+    def _value_in(self, name: str, new: dict[str, int]) -> int:
+        """The value ``name`` will have after a write that sets ``new``."""
+        v = new.get(name)
+        return self.get(name) if v is None else v
 
-    def _in_range(self, it: T.Item, v: int, regs: bytearray) -> bool:
+    def _in_range(self, it: T.Item, v: int, regs: dict[str, int]) -> bool:
         if it.choices is not None and v not in it.choices:
             return False
         if it.range_items is not None:
