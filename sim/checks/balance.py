@@ -12,14 +12,12 @@ from sim.checks import CheckResult, bad_frames, threshold_check
 
 
 def floor_contacts(m: mujoco.MjModel, d: mujoco.MjData, floor_geom: int) -> set[int]:
-    bodies = set()
-    for i in range(d.ncon):
-        c = d.contact[i]
-        if c.geom1 == floor_geom:
-            bodies.add(int(m.geom_bodyid[c.geom2]))
-        elif c.geom2 == floor_geom:
-            bodies.add(int(m.geom_bodyid[c.geom1]))
-    return bodies
+    """Bodies touching the floor geom in ``d`` (after mj_collision)."""
+    if d.ncon == 0:
+        return set()
+    g1, g2 = d.contact.geom1, d.contact.geom2
+    other = np.concatenate([g2[g1 == floor_geom], g1[g2 == floor_geom]])
+    return {int(b) for b in m.geom_bodyid[other]}
 
 
 def check(

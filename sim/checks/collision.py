@@ -15,16 +15,12 @@ from sim.checks import MAX_FRAMES_LISTED, CheckResult, bad_frames
 
 def self_contacts(m: mujoco.MjModel, d: mujoco.MjData, floor_geom: int) -> list[tuple[int, int, float]]:
     """(body1, body2, penetration m) of every robot-robot contact in ``d`` (after mj_collision)."""
-    out = []
-    for i in range(d.ncon):
-        c = d.contact[i]
-        if c.geom1 == floor_geom or c.geom2 == floor_geom:
-            continue
-        b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
-        if b1 == 0 or b2 == 0:
-            continue
-        out.append((b1, b2, float(-c.dist)))
-    return out
+    if d.ncon == 0:
+        return []
+    g1, g2, dist = d.contact.geom1, d.contact.geom2, d.contact.dist
+    b1, b2 = m.geom_bodyid[g1], m.geom_bodyid[g2]
+    keep = (g1 != floor_geom) & (g2 != floor_geom) & (b1 != 0) & (b2 != 0)
+    return [(int(a), int(b), float(-x)) for a, b, x in zip(b1[keep], b2[keep], dist[keep], strict=True)]
 
 
 def check(
