@@ -40,7 +40,7 @@ MENAGERIE_ENV = "MENAGERIE_ROOT"
 
 _TOP_KEYS = {
     "name", "description", "mjcf", "base", "rate_hz", "bus", "joint_defaults", "joints", "standing_pose",
-    "validation", "monitoring", "retarget",
+    "validation", "monitoring", "retarget", "calibration",
 }
 _JOINT_KEYS = {
     "name", "id", "model", "direction", "zero_offset", "limits", "max_velocity", "max_acceleration", "rest",
@@ -312,7 +312,8 @@ def load_robot(name_or_path: str | Path) -> RobotSpec:
                     p.add("mjcf", f"MuJoCo cannot load {mjcf_path}: {str(exc).splitlines()[0]}")
 
     bus = _load_bus(p, raw.get("bus"))
-    joints = _load_joints(p, raw.get("joints"), raw.get("joint_defaults", {}), mj, bus)
+    raw_joints = _apply_calibration(p, raw.get("calibration"), raw.get("joints"), path.parent)
+    joints = _load_joints(p, raw_joints, raw.get("joint_defaults", {}), mj, bus)
     standing = _load_standing(p, raw.get("standing_pose", {}), mj, joints, base)
 
     sections: dict[str, dict] = {}
@@ -372,6 +373,30 @@ def _check_model(p: _Problems, key: str, model: Any, bus: BusSpec | None) -> str
     if bus is not None and bus.protocol in _PROTOCOLS and bus.protocol not in tables.protocols_for(canonical):
         p.add(key, f"{canonical} cannot speak the bus's Protocol {bus.protocol:.1f}")
     return canonical
+
+
+def _apply_calibration(p: _Problems, value: Any, joints: Any, yaml_dir: Path) -> Any:
+    """``calibration: FILE`` (written by ``embody calibrate``): its per-joint ``zero_offset`` (deg) and
+    ``direction`` replace the YAML's."""
+    if value is None:
+        return joints
+    cal_path = Path(str(value)) if Path(str(value)).is_absolute() else yaml_dir / str(value)
+    try:
+        doc = yaml.safe_load(cal_path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        p.add("calibration", f"cannot read {cal_path}: {exc}")
+        return joints
+    cal = doc.get("joints") if isinstance(doc, dict) else None
+    if not isinstance(cal, dict) or not isinstance(joints, list):
+        p.add("calibration", f"{cal_path}: expected a 'joints' mapping")
+        return joints
+    out = []
+    for entry in joints:
+        if isinstance(entry, dict) and isinstance(cal.get(entry.get("name")), dict):
+            over = {k: v for k, v in cal[entry["name"]].items() if k in ("zero_offset", "direction")}
+            entry = {**entry, **over}
+        out.append(entry)
+    return out
 
 
 def _load_joints(

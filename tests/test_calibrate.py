@@ -1,0 +1,132 @@
+"""`embody calibrate` against the emulator: zero offsets from the zero pose, guided direction checks."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from embody.cli import main
+from embody.robot import load_robot
+from embody.servo.calibration import CalibrationError, read_calibration
+
+SimulatedBus = pytest.importorskip("sim.servos.server").SimulatedBus
+ROBOT = load_robot("op3")
+
+
+@pytest.fixture
+def sim():
+    # The robot "sits in its zero pose" with servos that read these angles (the offsets to find).
+    angles = {j.servo_id: math.radians(3.0 * ((j.servo_id % 5) - 2)) for j in ROBOT.joints}
+    servos = [(j.servo_id, j.model) for j in ROBOT.joints]
+    with SimulatedBus.from_servos(servos, baudrate=2_000_000, initial_angles=angles) as bus:
+        bus.expected = angles
+        yield bus
+
+
+def test_records_zero_offsets_and_keeps_directions_with_yes(sim, tmp_path, capsys):
+    out = tmp_path / "op3.calibration.yaml"
+    rc = main(
+        [
+            "calibrate",
+            "--robot",
+            "op3",
+            "--port",
+            sim.port,
+            "-o",
+            str(out),
+            "--yes",
+            "--joints",
+            "r_sho_pitch,head_pan",
+        ]
+    )
+    assert rc == 0, capsys.readouterr().err
+    cal = read_calibration(out)
+    assert cal.robot == "op3" and set(cal.zero_offset) == set(ROBOT.joint_names)
+    for j in ROBOT.joints:
+        assert cal.zero_offset[j.name] == pytest.approx(sim.expected[j.servo_id], abs=0.003)
+        assert cal.direction[j.name] == j.direction
+    # The guided moves really reached the servos, and each came back and was left with torque off.
+    for name in ("r_sho_pitch", "head_pan"):
+        sid = ROBOT.joint(name).servo_id
+        assert len(sim.goal_history(sid)) >= 3
+        assert not sim.servo(sid).torque
+    assert "calibration: op3.calibration.yaml" in capsys.readouterr().out
+
+
+def test_answering_no_flips_that_joint(sim, tmp_path, monkeypatch):
+    answers = iter(["", "n", "y"])  # pose ready; r_sho_pitch wrong way; head_pan fine
+    monkeypatch.setattr("builtins.input", lambda _prompt: next(answers))
+    out = tmp_path / "cal.yaml"
+    assert (
+        main(
+            [
+                "calibrate",
+                "--robot",
+                "op3",
+                "--port",
+                sim.port,
+                "-o",
+                str(out),
+                "--joints",
+                "r_sho_pitch,head_pan",
+                "--flip",
+                "l_el",
+            ]
+        )
+        == 0
+    )
+    cal = read_calibration(out)
+    assert (
+        cal.direction["r_sho_pitch"] == -1 and cal.direction["head_pan"] == 1 and cal.direction["l_el"] == -1
+    )
+
+
+def test_bad_inputs_exit_2(capsys, tmp_path):
+    assert main(["calibrate", "--robot", "op3", "--port", "sim", "--joints", "tail"]) == 2
+    assert "unknown joint(s) tail" in capsys.readouterr().err
+    assert main(["calibrate", "--robot", "op3", "--port", "sim", "--move-deg", "90"]) == 2
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("joints: {a: {zero_offset: 1, direction: 2}}\n")
+    with pytest.raises(CalibrationError, match="direction"):
+        read_calibration(bad)
+    with pytest.raises(CalibrationError, match="no such file"):
+        read_calibration(tmp_path / "none.yaml")
+
+
+def test_no_answer_on_stdin_is_a_usage_error(sim, tmp_path, monkeypatch, capsys):
+    def eof(_prompt):
+        raise EOFError
+
+    monkeypatch.setattr("builtins.input", eof)
+    assert main(["calibrate", "--robot", "op3", "--port", sim.port, "-o", str(tmp_path / "c.yaml")]) == 2
+    assert "--yes" in capsys.readouterr().err
+
+
+def test_robot_yaml_pointing_at_the_file_uses_it(sim, tmp_path):
+    out = tmp_path / "cal.yaml"
+    assert (
+        main(
+            [
+                "calibrate",
+                "--robot",
+                "op3",
+                "--port",
+                sim.port,
+                "-o",
+                str(out),
+                "--yes",
+                "--no-directions",
+                "--flip",
+                "head_tilt",
+            ]
+        )
+        == 0
+    )
+    text = ROBOT.path.read_text().replace("mjcf: op3/op3.xml", f"mjcf: {ROBOT.mjcf}")
+    yaml_path = tmp_path / "op3.yaml"
+    yaml_path.write_text(text + "\ncalibration: cal.yaml\n")
+    robot = load_robot(yaml_path)
+    for j in robot.joints:
+        assert j.zero_offset == pytest.approx(sim.expected[j.servo_id], abs=0.003)
+    assert robot.joint("head_tilt").direction == -1
