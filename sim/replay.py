@@ -57,8 +57,11 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0)
         ctrl = np.tile(d.ctrl, (n_settle, 1))
         mujoco.mj_getState(m, d, state0, spec_state)
         states, _ = mujoco.rollout.rollout(m, d, state0[None], ctrl[None])
+        settle_bad = _diverged(states[0], m.nq, m.nv, state0[0])
         mujoco.mj_setState(m, d, states[0, -1], spec_state)
         mujoco.mj_forward(m, d)
+    else:
+        settle_bad = np.zeros(0, dtype=bool)
     mujoco.mj_getState(m, d, state0, spec_state)
 
     # Step i runs from t_i = i*dt to t_i + dt with the target interpolated at t_i.
@@ -87,9 +90,10 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0)
     after = np.minimum(np.round(np.arange(n_frames) / fps / dt).astype(int), n_steps)
     all_qpos = np.vstack([state0[1 : 1 + nq][None], step_qpos])
     qpos = all_qpos[after]
-    bad = ~np.isfinite(step_qpos).all(axis=1) | ~np.isfinite(step_qvel).all(axis=1)
-    bad |= (np.abs(np.nan_to_num(step_qvel, nan=np.inf)) > RUNAWAY_QVEL).any(axis=1)
+    bad = _diverged(states, nq, nv, state0[0])
     unstable = int(np.argmax(bad)) if bad.any() else None
+    if settle_bad.any():
+        unstable = 0
     return Replay(
         sim=sim,
         fps=fps,
@@ -102,6 +106,17 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0)
         unstable_step=unstable,
         timestep=dt,
     )
+
+
+def _diverged(states: np.ndarray, nq: int, nv: int, t0: float) -> np.ndarray:
+    """Per step: NaN/inf, runaway velocity, or MuJoCo's automatic reset (time jumps back) after a blow-up."""
+    if len(states) == 0:
+        return np.zeros(0, dtype=bool)
+    qpos, qvel, time = states[:, 1 : 1 + nq], states[:, 1 + nq : 1 + nq + nv], states[:, 0]
+    bad = ~np.isfinite(qpos).all(axis=1) | ~np.isfinite(qvel).all(axis=1)
+    bad |= (np.abs(np.nan_to_num(qvel, nan=np.inf)) > RUNAWAY_QVEL).any(axis=1)
+    bad |= np.diff(np.concatenate([[t0], time])) <= 0
+    return bad
 
 
 def _saturation(m: mujoco.MjModel, ctrl: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray | None:

@@ -198,3 +198,25 @@ def test_cli_pass_and_fail_exit_codes_and_report(op3, tmp_path, capsys):
     assert rep["passed"] is False
     v = rep["checks"]["velocity"]
     assert v["first_bad_frame"] == 40 and v["frames"] == [40] and v["worst"] > v["limit"]
+
+
+def test_a_diverging_simulation_fails_stability(op3, tmp_path):
+    import yaml
+
+    from embody.robot import ROBOTS_DIR
+
+    xml = (ROBOTS_DIR / "op3" / "op3.xml").read_text()
+    for old, new in (('kp="21.1"', 'kp="1e6"'), ('forcerange="-4.1 4.1"', 'forcerange="-1e9 1e9"'),
+                     ('timestep="0.004"', 'timestep="0.02"'), ('damping="1.084"', 'damping="0"'),
+                     ('integrator="implicitfast"', 'integrator="Euler"')):
+        assert old in xml
+        xml = xml.replace(old, new)
+    (tmp_path / "stiff.xml").write_text(xml)
+    raw = yaml.safe_load((ROBOTS_DIR / "op3.yaml").read_text())
+    raw["mjcf"] = "stiff.xml"
+    (tmp_path / "stiff.yaml").write_text(yaml.safe_dump(raw))
+    spec = load_robot(tmp_path / "stiff.yaml")
+    report = validate(spec, traj(spec, gentle(spec, 1.0)))
+    c = report.check("stability")
+    assert not c.passed and not report.passed and c.first_bad_frame is not None
+    assert "tracking_max" not in [x.name for x in report.checks]  # nothing else is judged on a blown-up run
