@@ -73,32 +73,26 @@ def _read_sample(path: Path):
     return read_bvh(path)
 
 
-def _motion(kind: int, n_frames: int):
-    from embody.motion import read_bvh
-
+def sample_motion(kind: int, n_frames: int):
+    """A TWH-skeleton take: cut from the shared TWH samples, else generated on embody's own skeleton."""
     src = _shared("genea2023", "twh_sample1.bvh" if kind == 0 else "twh_sample2.bvh")
     if src is not None:
         return _read_sample(src).slice(0, n_frames).copy()
-    try:
-        from embody.data.synthetic_skeleton import rest_pose_bvh
-    except ImportError:  # pragma: no cover - only on a machine with neither samples nor the corpus
-        import pytest
-
-        pytest.skip("no TWH sample BVH and no synthetic skeleton to build motion from")
-    import tempfile
-
+    from embody.data.synthetic_skeleton import skeleton
     from embody.motion import Motion
 
-    with tempfile.TemporaryDirectory() as d:
-        p = Path(d) / "rest.bvh"
-        p.write_text(rest_pose_bvh(n_frames, FPS))
-        rest = read_bvh(p)
+    sk = skeleton()
     t = np.arange(n_frames) / FPS
-    rot = rest.rotations.copy()
-    for name, f in (("b_l_arm", 0.9), ("b_r_arm", 1.3), ("b_l_forearm", 1.7), ("b_r_forearm", 1.1)):
-        j = rest.skeleton.index(name)
-        rot[:, j, 2] += 0.4 * np.sin(2 * np.pi * f * t / 3 + kind)
-    return Motion(rest.skeleton, rest.fps, rest.root_translation.copy(), rot)
+    rot = np.zeros((n_frames, sk.n_joints, 3))
+    rng = np.random.default_rng(kind)
+    for name in ("b_l_arm", "b_r_arm", "b_l_forearm", "b_r_forearm", "b_spine2", "b_head", "b_l_wrist"):
+        j = sk.index(name)
+        for axis in range(3):
+            f, ph = rng.uniform(0.2, 0.8), rng.uniform(0, 2 * np.pi)
+            rot[:, j, axis] = 0.2 * np.sin(2 * np.pi * f * t + ph)
+    root = np.zeros((n_frames, 3))
+    root[:, 0] = 0.02 * np.sin(0.4 * t + kind)
+    return Motion(sk, FPS, root, rot)
 
 
 def _write_tsv(path: Path, words) -> None:
@@ -147,7 +141,7 @@ def build_genea(
                 _write_tsv(base / "tsv" / f"{stem}.tsv", [] if empty else _words(kind, seconds, rng))
                 if split == "tst" and role == "main-agent":
                     continue
-                m = _motion(kind, n_frames)
+                m = sample_motion(kind, n_frames)
                 if pop_frame is not None and split == "trn" and i == 0 and role == "main-agent":
                     j = m.skeleton.index("b_l_forearm")
                     m = m.copy()

@@ -18,15 +18,14 @@ pytest.importorskip("torch")
 
 @pytest.fixture(scope="module")
 def twh(tmp_path_factory):
-    """Two short TWH takes (cut from the shared samples) in a reference folder."""
-    from conftest import shared_path
+    """Two short TWH-skeleton takes (cut from the shared samples when present) in a reference folder."""
+    from genea_layout import sample_motion
 
-    from embody.motion import read_bvh, write_bvh
+    from embody.motion import write_bvh
 
     root = tmp_path_factory.mktemp("ref")
-    for i, name in enumerate(("twh_sample1.bvh", "twh_sample2.bvh")):
-        m = read_bvh(shared_path("genea2023", name))
-        write_bvh(m.slice(0, 150), root / f"take{i}.bvh")
+    for i in range(2):
+        write_bvh(sample_motion(i, 150), root / f"take{i}.bvh")
     return root
 
 
@@ -156,15 +155,20 @@ def test_genea_split_folder_is_accepted(twh, tmp_path, capsys):
     ],
 )
 def test_bad_input_is_one_error_line_exit_2(twh, tmp_path, case, message):
-    from conftest import shared_path
-
     gen = tmp_path / "gen"
     gen.mkdir()
     extra = []
     if case == "missing":
         gen = tmp_path / "nope"
     elif case == "skeleton":
-        shutil.copy(shared_path("other-skeletons", "pymo_walk_120fps.bvh"), gen / "walk.bvh")
+        frames = "\n".join(["0 90 0 0 0 0 0 0 0"] * 40)
+        (gen / "walk.bvh").write_text(
+            "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation "
+            "Xrotation Yrotation\n JOINT Spine\n {\n  OFFSET 0 50 0\n"
+            "  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+            "  End Site\n  {\n   OFFSET 0 50 0\n  }\n }\n}\n"
+            f"MOTION\nFrames: 40\nFrame Time: 0.0333333\n{frames}\n"
+        )
     elif case == "short":
         from embody.motion import read_bvh, write_bvh
 
