@@ -115,3 +115,22 @@ def test_in_process_fault_api_silence_restore_and_hardware_error():
         bus.add_fault("crc:2")
         assert ph.ping(port, 2)[1] == sdk.COMM_RX_CORRUPT
         port.closePort()
+
+
+def test_physics_process_serves_the_op3():
+    with start_process(robot="op3", physics=True, wire_timing=False) as proc:
+        port = sdk.PortHandler(proc.port)
+        assert port.openPort() and port.setBaudRate(2_000_000)
+        ph = sdk.PacketHandler(2.0)
+        res = None
+        for _ in range(3):
+            _, res, _ = ph.ping(port, 6)
+            if res == OK:
+                break
+        assert res == OK
+        for _ in range(3):
+            pos, res, _ = ph.read4ByteTxRx(port, 6, 132)
+            if res == OK:
+                break
+        assert res == OK and abs(pos - 2048) < 50  # l_el rests at 0 rad in the simulation
+        port.closePort()

@@ -194,3 +194,27 @@ def test_protocol1_poppy_torso(shared_file):
         pos, res, err = _retry(lambda: ph.read2ByteTxRx(port, 36, 36))  # AX-12A head: centre 512
         assert (pos, res, err) == (512, OK, 0)
         port.closePort()
+
+
+def test_garbage_and_a_dangling_partial_packet_on_the_wire_do_not_break_the_bus():
+    with SimulatedBus.from_servos([(1, "XM430-W350")]) as bus:
+        port = _open(bus, 1_000_000)
+        ph = sdk.PacketHandler(2.0)
+        port.writePort(bytes([0x00, 0xFF, 0x13, 0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x40, 0x00, 0x02]))  # cut off
+        time.sleep(0.05)  # longer than the emulator's 10 ms receive timeout
+        model, res, err = _retry(lambda: ph.ping(port, 1))
+        assert (model, res, err) == (1020, OK, 0)
+        port.closePort()
+
+
+def test_protocol1_reg_write_and_action():
+    with SimulatedBus.from_servos([(1, "MX-28"), (2, "AX-12A")], protocol=1.0) as bus:
+        port = _open(bus, 1_000_000)
+        ph = sdk.PacketHandler(1.0)
+        res, err = _retry(lambda: ph.regWriteTxRx(port, 2, 30, 2, [0x00, 0x03]))
+        assert (res, err) == (OK, 0) and bus.goal_history(2) == []
+        assert ph.action(port, sdk.BROADCAST_ID) == OK
+        assert bus.goal_history(2) == [768]
+        res, err = _retry(lambda: ph.write1ByteTxRx(port, 1, 0, 5))  # Model_Number is read-only
+        assert res == OK and err & T.P1_ERR_RANGE
+        port.closePort()
