@@ -117,17 +117,26 @@ def test_fast_sync_read_of_current_velocity_position(op3):
 
 
 def test_group_bulk_read_and_fast_bulk_read(op3):
-    _, bus, port, ph = op3
-    bus.servo(3).poke("LED", 1)
+    spec, bus, port, ph = op3
+    # A different block per servo. dynamixel-sdk 4.1.0's fastBulkReadRx finds each servo's length with
+    # param.index(id), which hits any earlier parameter byte equal to the id, so every address and
+    # length byte here is > 20 (or 0) to keep that lookup right for ids 1..20.
+    items = [(126, 24), (112, 36), (100, 48), (64, 30), (116, 32)]
     gbr = sdk.GroupBulkRead(port, ph)
-    assert gbr.addParam(1, 132, 4)
-    assert gbr.addParam(2, 0, 2)
-    assert gbr.addParam(3, 65, 1)
-    assert _retry(gbr.txRxPacket) == OK
-    assert gbr.getData(2, 0, 2) == 1020 and gbr.getData(3, 65, 1) == 1
-    assert _retry(gbr.fastBulkRead) == OK
-    assert gbr.getData(2, 0, 2) == 1020 and gbr.getData(3, 65, 1) == 1
-    assert gbr.getData(1, 132, 4) == bus.servo(1).get("Present_Position")
+    for k, j in enumerate(spec.joints):
+        assert gbr.addParam(j.servo_id, *items[k % len(items)])
+    for read in (gbr.txRxPacket, gbr.fastBulkRead):
+        assert _retry(read) == OK
+        for k, j in enumerate(spec.joints):
+            addr, size = items[k % len(items)]
+            assert gbr.isAvailable(j.servo_id, addr, size)
+            s = bus.servo(j.servo_id)
+            if addr <= 132 < addr + size:
+                assert gbr.getData(j.servo_id, 132, 4) == s.get("Present_Position")
+            else:
+                assert gbr.getData(j.servo_id, 68, 1) == s.get("Status_Return_Level") == 2
+        assert gbr.getData(3, 116, 4) == bus.servo(3).get("Goal_Position")
+        assert gbr.getData(4, 65, 1) == 0 and gbr.getData(9, 65, 1) == 0
 
 
 def test_bulk_write_reg_write_action_reboot(op3):
