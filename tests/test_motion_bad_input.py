@@ -113,6 +113,7 @@ def _bad_cases():
         "not-bvh-text": ("just some text\n", ".bvh", ["line 1", "expected 'HIERARCHY'"]),
         "empty": ("", ".bvh", ["line 1", "empty file"]),
         "binary": (bytes(range(256)) * 10, ".bvh", ["line 1", "binary data"]),
+        "not-utf8": (g.replace("Spine", "Sp\xefne").encode("latin-1"), ".bvh", ["line 6", "not UTF-8"]),
         "wav-named-bvh": (b"RIFF\x24\x00\x00\x00WAVEfmt " + bytes(40), ".bvh", ["WAV", "not a BVH"]),
         "wav-suffix": (
             b"RIFF\x24\x00\x00\x00WAVEfmt " + bytes(40),
