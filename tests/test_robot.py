@@ -183,6 +183,7 @@ def test_mjcf_that_mujoco_cannot_load(tmp_path):
 
 def test_menagerie_source_needs_the_environment_variable(tmp_path, monkeypatch):
     monkeypatch.delenv("MENAGERIE_ROOT", raising=False)
+    monkeypatch.setattr("embody.robot._packaged_menagerie", lambda: None)
     raw = _op3_raw()
     raw["mjcf"] = "menagerie:robotis_op3/op3.xml"
     problems = _problems(tmp_path, raw)
