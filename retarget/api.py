@@ -28,6 +28,7 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
                      f"({motion.n_frames} frames)")
         check_motion(motion, source)
     prep = prepare(spec, motion.skeleton, skeleton_map, source)
+    notes += prep.notes
     if smoothing_hz is None:
         smoothing_hz = prep.mapping.smoothing_hz
     targets = motion_targets(prep, motion)

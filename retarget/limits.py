@@ -59,6 +59,7 @@ class Limiter:
         """For the next frame: (want, lower, upper) positions. ``[lower, upper]`` is everything the hard
         constraints admit; ``want`` (inside it) is the braking-aware step towards ``target``."""
         x = np.clip(np.asarray(target, dtype=np.float64), self.lower, self.upper)
+        self._x = x
         if self.y is None:
             return x, x, x
         y, s_prev, h = self.y, self.s, self.h
@@ -72,7 +73,6 @@ class Limiter:
         # Non-empty by construction when the previous frame was admissible; guard against rounding,
         # keeping the position limits.
         lo = np.minimum(lo, hi)
-        self._x = x
         return y + np.clip(want, lo, hi), y + lo, y + hi
 
     def commit(self, position: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:

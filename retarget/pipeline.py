@@ -20,8 +20,10 @@ from retarget.smoothing import CausalSmoother, zero_phase
 from retarget.solver import RobotKinematics, Solver
 from retarget.targets import HumanSide, human_targets, prepare_human
 
-#: Iterations for the very first frame (solved from the rest pose, not warm-started).
-FIRST_FRAME_ITERATIONS = 60
+#: Iterations and step tolerance for the very first frame (solved from the rest pose, not warm-started):
+#: it is converged fully, so a still human gives a still robot from the first frame on.
+FIRST_FRAME_ITERATIONS = 300
+FIRST_FRAME_TOL = 1e-12
 
 
 def check_motion(motion, source: str) -> None:
@@ -69,7 +71,10 @@ def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "moti
     """Interpret ``spec.retarget`` against the robot's joints and MJCF and the motion's skeleton."""
     where = spec.path.name if getattr(spec, "path", None) else spec.name
     mapping = parse_mapping(spec.retarget, where, list(spec.joint_names))
+    notes: list[str] = []
     skmap = SkeletonMap.load(skeleton_map or mapping.skeleton)
+    if skeleton_map is None:
+        skmap = _pick_skeleton(skmap, mapping, list(skeleton.names), source, notes)
     names = list(spec.joint_names)
     solved = np.array([names.index(j) for j in mapping.joints], dtype=np.int64)
     lower, upper = spec.lower.copy(), spec.upper.copy()
@@ -85,7 +90,39 @@ def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "moti
     solver = Solver(kin, mapping, lower[solved], upper[solved], rest)
     human = prepare_human(mapping, skmap, list(skeleton.names), skeleton.rest_positions(), solver, source)
     return Prepared(spec, mapping, skmap, solver, human, solved, hold, lower, upper,
-                    spec.max_velocity.copy(), spec.max_acceleration.copy())
+                    spec.max_velocity.copy(), spec.max_acceleration.copy(), notes)
+
+
+def _pick_skeleton(default: SkeletonMap, mapping: RetargetMapping, joint_names: list[str], source: str,
+                   notes: list[str]) -> SkeletonMap:
+    """The robot's default skeleton file, or else the one shipped file that names every needed bone.
+
+    Lets a ZEGGS-style BVH retarget without ``--skeleton``; when no file fits, the error is the
+    default file's, naming the first missing bone.
+    """
+    needed = [*mapping.human_names(), "l_shoulder", "r_shoulder"]
+    names = set(joint_names)
+
+    def fits(sk: SkeletonMap) -> bool:
+        return all(b in sk.bones and sk.bones[b] in names for b in needed) and sk.bones.get(sk.frame) in names
+
+    if fits(default):
+        return default
+    from retarget.mapping import SKELETON_DIR
+
+    matches = []
+    for path in sorted(SKELETON_DIR.glob("*.yaml")):
+        try:
+            candidate = SkeletonMap.load(path)
+        except RetargetError:  # another kind of skeleton file sharing the folder (e.g. the avatar's)
+            continue
+        if fits(candidate):
+            matches.append(candidate)
+    if len(matches) == 1:
+        notes.append(f"{source}: skeleton has no {default.name} bones; using skeleton mapping "
+                     f"{matches[0].path.name}")
+        return matches[0]
+    return default
 
 
 class FrameStepper:
@@ -102,7 +139,8 @@ class FrameStepper:
         """IK for one frame's targets (n_terms, 3, 3), warm-started from the previous frame."""
         solver = self.prep.solver
         if self.q is None:
-            self.q = solver.solve(targets, solver.rest, iterations=FIRST_FRAME_ITERATIONS)
+            self.q = solver.solve(targets, solver.rest, iterations=FIRST_FRAME_ITERATIONS,
+                                  tol=FIRST_FRAME_TOL, continuity=False)
         else:
             self.q = solver.solve(targets, self.q)
         return self.q

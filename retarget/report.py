@@ -113,3 +113,69 @@ def quality_report(prep, targets: np.ndarray, ideal: np.ndarray, final: np.ndarr
         },
         "jerk": jerk,
     }
+
+
+def keypoint_figures(prep, motion, positions: np.ndarray, keypoint_mjcf, frame_body: str,
+                     sites: dict[str, str], side_chains: dict[str, tuple[str, str, str]]) -> dict:
+    """Measure a trajectory on an independent keypoint model (e.g. OP3 with BODY_25 sites).
+
+    ``positions`` (T, n) in the robot's joint order; joints are set by name on ``keypoint_mjcf``.
+    ``sites``: semantic name -> site name; ``side_chains``: label -> (shoulder, elbow, wrist) semantic
+    names. Returns per label the shoulder-to-wrist direction error (deg), reach error (fraction of
+    arm length) and upper-arm direction error (deg), against the human in the same body frame.
+    """
+    import mujoco
+
+    from embody.motion import forward_kinematics
+    from retarget.calibration import body_basis
+    from retarget.solver import load_kinematic_model
+    from retarget.targets import frame_rotations
+
+    model = load_kinematic_model(keypoint_mjcf)
+    data = mujoco.MjData(model)
+    names = prep.names
+    qadr = []
+    for i, n in enumerate(names):
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)
+        if jid >= 0:
+            qadr.append((i, int(model.jnt_qposadr[jid])))
+    sid = {k: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, v) for k, v in sites.items()}
+    fb = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, frame_body)
+    T = positions.shape[0]
+    robot = {k: np.zeros((T, 3)) for k in sites}
+    for t in range(T):
+        data.qpos[:] = model.qpos0
+        for i, a in qadr:
+            data.qpos[a] = positions[t, i]
+        mujoco.mj_kinematics(model, data)
+        R = data.xmat[fb].reshape(3, 3)
+        for k, s in sid.items():
+            robot[k][t] = R.T @ (data.site_xpos[s] - data.xpos[fb])
+    # robot axes of the keypoint model's frame body = the mapping's frame axes
+    rb = body_basis(prep.mapping.frame_forward, prep.mapping.frame_up, "forward")
+    hp, hr = forward_kinematics(motion)
+    Rf = frame_rotations(prep.mapping.human_frame or prep.skmap.frame, prep.human, hr)
+    M = rb @ prep.human.calibration.basis.T
+    idx = prep.human.index
+    rest = prep.human.calibration.rest_positions
+
+    def human_vec(a, b):
+        return np.einsum("tji,tj->ti", Rf, hp[:, idx[b]] - hp[:, idx[a]]) @ M.T
+
+    out = {}
+    for label, (sh, el, wr) in side_chains.items():
+        zero_len = None
+        data.qpos[:] = model.qpos0
+        mujoco.mj_kinematics(model, data)
+        zero = {k: data.site_xpos[sid[k]].copy() for k in (sh, el, wr)}
+        zero_len = np.linalg.norm(zero[el] - zero[sh]) + np.linalg.norm(zero[wr] - zero[el])
+        h_len = np.linalg.norm(rest[idx[el]] - rest[idx[sh]]) + np.linalg.norm(rest[idx[wr]] - rest[idx[el]])
+        rh, hh = robot[wr] - robot[sh], human_vec(sh, wr)
+        ru, hu = robot[el] - robot[sh], human_vec(sh, el)
+        reach = np.abs(np.linalg.norm(rh, axis=1) / zero_len - np.linalg.norm(hh, axis=1) / h_len)
+        out[label] = {
+            "hand_direction_error_deg": _stats(_angle(rh, hh)),
+            "reach_error": _stats(reach),
+            "upper_arm_direction_error_deg": _stats(_angle(ru, hu)),
+        }
+    return out

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
 
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from retarget.errors import RetargetError
@@ -66,6 +67,14 @@ def log_so3(R: np.ndarray) -> np.ndarray:
         return axis * angle
     f = angle / (2.0 * math.sin(angle))
     return np.array([wx * f, wy * f, wz * f])
+
+
+def _spd_solve(H: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Solve H x = g for a symmetric positive definite H (LAPACK dposv: no Python-side checks)."""
+    _, x, info = _dposv(H, g)
+    if info != 0:
+        return np.linalg.lstsq(H, g, rcond=None)[0]
+    return x
 
 
 class RobotKinematics:
@@ -123,6 +132,7 @@ class RobotKinematics:
                 local.append(p.pos)
         self.point_body = np.array(bodies, dtype=np.int64)
         self.point_local = np.array(local, dtype=np.float64).reshape(-1, 3)
+        self._local_col = self.point_local[:, :, None]
         self.frame_body = self.body_id(mapping.frame_body, f"{where}.frame")
         self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
         self._qpos = m.qpos0.copy()
@@ -149,7 +159,7 @@ class RobotKinematics:
         """(k, 3) world positions of every mapping point at the current configuration."""
         d = self.data
         R = d.xmat[self.point_body].reshape(-1, 3, 3)
-        return d.xpos[self.point_body] + np.einsum("kij,kj->ki", R, self.point_local)
+        return d.xpos[self.point_body] + (R @ self._local_col)[:, :, 0]
 
     def point(self, name: str) -> np.ndarray:
         return self.points()[self.point_index[name]]
@@ -190,6 +200,12 @@ class _Vectors:
     moving_frame: bool
     any_direction: bool
 
+    def __post_init__(self) -> None:
+        self.inv_length = 1.0 / np.maximum(self.length, 1e-12)
+        self.direction_rows = np.nonzero(~self.is_reach)[0]
+        same = bool(len(self.frame)) and bool((self.frame == self.frame[0]).all())
+        self.single_frame = same and not self.moving_frame
+
 
 @dataclass
 class _Orientation:
@@ -198,6 +214,8 @@ class _Orientation:
     frame: int
     sqrt_w: float
     zero_rel: np.ndarray
+    body_mask: np.ndarray  # (n, 1): hinges that turn the body
+    frame_mask: np.ndarray | None  # (n, 1): hinges that turn the frame (None: the frame is fixed)
 
 
 class Solver:
@@ -223,7 +241,10 @@ class Solver:
             if t.kind == "orientation":
                 body = kin.body_id(t.robot_body, f"{where}.terms.{t.name}.robot")
                 zero_rel = kin.rot(frame).T @ kin.rot(body)
-                self.orient.append(_Orientation(k, body, frame, float(np.sqrt(t.weight)), zero_rel))
+                bm = (kin.anc[body] & kin.hinge)[:, None].astype(np.float64)
+                fm = (kin.anc[frame] & kin.hinge)[:, None].astype(np.float64)
+                self.orient.append(_Orientation(k, body, frame, float(np.sqrt(t.weight)), zero_rel, bm,
+                                                fm if fm.any() else None))
                 self.robot_lengths[t.name] = 1.0
                 continue
             idx = [kin.point_index[p] for p in t.chain]
@@ -247,6 +268,7 @@ class Solver:
                             not all(reach))
         self.n_terms = len(mapping.terms)
         self.m = 3 * self.n_terms
+        self._diag = np.arange(kin.n) * (kin.n + 1)
 
     # ------------------------------------------------------------------ residuals
     def residuals(self, q: np.ndarray, targets: np.ndarray, with_jac: bool = True):
@@ -264,10 +286,14 @@ class Solver:
         if len(vec.rows):
             P = kin.points()
             V = P[vec.b] - P[vec.a]  # (k, 3) world
-            RfT = kin.rots(vec.frame).transpose(0, 2, 1)  # (k, 3, 3)
-            W = (RfT @ V[:, :, None])[:, :, 0]  # frame coordinates
+            if vec.single_frame:
+                Rf = kin.data.xmat[vec.frame[0]].reshape(3, 3)
+                W = V @ Rf  # rows: Rf^T v, frame coordinates
+            else:
+                RfT = kin.rots(vec.frame).transpose(0, 2, 1)  # (k, 3, 3)
+                W = (RfT @ V[:, :, None])[:, :, 0]
             norm = np.maximum(np.sqrt((W * W).sum(1)), 1e-9)
-            scale = np.where(vec.is_reach, 1.0 / vec.length, 1.0 / norm)  # reach: /L, direction: unit
+            scale = np.where(vec.is_reach, vec.inv_length, 1.0 / norm)  # reach: /L, direction: unit
             U = W * scale[:, None]
             r[vec.rows] = vec.sqrt_w[:, None] * (U - targets[vec.rows, 0])
             if with_jac:
@@ -276,10 +302,10 @@ class Solver:
                 if vec.moving_frame:
                     Jf = kin.jac_rots(vec.frame)
                     dV = dV + np.cross(V[:, :, None], Jf, axis=1)  # d(Rf^T v) = Rf^T (dv + [v]x dw_f)
-                dW = RfT @ dV
+                dW = Rf.T @ dV if vec.single_frame else RfT @ dV
                 if vec.any_direction:
                     # unit vector: (I - u u^T) dW / |w|, only for direction rows
-                    dirn = ~vec.is_reach
+                    dirn = vec.direction_rows
                     u = W[dirn] / norm[dirn][:, None]
                     dWd = dW[dirn]
                     dW[dirn] = dWd - u[:, :, None] * (u[:, None, :] @ dWd)
@@ -288,8 +314,11 @@ class Solver:
             Rf = kin.rot(o.frame)
             r[o.row] = o.sqrt_w * log_so3(Rf.T @ kin.rot(o.body) @ targets[o.row].T)
             if with_jac:
-                Jw = kin.jac_rots(np.array([o.body, o.frame]))
-                J[o.row] = o.sqrt_w * (Rf.T @ (Jw[0] - Jw[1]))
+                axis = kin.data.xaxis[kin.jids]  # (n, 3) world joint axes
+                Jw = (axis * o.body_mask).T  # rows x, y, z; columns the solved joints
+                if o.frame_mask is not None:
+                    Jw = Jw - (axis * o.frame_mask).T
+                J[o.row] = o.sqrt_w * (Rf.T @ Jw)
         if with_jac:
             return r.reshape(-1), J.reshape(self.m, n)
         return r.reshape(-1), None
@@ -297,33 +326,35 @@ class Solver:
     # ------------------------------------------------------------------ solve
     def solve(self, targets: np.ndarray, q_start: np.ndarray, lower: np.ndarray | None = None,
               upper: np.ndarray | None = None, q_ref: np.ndarray | None = None, iterations: int | None = None,
-              tol: float = 1e-5) -> np.ndarray:
+              tol: float = 1e-5, continuity: bool = True) -> np.ndarray:
         """One frame: the bounded least-squares optimum near ``q_start``.
 
         ``q_ref`` (default ``q_start``) is what the continuity term pulls towards; ``lower``/``upper``
         (default the joint limits) are hard bounds, e.g. the box a velocity/acceleration limiter allows.
+        ``continuity=False`` drops the continuity term (the first frame has no previous one).
         """
         mp = self.mapping
         iters = iterations or mp.iterations
-        wp, wc = mp.posture_weight, mp.continuity_weight
+        wp, wc = mp.posture_weight, (mp.continuity_weight if continuity else 0.0)
         lo = self.lower if lower is None else lower
         hi = self.upper if upper is None else upper
         q = np.clip(q_start, lo, hi)
         ref = q if q_ref is None else q_ref
-        diag = np.full(self.kin.n, wp + wc + mp.damping)
+        reg = wp + wc + mp.damping
+        diag = self._diag
         for _ in range(iters):
             r, J = self.residuals(q, targets)
             g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
             H = J.T @ J
-            H[np.diag_indices_from(H)] += diag
-            step = -np.linalg.solve(H, g)
+            H.flat[diag] += reg
+            step = -_spd_solve(H, g)
             # Active set on the bounds: joints at a bound whose step points outward are held there.
             blocked = ((q <= lo + 1e-12) & (step < 0)) | ((q >= hi - 1e-12) & (step > 0))
             if blocked.any():
                 free = ~blocked
                 step = np.zeros_like(step)
                 if free.any():
-                    step[free] = -np.linalg.solve(H[np.ix_(free, free)], g[free])
+                    step[free] = -_spd_solve(H[np.ix_(free, free)], g[free])
             q_new = np.clip(q + step, lo, hi)
             moved = float(np.max(np.abs(q_new - q)))
             q = q_new

@@ -102,8 +102,8 @@ retarget:
   # 3 joints per arm cannot match hand and elbow at once: the hand (direction + reach as a fraction of
   # arm length) wins, the upper-arm direction takes what is left (see docs/retarget.md for the trade-off).
   terms:
-    l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 30.0}
-    r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 30.0}
+    l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 300.0}
+    r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 300.0}
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 1.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 1.0}
     head: {kind: orientation, human: head, robot: head_tilt_link, weight: 0.5}
