@@ -8,6 +8,7 @@ thread of the client process (what in-process tests pay). Run: ``.venv/bin/pytho
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 
@@ -30,8 +31,8 @@ def wire_bound_rate(n: int = N_SERVOS, baud: int = BAUD, return_delay_s: float =
     return 1.0 / (nbytes * 10.0 / baud + return_delay_s)
 
 
-def measure(port_name: str) -> tuple[float, int]:
-    """Median round trips/s over RUNS runs of ROUND_TRIPS, and the number of failed round trips."""
+def measure(port_name: str) -> dict:
+    """Throughput (median over RUNS runs of ROUND_TRIPS), per-round-trip latency percentiles, failures."""
     port = sdk.PortHandler(port_name)
     assert port.openPort() and port.setBaudRate(BAUD)
     ph = sdk.PacketHandler(2.0)
@@ -41,24 +42,30 @@ def measure(port_name: str) -> tuple[float, int]:
         gsw.addParam(i, list((2048).to_bytes(4, "little")))
         gsr.addParam(i)
     failures = 0
-    rates = []
+    rates, lat = [], []
     for run in range(RUNS + 1):
         t0 = time.perf_counter()
         for k in range(ROUND_TRIPS):
+            t1 = time.perf_counter()
             goal = 2048 + (k % 200)
             for i in range(1, N_SERVOS + 1):
                 gsw.changeParam(i, list(goal.to_bytes(4, "little")))
             gsw.txPacket()
-            if gsr.fastSyncRead() != sdk.COMM_SUCCESS:
-                failures += 1
+            ok = gsr.fastSyncRead() == sdk.COMM_SUCCESS
+            if run:
+                lat.append(time.perf_counter() - t1)
+                failures += not ok
         if run:  # the first run warms up
             rates.append(ROUND_TRIPS / (time.perf_counter() - t0))
     port.closePort()
-    return statistics.median(rates), failures
+    lat.sort()
+    return {"rate": statistics.median(rates), "p50": lat[len(lat) // 2] * 1e3,
+            "p99": lat[int(0.99 * len(lat))] * 1e3, "failures": failures, "n": len(lat)}
 
 
 def main() -> None:
     port_handler.LATENCY_TIMER = 1
+    load = os.getloadavg()[0]
     servos = f"1..{N_SERVOS}:XM430-W350"
     regs = {"Return_Delay_Time": 1}  # OP3's dxl_init value (2 us)
     results = {}
@@ -70,8 +77,11 @@ def main() -> None:
                                   registers=regs) as bus:
         results["same process (thread), no wire timing"] = measure(bus.port)
     bound = wire_bound_rate()
-    wired = results["separate process, wire timing at 2 Mbps"][0]
-    rows = "\n".join(f"| {label} | {rate:.0f} | {fails} |" for label, (rate, fails) in results.items())
+    load_text = f"{load:.1f}"
+    wired = results["separate process, wire timing at 2 Mbps"]["rate"]
+    rows = "\n".join(
+        f"| {label} | {r['rate']:.0f} | {r['p50']:.2f} ({1e3 / r['p50']:.0f}/s) | {r['p99']:.2f} | "
+        f"{r['failures']} of {r['n']} |" for label, r in results.items())
     body = f"""## Servo emulator: 20-servo sync write + fast sync read round trips
 
 Machine: {machine()}
@@ -79,13 +89,15 @@ Command: `.venv/bin/python -m bench.bench_emulator` (dynamixel-sdk client, `LATE
 {N_SERVOS} x XM430-W350, Return_Delay_Time 1, Goal_Position sync write + Present_Position fast sync read;
 median of {RUNS} runs of {ROUND_TRIPS} round trips after one warm-up run)
 
-| Case | Round trips/s | Failed round trips |
-|---|---|---|
+| Case | Round trips/s | Median round trip, ms (as a rate) | p99, ms | Failed (SDK timeout) |
+|---|---|---|---|---|
 {rows}
 
-Wire-only bound at 2 Mbps (216 bytes x 10 bits + return delay): {bound:.0f}/s; with wire timing the emulator
+Wire-only bound at 2 Mbps (316 bytes x 10 bits + return delay): {bound:.0f}/s; with wire timing the emulator
 reaches {wired / bound:.0%} of it. Target: >= {TARGET:.0f}/s with wire timing at 2 Mbps
-({'met' if wired >= TARGET else 'NOT met'}).
+({'met' if wired >= TARGET else 'NOT met'}). The SDK busy-waits for replies (one core) and the emulator
+needs the other: on a shared 2-core machine other load shows up as the p99 and as timeouts (each costs
+the SDK's full 5.5 ms timeout), so rerun on a quiet machine (load average at start: {load_text}).
 """
     print(body)
     write_section("emulator", body)

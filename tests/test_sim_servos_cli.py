@@ -114,6 +114,15 @@ def test_in_process_fault_api_silence_restore_and_hardware_error():
         assert value == 0x20
         bus.add_fault("crc:2")
         assert ph.ping(port, 2)[1] == sdk.COMM_RX_CORRUPT
+        bus.restore()
+        bus.add_fault("length:2=1")  # announces one byte more than comes: the SDK waits, then gives up
+        assert ph.ping(port, 2)[1] in (sdk.COMM_RX_CORRUPT, sdk.COMM_RX_TIMEOUT)
+        bus.restore()
+        bus.add_fault("late:2=40")  # 40 ms: past the SDK's 10 ms timeout
+        assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
+        bus.restore()
+        time.sleep(0.06)  # the late reply lands in the input buffer; the next request's clearPort drops it
+        assert ping(2)[:2] == (1020, OK)
         port.closePort()
 
 
