@@ -63,6 +63,8 @@ def main() -> None:
     except (AttributeError, OSError):
         core = "not pinned"
     spec = load_robot("op3")
+    t_load = median_time(lambda: load_robot("op3"), runs=5)
+    t_build = median_time(lambda: build(spec), runs=5)
     traj = Trajectory(spec.joint_names, gesture(spec, SECONDS), FPS)
 
     sim = build(spec)
@@ -103,12 +105,15 @@ def main() -> None:
         f"{'pass' if report.passed else 'FAIL'}), validated without rendering (replay in `mujoco.rollout`, "
         "then every check). Median of 5 runs (baseline: 3).\n\n"
         "| what | figure | target |\n|---|---|---|\n"
+        f"| `load_robot('op3')`: YAML + MJCF compile + every check | {t_load * 1000:.1f} ms "
+        "| MJCF loads < 0.5 s |\n"
+        f"| build the simulation model (floor added) | {t_build * 1000:.1f} ms | - |\n"
         f"| validate 60 s, model timestep 4 ms, 20 solver iterations | {t_validate:.3f} s "
         f"({SECONDS / t_validate:.0f}x real time) | <= 1.5 s (>= 40x) |\n"
-        f"| baseline: same at 2 ms, 100 iterations (Menagerie's settings) | {t_base:.3f} s "
-        f"({SECONDS / t_base:.0f}x real time) | - |\n"
         f"| same, CPU time of the process (insensitive to other load) | {cpu_validate:.3f} s "
         f"({SECONDS / cpu_validate:.0f}x real time) | <= 1.5 s |\n"
+        f"| baseline: same at 2 ms, 100 iterations (Menagerie's settings) | {t_base:.3f} s "
+        f"({SECONDS / t_base:.0f}x real time) | - |\n"
         f"| speed-up over the baseline | {t_base / t_validate:.2f}x | - |\n"
         f"| worst tracking error, 4 ms vs 2 ms | {tracking:.2f} vs {base_tracking:.2f} deg | same verdict |\n"
         f"| render 640x360, no shadows/reflections (EGL/llvmpipe) | {render_fps:.1f} frames/s | >= 15 |\n"
