@@ -158,6 +158,16 @@ def test_head_orientation_survives_the_wire(clip):
         assert _angle_deg(top, human) < 2.0
 
 
+def test_fast_bundle_is_byte_for_byte_what_python_osc_builds(clip):
+    motion, anim = clip
+    mouth = mouth_track(shared_path("genea2023", "welcome.wav"), motion.fps)
+    for m in (None, mouth):
+        sink = VMCSink(anim, "127.0.0.1", 39539, mouth=m)
+        for k, t in ((0, 0.0), (7, 1.2345678), (N - 1, 1e4 / 3), (N + 5, -2.5)):
+            k = min(k, N - 1)
+            assert sink.bundle(k, t) == sink.reference_bundle(k, t)
+
+
 def test_vanished_receiver_does_not_stall_the_stream(clip, tmp_path):
     """Nothing listens: the kernel's ECONNREFUSED is counted, never waited on; every tick still runs."""
     _, anim = clip

@@ -12,8 +12,10 @@ default. Each frame is one bundle, so a receiver never applies half a pose:
 - ``/VMC/Ext/OK 1 3 0 1`` (model loaded, calibrated, normal mode, tracking) and ``/VMC/Ext/T t``
   (stream time, seconds since the stream's start).
 
-All of it in Unity's left-handed frame (``embody.avatar.handedness``). The sink does no scheduling of
-its own: the streamer's loop calls ``open()``, ``send(frame_index, t)`` once per tick and ``close()``.
+All of it in Unity's left-handed frame (``embody.avatar.handedness``). python-osc's
+``OscBundleBuilder`` lays the bundle out once; each frame overwrites only the varying floats
+(byte-identical to the builder's output, see ``bundle``). The sink does no scheduling of its own:
+the streamer's loop calls ``open()``, ``send(frame_index, t)`` once per tick and ``close()``.
 UDP never waits for the receiver: the socket is non-blocking and connected, so a receiver that is
 gone shows up as ``ECONNREFUSED`` on a later send, which is counted and skipped, never waited on.
 """
@@ -117,6 +119,8 @@ class VMCSink:
         self._root = to_unity_position(root).astype(np.float32)
         self._positions = to_unity_position(a.offsets).astype(np.float32)
         self._quats = to_unity_quaternion(a.local_quats).astype(np.float32)
+        self._template: np.ndarray | None = None
+        self._slots: np.ndarray | None = None
 
     # ----------------------------------------------------------------------------- the sink interface
     def open(self) -> None:
@@ -203,20 +207,56 @@ class VMCSink:
 
     # ------------------------------------------------------------------------------------ the wire
     def bundle(self, k: int, t: float) -> bytes:
-        """The OSC bundle of frame ``k`` at stream time ``t``."""
+        """The OSC bundle of frame ``k`` at stream time ``t``: python-osc's bytes, in ~20 us.
+
+        Every frame's bundle has the same layout (same messages, same names, fixed-size floats), so
+        python-osc builds it once (``reference_bundle``) and each frame only overwrites the varying
+        floats (root position, bone rotations, mouth, time) in a copy; the tests check the result
+        is byte for byte what python-osc's ``OscBundleBuilder`` makes for that frame. Building with
+        the builder itself costs ~1-2 ms a frame, a real share of a small robot computer's tick.
+        """
+        if self._template is None:
+            self._template, self._slots = self._layout()
+        values = [self._root[k], self._quats[k].reshape(-1)]
+        if self.mouth is not None:
+            values.append([self.mouth.value_at(k / self.animation.fps)])
+        values.append([t])
+        floats = np.concatenate(values).astype(">f4").view(np.uint8)
+        buf = self._template.copy()
+        buf[self._slots] = floats
+        return buf.tobytes()
+
+    def reference_bundle(self, k: int, t: float) -> bytes:
+        """Frame ``k`` built message by message with python-osc (the reference for ``bundle``)."""
+        return self._build(k, t)[0]
+
+    def _build(self, k: int, t: float) -> tuple[bytes, list[int]]:
+        """(bundle, byte offset of every varying float) of frame ``k``, with python-osc's builders."""
         bundle = OscBundleBuilder(IMMEDIATELY)
+        messages = []  # (message, (bytes from its end to its first varying float, how many vary))
         root = self._root[k]
-        bundle.add_content(_message("/VMC/Ext/Root/Pos", "root", *root, 0.0, 0.0, 0.0, 1.0))
+        messages.append((_message("/VMC/Ext/Root/Pos", "root", *root, 0.0, 0.0, 0.0, 1.0), (28, 3)))
         pos, quat = self._positions, self._quats[k]
         for b, name in enumerate(self._names):
-            bundle.add_content(_message("/VMC/Ext/Bone/Pos", name, *pos[b], *quat[b]))
+            messages.append((_message("/VMC/Ext/Bone/Pos", name, *pos[b], *quat[b]), (16, 4)))
         if self.mouth is not None:
             opening = self.mouth.value_at(k / self.animation.fps)
-            bundle.add_content(_message("/VMC/Ext/Blend/Val", MOUTH_BLEND, opening))
-            bundle.add_content(_message("/VMC/Ext/Blend/Apply"))
-        bundle.add_content(_message("/VMC/Ext/OK", 1, 3, 0, 1))
-        bundle.add_content(_message("/VMC/Ext/T", float(t)))
-        return bundle.build().dgram
+            messages.append((_message("/VMC/Ext/Blend/Val", MOUTH_BLEND, opening), (4, 1)))
+            messages.append((_message("/VMC/Ext/Blend/Apply"), (0, 0)))
+        messages.append((_message("/VMC/Ext/OK", 1, 3, 0, 1), (0, 0)))
+        messages.append((_message("/VMC/Ext/T", float(t)), (4, 1)))
+        slots: list[int] = []
+        offset = 16  # "#bundle\0" + 8-byte time tag
+        for msg, (from_end, count) in messages:
+            bundle.add_content(msg)
+            end = offset + 4 + msg.size  # each element: int32 size, then the message
+            slots += [end - from_end + 4 * i + j for i in range(count) for j in range(4)]
+            offset = end
+        return bundle.build().dgram, slots
+
+    def _layout(self) -> tuple[np.ndarray, np.ndarray]:
+        dgram, slots = self._build(0, 0.0)
+        return np.frombuffer(dgram, dtype=np.uint8).copy(), np.asarray(slots, dtype=np.intp)
 
 
 def _message(address: str, *args: object):
