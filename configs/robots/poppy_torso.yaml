@@ -52,4 +52,31 @@ monitoring:
   voltage_max_v: 14.0
 
 # Human -> robot mapping (owner: retargeting; interpreted by retarget/, passed through raw here).
-retarget: {}
+retarget:
+  skeleton: twh
+  # Body frame: the chest link (its local +z faces forward, +y is up). Poppy can lean and twist (abs_z,
+  # bust_y, bust_x), so arms and head are compared in the human's chest frame, and the torso term makes
+  # the chest follow the human's chest relative to the pelvis heading.
+  frame: {body: chest, forward: "+z", up: "+y", human: chest}
+  joints: [abs_z, bust_y, bust_x, head_z, head_y, l_shoulder_y, l_shoulder_x, l_arm_z, l_elbow_y,
+           r_shoulder_y, r_shoulder_x, r_arm_z, r_elbow_y]
+  points:
+    l_shoulder: {body: l_shoulder_motor}                 # where the shoulder_x axis crosses shoulder_y
+    l_elbow: {body: l_forearm}
+    l_wrist: {body: l_forearm, pos: [0.0, 0.187, 0.0]}   # end of the forearm (the hand is part of it)
+    r_shoulder: {body: r_shoulder_motor}
+    r_elbow: {body: r_forearm}
+    r_wrist: {body: r_forearm, pos: [0.0, 0.187, 0.0]}
+  # With an upper-arm twist joint (arm_z) hand and elbow can be matched together.
+  terms:
+    l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 30.0}
+    r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 30.0}
+    l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
+    r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
+    head: {kind: orientation, human: head, robot: head, weight: 0.5}
+    torso: {kind: orientation, human: chest, robot: chest, weight: 1.0,
+            frame: {human: "heading:pelvis", robot: base}}
+  posture_weight: 0.01
+  continuity_weight: 0.1
+  iterations: 3
+  smoothing_hz: null
