@@ -262,3 +262,16 @@ def test_physics_drives_the_op3_model_from_goal_positions():
     assert j.direction * joint + j.zero_offset == pytest.approx(s.angle, abs=1e-9)
     # a servo with torque off is limp: the present position is whatever the simulation says
     assert bus.physics.steps > 100
+
+
+def test_time_based_profile_finishes_the_move_in_the_given_time():
+    bus, clock = make_bus()
+    write(bus, 1, 10, 4, 1)  # Drive_Mode bit 2: time-based profile
+    write(bus, 1, 112, 500, 4)  # the move takes 500 ms ...
+    write(bus, 1, 108, 100, 4)  # ... with 100 ms of acceleration and of deceleration
+    write(bus, 1, 64, 1, 1)
+    write(bus, 1, 116, 3048, 4)
+    run(bus, clock, 0.25)
+    assert read_item(bus, 1, "Position_Trajectory") == pytest.approx(2048 + 500, abs=25)  # half way
+    run(bus, clock, 0.26)
+    assert read_item(bus, 1, "Position_Trajectory") == 3048

@@ -145,7 +145,7 @@ class Bus:
     def present(self, dxl_id: int, t: float) -> SimServo | None:
         """The servo with this id if it is on the bus and not silenced by a fault."""
         s = self.servos.get(dxl_id)
-        if s is None or self.faults.silent(dxl_id, self.rel(t)):
+        if s is None or (self.faults.faults and self.faults.silent(dxl_id, self.rel(t))):
             return None
         return s
 
@@ -159,6 +159,8 @@ class Bus:
         return [self._faulted(r, now) for r in replies]
 
     def _faulted(self, r: Reply, now: float) -> Reply:
+        if not self.faults.faults:
+            return r
         t = self.rel(now)
         f = self.faults.window("late", r.servo_id, t)
         if f is not None:

@@ -79,7 +79,7 @@ class SimulatedBus:
             for name, value in (registers or {}).items():
                 if name not in s.table:
                     raise BusConfigError(f"servo {s.id} ({s.table.key}) has no register {name!r}")
-                s.set(name, value)
+                s.poke(name, value)
         return cls(bus, baudrate=baudrate, wire_timing=wire_timing)
 
     @classmethod
@@ -250,6 +250,9 @@ class SimulatedBus:
             self._loop()
         except BaseException as exc:  # noqa: BLE001 - reported to the owner, never silently lost
             self.error = exc
+            import traceback
+
+            sys.stderr.write(f"sim-servos: server thread for {self.port} died:\n{traceback.format_exc()}")
         finally:
             if self.bus.vanished:
                 self._close_fds()

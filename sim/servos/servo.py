@@ -105,6 +105,7 @@ class SimServo:
     _cfg: dict | None = None
     _last_pub: tuple | None = None
     _lay: dict = field(default_factory=dict, repr=False)
+    _time_limits: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         self._lay = _layout(self.table)
@@ -354,6 +355,7 @@ class SimServo:
             self.last_rx = t
         if "Goal_Position" in names:
             self._target = self.ticks_to_angle(self.get("Goal_Position"))
+            self._time_limits = self._time_based_limits()
         if "ID" in names:
             self.id = self.get("ID")
 
@@ -410,6 +412,20 @@ class SimServo:
         """An instruction reached this servo: feeds the bus watchdog."""
         self.advance(t)
         self.last_rx = t
+
+    def _time_based_limits(self) -> tuple[float, float] | None:
+        """Drive_Mode bit 2 (time-based profile): Profile_Velocity is the move's duration and
+        Profile_Acceleration its acceleration time, in ms; the limits follow from the distance."""
+        if not (self.p2 and self.get("Drive_Mode") & 4):
+            return None
+        total = self.get("Profile_Velocity") / 1000.0
+        acc = min(self.get("Profile_Acceleration") / 1000.0, total / 2)
+        if total <= 0:
+            return None
+        dist = abs(self._target - self._profile.pos)
+        vmax = dist / (total - acc) if total > acc else math.inf
+        amax = vmax / acc if acc > 0 else math.inf
+        return max(vmax, 1e-9), amax
 
     def _profile_limits(self) -> tuple[float, float]:
         """(max velocity rad/s, max acceleration rad/s^2) of the profile; inf where unlimited."""
@@ -485,6 +501,8 @@ class SimServo:
         if active:
             mode = c["mode"]
             vmax, amax = c["vmax"], c["amax"]
+            if self._time_limits is not None:
+                vmax, amax = min(vmax, self._time_limits[0]), self._time_limits[1]
             p = self._profile
             if mode in (3, 4, 5):
                 err = self._target - p.pos
