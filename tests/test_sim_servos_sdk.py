@@ -227,3 +227,17 @@ def test_protocol1_reg_write_and_action():
         res, err = _retry(lambda: ph.write1ByteTxRx(port, 1, 0, 5))  # Model_Number is read-only
         assert res == OK and err & T.P1_ERR_RANGE
         port.closePort()
+
+
+def test_strict_baud_servos_only_hear_their_own_baud_rate():
+    with SimulatedBus.from_servos([(1, "XM430-W350"), (2, "XM430-W350")], baudrate=2_000_000,
+                                  strict_baud=True) as bus:
+        bus.servo(2).poke("Baud_Rate", 1)  # still at the factory 57600
+        port = _open(bus, 2_000_000)
+        ph = sdk.PacketHandler(2.0)
+        assert _retry(lambda: ph.ping(port, 1))[1] == OK
+        assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
+        assert port.setBaudRate(57600)
+        assert _retry(lambda: ph.ping(port, 2))[1] == OK
+        assert ph.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT
+        port.closePort()

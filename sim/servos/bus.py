@@ -94,6 +94,7 @@ class Bus:
         self.physics = None  # sim.servos.physics.Physics when coupled
         self._advanced = self.t_start
         self.shadowed: list[SimServo] = []
+        self.line_baud: int | None = None  # set by a strict-baud server: servos at another baud are deaf
 
     # --- time and timed faults ---------------------------------------------------------------------
     def rel(self, t: float) -> float:
@@ -147,7 +148,17 @@ class Bus:
         s = self.servos.get(dxl_id)
         if s is None or (self.faults.faults and self.faults.silent(dxl_id, self.rel(t))):
             return None
+        if self.line_baud is not None and not self._hears(s):
+            return None
         return s
+
+    def _hears(self, s: SimServo) -> bool:
+        """Whether the servo's Baud_Rate matches the line's (within the UART's 3 % tolerance)."""
+        try:
+            baud = T.baud_rate(s.get("Baud_Rate"), s.table.protocol)
+        except KeyError:
+            return False
+        return abs(baud - self.line_baud) <= 0.03 * self.line_baud
 
     # --- entry point -------------------------------------------------------------------------------
     def handle(self, pkt: P.Packet, now: float | None = None) -> list[Reply]:

@@ -41,6 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wire-timing", action=argparse.BooleanOptionalAction, default=True,
                    help="hold replies back as a real bus would: 10 bits/byte at the baud + return delay "
                         "(default on; --no-wire-timing answers at memory speed)")
+    p.add_argument("--strict-baud", action="store_true",
+                   help="servos only hear a client whose port baud rate matches their Baud_Rate register")
     p.add_argument("--physics", action="store_true",
                    help="present positions come from a MuJoCo simulation of the robot driven by the goals")
     p.add_argument("--faults", default=None, help="fault script, e.g. 'silent:3@2-4,hwerror:5=overload@6' "
@@ -90,7 +92,8 @@ def parse_registers(text: str | None) -> dict[str, int]:
 def bus_from_args(args: argparse.Namespace) -> SimulatedBus:
     """Build (not start) the bus the options describe; every problem is a one-line SimServosError."""
     registers = parse_registers(getattr(args, "registers", None))
-    kwargs = dict(wire_timing=args.wire_timing, faults=args.faults, registers=registers)
+    kwargs = dict(wire_timing=args.wire_timing, faults=args.faults, registers=registers,
+                  strict_baud=getattr(args, "strict_baud", False))
     try:
         if args.robot:
             from embody.robot import load_robot

@@ -42,10 +42,12 @@ class SimulatedBus:
     ``bus.servo(id)`` the servo model (registers, :meth:`goal_history`), ``bus.faults`` the fault set.
     """
 
-    def __init__(self, bus: Bus, baudrate: int = 1_000_000, wire_timing: bool = False) -> None:
+    def __init__(self, bus: Bus, baudrate: int = 1_000_000, wire_timing: bool = False,
+                 strict_baud: bool = False) -> None:
         self.bus = bus
         self.baudrate = int(baudrate)
         self.wire_timing = bool(wire_timing)
+        self.strict_baud = bool(strict_baud)
         self.port: str = ""
         self._master = -1
         self._slave = -1
@@ -66,7 +68,8 @@ class SimulatedBus:
     def from_servos(cls, servos: Iterable[tuple[int, str]], protocol: float = 2.0, baudrate: int = 1_000_000,
                     wire_timing: bool = False, faults: str | list[Fault] | None = None,
                     clock: Callable[[], float] = time.monotonic, registers: dict[str, int] | None = None,
-                    initial_angles: dict[int, float] | None = None) -> SimulatedBus:
+                    initial_angles: dict[int, float] | None = None,
+                    strict_baud: bool = False) -> SimulatedBus:
         """A bus with these ``(id, model)`` servos. ``registers`` overrides factory values on every
         servo (e.g. ``{"Return_Delay_Time": 0}``), ``faults`` is a spec string or a fault list."""
         fl = parse_faults(faults) if isinstance(faults, str) or faults is None else list(faults)
@@ -80,7 +83,7 @@ class SimulatedBus:
                 if name not in s.table:
                     raise BusConfigError(f"servo {s.id} ({s.table.key}) has no register {name!r}")
                 s.poke(name, value)
-        return cls(bus, baudrate=baudrate, wire_timing=wire_timing)
+        return cls(bus, baudrate=baudrate, wire_timing=wire_timing, strict_baud=strict_baud)
 
     @classmethod
     def from_robot(cls, spec, *, baudrate: int | None = None, physics: bool = False,
@@ -299,7 +302,20 @@ class SimulatedBus:
                 break
             self._flush_due()
 
+    def client_baud(self) -> int | None:
+        """The baud rate the client set on its end of the pty (pyserial's setBaudRate), if readable."""
+        if self._slave < 0:
+            return None
+        try:
+            speed = termios.tcgetattr(self._slave)[5]
+        except termios.error:
+            return None
+        return _SPEEDS.get(speed)
+
     def _on_bytes(self, data: bytes, t_in: float) -> None:
+        if self.strict_baud:
+            # a servo listening at another baud rate sees only framing errors: it neither acts nor answers
+            self.bus.line_baud = self.client_baud()
         with self.lock:
             for pkt in self._parser.feed(data):
                 self._dispatch(pkt, t_in, len(pkt.raw))
@@ -350,6 +366,11 @@ class SimulatedBus:
                 time.sleep(0.0005)
             except OSError:
                 return
+
+
+_SPEEDS = {getattr(termios, f"B{b}"): b for b in (
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000, 1152000, 1500000,
+    2000000, 2500000, 3000000, 3500000, 4000000) if hasattr(termios, f"B{b}")}
 
 
 def _readable(fd: int) -> bool:
