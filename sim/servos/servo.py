@@ -119,8 +119,15 @@ class SimServo:
         servo.id = dxl_id
         servo._profile = _Profile(angle, 0.0)
         servo._target = angle
+        servo._goal_to_present()
         servo._publish(t)
         return servo
+
+    def _goal_to_present(self) -> None:
+        """At power-up and reboot the firmware starts with Goal_Position = Present_Position."""
+        it = self.table["Goal_Position"]
+        ticks = round(self.angle_to_ticks(self.angle))
+        self.set("Goal_Position", max(it.lo, min(it.hi, ticks)) if it.lo is not None else ticks)
 
     # --- raw register access --------------------------------------------------------------------
     def get(self, name: str) -> int:
@@ -228,6 +235,7 @@ class SimServo:
         self._p1_hw = 0
         self._cfg = None
         self._hold_here()
+        self._goal_to_present()
 
     # --- conversions between the shaft angle and register values ----------------------------------
     def _sign(self) -> int:
