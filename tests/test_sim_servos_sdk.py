@@ -157,13 +157,18 @@ def test_bulk_write_reg_write_action_reboot(op3):
     assert (res, err) == (OK, 0)
 
 
-def test_protocol1_poppy_torso(shared_file):
-    spec = load_robot("poppy_torso")
+def test_poppy_torso_ids_match_pypots_config(shared_file):
     import json
 
     ref = json.loads(shared_file("robots", "poppy_torso", "poppy_torso.json").read_text())
-    ref_ids = sorted(m["id"] for m in ref["motors"].values())
-    assert sorted(j.servo_id for j in spec.joints) == ref_ids
+    spec = load_robot("poppy_torso")
+    assert {j.servo_id: T.canonical_model(j.model) for j in spec.joints} == {
+        m["id"]: T.canonical_model(m["type"]) for m in ref["motors"].values()}
+
+
+def test_protocol1_poppy_torso():
+    spec = load_robot("poppy_torso")
+    assert spec.bus.protocol == 1.0 and len(spec.joints) == 13
     with SimulatedBus.from_robot(spec) as bus:
         port = _open(bus, spec.bus.baudrate)
         ph = sdk.PacketHandler(1.0)
