@@ -58,8 +58,49 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
         light2.dir = [0.3, -0.4, -0.8]
         light2.castshadow = False
         light2.diffuse = [0.35, 0.35, 0.35]
+    _add_missing_actuators(spec, mspec)
     model = mspec.compile()
+    if _exclude_world_children(mspec, model):
+        model = mspec.compile()
     return index(spec, model)
+
+
+def _exclude_world_children(mspec: mujoco.MjSpec, model: mujoco.MjModel) -> bool:
+    """MuJoCo never filters contacts with the world's children; a URDF's fixed base link is fused into
+    the world, so its first jointed link would collide with it at the joint. Exclude those pairs."""
+    added = False
+    for b in range(1, model.nbody):
+        if model.body_parentid[b] == 0 and model.body_jntnum[b] > 0 and model.body_geomnum[0] > 0:
+            free = any(int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)
+                       for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]))
+            if free:
+                continue
+            ex = mspec.add_exclude()
+            ex.bodyname1 = "world"
+            ex.bodyname2 = model.body(b).name
+            added = True
+    return added
+
+
+def _add_missing_actuators(spec: RobotSpec, mspec: mujoco.MjSpec) -> None:
+    """A URDF (or a bare MJCF) has no actuators: give each spec joint without one a position servo.
+
+    Stiffness ``validation.default_kp`` (N m/rad, default 10) with critical damping from the joint's
+    reflected inertia; the MJCF's own actuators, where present, are always used instead.
+    """
+    driven = {a.target for a in mspec.actuators
+              if int(a.trntype) == int(mujoco.mjtTrn.mjTRN_JOINT)}
+    kp = float((spec.validation or {}).get("default_kp", 10.0))
+    for j in spec.joints:
+        if j.name in driven:
+            continue
+        act = mspec.add_actuator()
+        act.name = f"{j.name}_embody_servo"
+        act.target = j.name
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_position(kp=kp, dampratio=1.0, inheritrange=False)
+        act.ctrlrange = [j.lower, j.upper]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
 def index(spec: RobotSpec, model: mujoco.MjModel) -> SimModel:
