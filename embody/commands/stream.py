@@ -56,6 +56,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="adapter latency timer to assume (default: read from sysfs)",
     )
     p.add_argument("--no-configure", action="store_true", help="do not write servo registers at start-up")
+    p.add_argument(
+        "--torque-off",
+        action="store_true",
+        help="dry run on hardware: goals go to the bus but torque stays off (no tracking check)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="play the trajectory at this fraction of its speed (e.g. 0.25 for a first run)",
+    )
     p.set_defaults(func=run)
 
 
@@ -92,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
     rate = float(args.rate or robot.rate_hz)
     if not rate > 0:
         raise UsageError(f"--rate must be positive, got {rate}")
+    if not 0 < args.speed <= 1:
+        raise UsageError(f"--speed must be in (0, 1], got {args.speed}")
+    if args.speed != 1.0:
+        from embody.trajectory import Trajectory
+
+        traj = Trajectory(traj.names, traj.positions, traj.fps * args.speed)
     frames = plan_frames(traj, robot.joint_names, robot.rest, rate)
     on_start = _audio_hook(args.audio) if args.audio else None
     start_at = args.start_at
@@ -108,6 +125,12 @@ def run(args: argparse.Namespace) -> int:
         sink = DynamixelSink(
             robot, port, args.baud, latency_ms=args.latency_ms, configure=not args.no_configure
         )
+        thresholds = Thresholds.from_mapping(robot.monitoring)
+        if args.torque_off:  # the servos do not follow, so tracking error means nothing
+            import dataclasses
+            import math
+
+            thresholds = dataclasses.replace(thresholds, max_tracking_error=math.inf)
         header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port}
         options = StreamOptions(
             rate_hz=rate,
@@ -118,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
             start_at=start_at,
             latency_offset=args.latency_offset_ms / 1000.0,
             on_start=on_start,
-            thresholds=Thresholds.from_mapping(robot.monitoring),
+            thresholds=thresholds,
         )
         streamer = Streamer(
             sink,

@@ -183,7 +183,7 @@ class DynamixelBus:
         self._degraded = 0  # ticks left reading with plain sync read after a fast read failed
         self._pending: str | None = None
         self._blocks = {i: _state_block(t) for i, t in self.tables.items()}
-        self.stats = {"reads": 0, "failed_reads": 0, "corrupt": 0, "writes": 0}
+        self.stats = {"reads": 0, "failed_reads": 0, "retries": 0, "corrupt": 0, "writes": 0}
 
     # ---- port ------------------------------------------------------------------------------
     def open(self, probe: bool = True) -> Latency:
@@ -453,17 +453,31 @@ class DynamixelBus:
         """Take the replies to the pending request. Never raises for missing/corrupt replies: they are
         reported in the returned state (ids in ``missing``); raises only PortLost.
 
-        ``reply_by`` (monotonic seconds) extends the SDK's packet timeout up to that instant: the
-        streamer has until just before its next deadline anyway, and waiting costs no CPU here.
+        ``reply_by`` (monotonic seconds): while a read comes back incomplete and there is still time for
+        another one before that instant, the request is sent again (at most ``retries`` times). The
+        streamer passes a moment just before its next deadline, so retries never delay a goal.
         """
+        state = self._collect_once()
+        tries = 0
+        while state.missing and reply_by is not None and tries < self.retries:
+            if reply_by - time.monotonic() < self._read_time_s():
+                break
+            tries += 1
+            self.stats["retries"] += 1
+            self.request_state()
+            state = self._collect_once()
+        return state
+
+    def _read_time_s(self) -> float:
+        """The SDK's own timeout for one state read: wire time of all replies + 2 x latency + 2 ms."""
+        port = self._require_port()
+        block = max(b.length for b in self._blocks.values())
+        return (port.tx_time_per_byte * (11 + block) * len(self.ids) + 2 * port.latency_ms + 2.0) / 1000.0
+
+    def _collect_once(self) -> ServoState:
         mode = self._pending
         if mode is None:
             raise ServoError(f"{self.port_name}: collect_state without a request")
-        port = self._require_port()
-        if reply_by is not None:
-            left_ms = (reply_by - time.monotonic()) * 1000.0
-            if left_ms > port.remaining_s() * 1000.0:
-                port.setPacketTimeoutMillis(left_ms)
         self._pending = None
         state = ServoState(mode=mode)
         try:

@@ -68,6 +68,7 @@ class Monitor:
         self.missed = np.zeros(len(self.names), dtype=np.int64)
         self.over = np.zeros(len(self.names), dtype=np.int64)
         self.total_missed = 0
+        self.incomplete = 0  # readings that lacked at least one servo
         self.corrupt = 0
         self.warned: set[int] = set()
         self.recent: deque[np.ndarray] = deque(maxlen=max(1, thresholds.tracking_window_ticks))
@@ -84,11 +85,13 @@ class Monitor:
         if reading is None:
             self.missed += 1
             self.total_missed += len(self.names)
+            self.incomplete += 1
         else:
             miss = np.zeros(len(self.names), dtype=bool)
             miss[list(reading.missing)] = True
             self.missed = np.where(miss, self.missed + 1, 0)
             self.total_missed += int(miss.sum())
+            self.incomplete += int(miss.any())
             self.corrupt += int(reading.corrupt)
             if reading.hw_errors and th.abort_on_hardware_error:
                 i, what = sorted(reading.hw_errors.items())[0]

@@ -113,6 +113,7 @@ class DynamixelSink:
         latency_ms: float | None = None,
         retries: int = 2,
         configure: bool = True,
+        torque: bool = True,
     ) -> None:
         self.robot = robot
         self.names = tuple(j.name for j in robot.joints)
@@ -129,6 +130,7 @@ class DynamixelSink:
             retries=retries,
         )
         self._configure = configure
+        self._torque = torque
         self._index = {sid: i for i, sid in enumerate(self.ids)}
 
     def open(self) -> Reading:
@@ -149,7 +151,7 @@ class DynamixelSink:
                 )
         # Goal := present before torque on, or enabling torque would jump to a stale goal.
         bus.write_goals({sid: state.position[sid] for sid in self.ids})
-        bus.set_torque(True)
+        bus.set_torque(self._torque)
         return reading
 
     def send(self, goal: np.ndarray) -> float:
