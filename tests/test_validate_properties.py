@@ -24,7 +24,7 @@ def test_a_step_is_reported_at_its_frame(frame, joint, factor):
     c = dynamics.velocity(q, 30.0, SPEC.max_velocity, NAMES, 1.0)
     assert not c.passed and c.first_bad_frame == frame and c.frames == [frame]
     assert c.details["first_bad_joint"] == NAMES[joint]
-    assert math.isclose(c.worst, factor, rel_tol=1e-6)
+    assert math.isclose(c.worst, factor, rel_tol=1e-6, abs_tol=1e-5)
 
 
 @settings(max_examples=60, deadline=None)
@@ -35,7 +35,7 @@ def test_a_limit_excursion_is_reported_at_its_frame(frame, joint, over, upper):
     q[frame, joint] = edge + math.radians(over) * (1 if upper else -1)
     c = limits.commanded(q, SPEC.lower, SPEC.upper, NAMES)
     assert not c.passed and c.first_bad_frame == frame and c.details["first_bad_joint"] == NAMES[joint]
-    assert math.isclose(c.worst, over, rel_tol=1e-6)
+    assert math.isclose(c.worst, over, rel_tol=1e-6, abs_tol=1e-5)  # worst is rounded to 6 places
 
 
 @settings(max_examples=40, deadline=None)
