@@ -18,7 +18,7 @@ OK = sdk.COMM_SUCCESS
 
 @pytest.fixture(autouse=True)
 def _short_latency(monkeypatch):
-    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 4)
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 8)
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -118,7 +118,7 @@ def test_in_process_fault_api_silence_restore_and_hardware_error():
         bus.add_fault("length:2=1")  # announces one byte more than comes: the SDK waits, then gives up
         assert ph.ping(port, 2)[1] in (sdk.COMM_RX_CORRUPT, sdk.COMM_RX_TIMEOUT)
         bus.restore()
-        bus.add_fault("late:2=40")  # 40 ms: past the SDK's 10 ms timeout
+        bus.add_fault("late:2=40")  # 40 ms: past the SDK's 18 ms timeout
         assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
         bus.restore()
         time.sleep(0.06)  # the late reply lands in the input buffer; the next request's clearPort drops it

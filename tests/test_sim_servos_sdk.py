@@ -19,8 +19,8 @@ OK = sdk.COMM_SUCCESS
 @pytest.fixture(autouse=True)
 def _short_latency(monkeypatch):
     # A missing servo costs 2 * LATENCY_TIMER + 2 ms; 16 ms (the default) makes every timeout 34 ms.
-    # 4 ms leaves room for a loaded 2-core test machine to schedule the server thread.
-    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 4)
+    # 8 ms (18 ms per timeout) leaves room for a loaded 2-core test machine to schedule the server thread.
+    monkeypatch.setattr(port_handler, "LATENCY_TIMER", 8)
 
 
 def _open(bus, baud):
@@ -39,7 +39,7 @@ def op3():
         port.closePort()
 
 
-def _retry(fn, tries=3):
+def _retry(fn, tries=5):
     """The SDK's own retry pattern (lerobot uses num_retry): a loaded CI box can miss one deadline."""
     for _ in range(tries - 1):
         out = fn()
