@@ -275,3 +275,23 @@ def test_time_based_profile_finishes_the_move_in_the_given_time():
     assert read_item(bus, 1, "Position_Trajectory") == pytest.approx(2048 + 500, abs=25)  # half way
     run(bus, clock, 0.26)
     assert read_item(bus, 1, "Position_Trajectory") == 3048
+
+
+def test_protocol1_alarm_drops_torque_and_clears_when_the_condition_has_passed():
+    bus, clock = make_bus(((1, "AX-12A"),), protocol=1.0)
+    s = bus.servos[1]
+    send(bus, P.packet1(1, 0x03, bytes([24, 1])))
+    s.raise_hardware_error(clock.t, T.HW_OVERLOAD)
+    assert not s.torque  # Alarm Shutdown (36) includes overload
+    (r,) = send(bus, P.packet1(1, 0x01))
+    assert r.data[4] & T.P1_ERR_OVERLOAD
+    send(bus, P.packet1(1, 0x03, bytes([24, 1])))
+    assert s.torque  # overload clears when torque is switched on again
+    (r,) = send(bus, P.packet1(1, 0x01))
+    assert r.data[4] == 0
+    s.temperature = 90.0  # above its 70 C limit
+    clock.t += 0.01
+    bus.tick()
+    assert not s.torque and s.p1_error_bits() & T.P1_ERR_OVERHEATING
+    send(bus, P.packet1(1, 0x03, bytes([24, 1])))
+    assert not s.torque  # still too hot

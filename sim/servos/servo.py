@@ -345,8 +345,19 @@ class SimServo:
         items = self.table.items_overlapping(address, len(data))
         names = {it.name for it in items}
         if "Torque_Enable" in names and data[self.table["Torque_Enable"].address - address] == 1 \
-                and self.hardware_error:
-            # torque cannot come back on before a Reboot: the write is swallowed
+                and not self.p2 and self._p1_hw:
+            # Protocol 1.0 alarms are conditions, not latches: those that have passed clear at torque-on
+            c = self.cfg()
+            keep = self._p1_hw & ~T.HW_OVERLOAD
+            if self.temperature <= c["temp_limit"]:
+                keep &= ~T.HW_OVERHEATING
+            if c["vmin"] <= self.supply_v <= c["vmax_lim"]:
+                keep &= ~T.HW_INPUT_VOLTAGE
+            self._p1_hw = keep
+        if "Torque_Enable" in names and data[self.table["Torque_Enable"].address - address] == 1 \
+                and self.hardware_error and (self.p2 or self.p1_error_bits() & self.get("Shutdown")):
+            # Protocol 2.0: torque cannot come back on before a Reboot; Protocol 1.0: not while the alarm
+            # condition lasts. The write is swallowed.
             data = bytearray(data)
             data[self.table["Torque_Enable"].address - address] = 0
         self.regs[address: address + len(data)] = data
