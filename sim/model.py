@@ -48,6 +48,19 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
         floor.rgba = [0.78, 0.80, 0.83, 1.0]
         floor.contype = 1
         floor.conaffinity = 1
+    if visual and spec.base == "fixed":
+        # A table top under a fixed-base robot, for the eye only (no contacts).
+        model0 = mspec.compile()
+        data0 = mujoco.MjData(model0)
+        mujoco.mj_kinematics(model0, data0)
+        table = mspec.worldbody.add_geom()
+        table.name = FLOOR + "_visual"
+        table.type = mujoco.mjtGeom.mjGEOM_PLANE
+        table.size = [5.0, 5.0, 0.05]
+        table.pos = [0.0, 0.0, _lowest_point(model0, data0, exclude=-1)]
+        table.rgba = [0.78, 0.80, 0.83, 1.0]
+        table.contype = 0
+        table.conaffinity = 0
     if visual:
         light = mspec.worldbody.add_light()
         light.pos = [0.6, -0.8, 1.6]

@@ -84,10 +84,8 @@ def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None) -> mujoc
     cfg = (replay.sim.spec.validation or {}).get("camera", {}) or {}
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    xyz = data.xpos[1:]
-    top, bottom = float(xyz[:, 2].max()), float(xyz[:, 2].min())
+    top, bottom, centre = _extent(replay.sim.model, data)
     height = max(top - bottom, 0.1)
-    centre = xyz.mean(axis=0)
     lookat = np.array([centre[0], centre[1], bottom + 0.72 * height])
     span = height * 0.62  # the upper body, with room for raised arms
     if avatar is not None:
@@ -99,6 +97,18 @@ def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None) -> mujoc
     cam.azimuth = float(cfg.get("azimuth", 180.0))  # looking along -x: at the front of an x-forward robot
     cam.elevation = float(cfg.get("elevation", -12.0))
     return cam
+
+
+def _extent(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float, float, np.ndarray]:
+    """Top and bottom (z) of the robot's geoms by bounding sphere, and the centre of its bodies."""
+    robot = [g for g in range(model.ngeom)
+             if model.geom_bodyid[g] != 0 and int(model.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_PLANE)]
+    if not robot:
+        xyz = data.xpos[1:]
+        return float(xyz[:, 2].max()), float(xyz[:, 2].min()), xyz.mean(axis=0)
+    z = data.geom_xpos[robot, 2]
+    r = model.geom_rbound[robot]
+    return float((z + r).max()), float((z - r).min()), data.xpos[1:].mean(axis=0)
 
 
 def _draw_avatar(scene: mujoco.MjvScene, avatar: Avatar, frame: int, radius: float) -> None:

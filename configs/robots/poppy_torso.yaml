@@ -42,6 +42,7 @@ validation:
   tracking_rms_deg: 5.0
   saturation_share_max: 0.05
   soft_checks: [saturation]
+  camera: {azimuth: 90, elevation: -10}  # the torso faces -y (its elbows flex towards -y)
 
 monitoring:
   tracking_error_deg: 20.0
