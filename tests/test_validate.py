@@ -220,3 +220,17 @@ def test_a_diverging_simulation_fails_stability(op3, tmp_path):
     c = report.check("stability")
     assert not c.passed and not report.passed and c.first_bad_frame is not None
     assert "tracking_max" not in [x.name for x in report.checks]  # nothing else is judged on a blown-up run
+
+
+def test_poppy_forearm_driven_into_the_chest():
+    spec = load_robot("poppy_torso")
+    n = 75
+    q = np.tile(spec.rest, (n, 1))
+    ramp = np.clip((np.arange(n) - 10) / 50.0, 0, 1)
+    q[:, spec.index("l_arm_z")] = ramp * math.radians(90)
+    q[:, spec.index("l_elbow_y")] = ramp * math.radians(-140)
+    report = validate(spec, traj(spec, q))
+    c = report.check("self_collision")
+    assert not c.passed and 10 < c.first_bad_frame < 60
+    assert any(set(p["bodies"]) == {"chest", "l_forearm"} for p in c.details["pairs"])
+    assert report.check("limits_commanded").passed and report.check("velocity").passed
