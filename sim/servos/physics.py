@@ -32,7 +32,10 @@ class Physics:
         import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 
         self.mujoco = mujoco
-        self.model = mujoco.MjModel.from_xml_path(str(spec.mjcf))
+        try:
+            self.model = mujoco.MjModel.from_xml_path(str(spec.mjcf))
+        except ValueError as exc:
+            raise PhysicsError(f"{spec.mjcf}: MuJoCo cannot load it: {str(exc).splitlines()[0]}") from None
         self.data = mujoco.MjData(self.model)
         self.links = []  # (servo, qpos adr, dof adr, actuator id, direction, zero_offset)
         for j in spec.joints:
