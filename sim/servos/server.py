@@ -192,8 +192,8 @@ class SimulatedBus:
         self._stop.clear()
         # A client in this process busy-waits in the SDK's receive loop holding the GIL; with the default
         # 5 ms switch interval the server thread would answer late. Shorten it while we serve.
-        self._switch = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch, 0.0002))
+        _shorten_switch_interval(True)
+        self._switch = True
         self._thread = threading.Thread(target=self._serve, name=f"sim-servos {self.port}", daemon=True)
         self._thread.start()
         return self
@@ -207,9 +207,9 @@ class SimulatedBus:
             self._thread.join(timeout=2.0)
             self._thread = None
         self._close_fds()
-        if getattr(self, "_switch", None):
-            sys.setswitchinterval(self._switch)
-            self._switch = None
+        if getattr(self, "_switch", False):
+            _shorten_switch_interval(False)
+            self._switch = False
         for fd in (self._wake_r, self._wake_w):
             if fd >= 0:
                 with contextlib.suppress(OSError):
@@ -371,6 +371,26 @@ class SimulatedBus:
 _SPEEDS = {getattr(termios, f"B{b}"): b for b in (
     9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000, 1152000, 1500000,
     2000000, 2500000, 3000000, 3500000, 4000000) if hasattr(termios, f"B{b}")}
+
+
+_switch_users = 0
+_switch_saved = 0.005
+_switch_lock = threading.Lock()
+
+
+def _shorten_switch_interval(on: bool) -> None:
+    """Reference-counted: the interval is shortened while at least one in-process bus serves."""
+    global _switch_users, _switch_saved
+    with _switch_lock:
+        if on:
+            if _switch_users == 0:
+                _switch_saved = sys.getswitchinterval()
+                sys.setswitchinterval(min(_switch_saved, 0.0002))
+            _switch_users += 1
+        elif _switch_users > 0:
+            _switch_users -= 1
+            if _switch_users == 0:
+                sys.setswitchinterval(_switch_saved)
 
 
 def _readable(fd: int) -> bool:
