@@ -333,3 +333,33 @@ def test_torchrun_ddp_uses_the_same_code_path(trained, tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert load_checkpoint(tmp_path / "ddp" / "gesture.pt")["step"] == 10
     assert [r["step"] for r in read_loss_log(tmp_path / "ddp" / "gesture-loss.jsonl")] == [10]
+
+
+def test_separate_models_guidance_public_lda_form(trained, tmp_path):
+    """'separate' guidance: a conditional model mixed with an unconditional one trained on its own."""
+    from embody.gesture.features import SpeechFeatures
+    from embody.gesture.generate import GestureGenerator
+
+    data, out = trained
+    base = load_config(TINY).to_dict()
+    cond_cfg = config_from_dict({**base, "diffusion": {**base["diffusion"], "guidance": "separate"}})
+    uncond = {**cond_cfg.to_dict(), "denoiser": {**base["denoiser"], "conditional": False}}
+    uncond_cfg = config_from_dict(uncond)
+    assert uncond_cfg.denoiser_cond_dim == 0
+    csmp = out / "csmp.pt"
+    train_gesture(cond_cfg, data, tmp_path / "c", csmp_checkpoint=csmp, max_steps=3, progress=False)
+    train_gesture(uncond_cfg, data, tmp_path / "u", csmp_checkpoint=csmp, max_steps=3, progress=False)
+    gen = GestureGenerator(tmp_path / "c" / "gesture.pt", device="cpu")
+    r = np.random.default_rng(0)
+    sp = SpeechFeatures(r.standard_normal((50, 32)).astype(np.float32), np.zeros((50, 32), np.float32))
+    with pytest.raises(GestureError, match="needs the unconditional model"):
+        gen.sample(sp, sp, seed=1)
+    only = gen.sample(sp, sp, seed=1, guidance_scale=0.0).features
+    partner = GestureGenerator(tmp_path / "u" / "gesture.pt", device="cpu")
+    with pytest.raises(CheckpointError, match="not an unconditional model"):
+        gen.set_unconditional(gen)
+    gen.set_unconditional(partner)
+    mixed0 = gen.sample(sp, sp, seed=1, guidance_scale=0.0).features
+    mixed = gen.sample(sp, sp, seed=1, guidance_scale=1.5).features
+    np.testing.assert_array_equal(only, mixed0)  # scale 0 is the conditional model here too
+    assert not np.allclose(mixed, only)

@@ -42,7 +42,7 @@ diffusion:
   steps: 100              # assumed (LDA gesture configs)
   beta_start: 0.0074      # assumed
   beta_end: 0.78          # assumed
-  guidance: dropout       # paper: classifier-free guidance by conditioning dropout
+  guidance: dropout       # paper: classifier-free guidance by conditioning dropout; "separate" = public LDA code
   p_uncond: 0.1           # assumed: the paper's value is not public
   guidance_scale: 1.0     # assumed; 0 = the conditional model
   sampler: ddpm

@@ -43,6 +43,11 @@ def register(subparsers) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", type=Path, help="gesture checkpoint (embody train gesture)")
     src.add_argument("--server", help="URL of an `embody serve` GPU host")
+    p.add_argument(
+        "--unconditional-checkpoint",
+        type=Path,
+        help="'separate' guidance: the unconditional model to mix with",
+    )
     p.add_argument("-o", "--output", required=True, type=Path, help="output BVH")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same motion)")
     p.add_argument("--guidance-scale", type=float, help="classifier-free guidance; 0 = conditional model")
@@ -108,7 +113,7 @@ def model_info(source: Path) -> dict:
         cfg = checkpoint_config(ckpt, str(source))
         extra = {"kind": ckpt.get("kind"), "step": ckpt.get("step")}
     with torch.device("meta"):
-        den = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.conditioning_dim, cfg.diffusion.steps)
+        den = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.denoiser_cond_dim, cfg.diffusion.steps)
         csmp = CSMP(cfg.csmp, cfg.csmp_input_dim, cfg.motion_dim)
 
     def count(m) -> int:
@@ -125,7 +130,7 @@ def model_info(source: Path) -> dict:
         "residual_channels": cfg.denoiser.residual_channels,
         "heads": cfg.denoiser.heads,
         "norm": cfg.denoiser.norm,
-        "conditioning_dim": cfg.conditioning_dim,
+        "conditioning_dim": cfg.denoiser_cond_dim,
         "motion_dim": cfg.motion_dim,
         "diffusion_steps": cfg.diffusion.steps,
         "beta_schedule": [cfg.diffusion.beta_start, cfg.diffusion.beta_end],
@@ -192,6 +197,8 @@ def run_generate(args: argparse.Namespace) -> int:
         from embody.gesture.generate import GestureGenerator
 
         gen = GestureGenerator(args.checkpoint, args.device, args.audio_model, args.text_model)
+        if args.unconditional_checkpoint is not None:
+            gen.set_unconditional(GestureGenerator(args.unconditional_checkpoint, args.device))
         path = gen.generate_bvh(
             args.speech, args.transcript, args.output,
             interlocutor_audio=args.interlocutor_audio, interlocutor_transcript=args.interlocutor_transcript,

@@ -60,6 +60,8 @@ class DenoiserConfig:
     dilation_cycle: list[int] = field(default_factory=lambda: [0, 1, 2])
     norm: str = "t5"  # "t5" (RMS, weight only; LDA gesture configs) or "ln" (LayerNorm; dance)
     pre_ln: bool = False  # LDA uses post-LN
+    # false = the unconditional model (LDA-U) that "separate" guidance mixes with a conditional one
+    conditional: bool = True
     tisa_kernels: int = 21
     seq_len: int = 150  # sets the fixed per-head decay: max field of view = seq_len // 2
     min_fov: int = 5
@@ -71,8 +73,9 @@ class DiffusionConfig:
     beta_start: float = 0.0074
     beta_end: float = 0.78
     # classifier-free guidance. "dropout": one model, conditioning replaced by a learned null vector
-    # with probability ``p_uncond`` while training (the paper); "none": a purely conditional model
-    # (the public LDA code, which instead mixes separately trained checkpoints at sampling).
+    # with probability ``p_uncond`` while training (the paper); "separate": the public LDA code's
+    # form, a conditional model mixed at sampling with a separately trained unconditional one
+    # (denoiser.conditional: false); "none": the conditional model alone.
     guidance: str = "dropout"
     p_uncond: float = 0.1
     # eps = eps_c + scale * (eps_c - eps_u): scale 0 is the conditional model, 1 doubles the push
@@ -121,6 +124,11 @@ class ModelConfig:
         return 2 * self.csmp.embed_dim
 
     @property
+    def denoiser_cond_dim(self) -> int:
+        """What the denoiser is built with: 0 for an unconditional model."""
+        return self.conditioning_dim if self.denoiser.conditional else 0
+
+    @property
     def csmp_input_dim(self) -> int:
         return 2 * self.features.dim if self.csmp.combine == "concat" else self.features.dim
 
@@ -134,7 +142,10 @@ class ModelConfig:
             (c.csmp.width % c.csmp.heads == 0, "csmp.width must be a multiple of csmp.heads"),
             (c.denoiser.residual_channels % c.denoiser.heads == 0, "denoiser.residual_channels % heads != 0"),
             (c.denoiser.norm in ("t5", "ln"), "denoiser.norm must be 't5' or 'ln'"),
-            (c.diffusion.guidance in ("dropout", "none"), "diffusion.guidance must be 'dropout' or 'none'"),
+            (
+                c.diffusion.guidance in ("dropout", "separate", "none"),
+                "diffusion.guidance must be 'dropout', 'separate' or 'none'",
+            ),
             (c.diffusion.sampler in ("ddpm", "ddim"), "diffusion.sampler must be 'ddpm' or 'ddim'"),
             (0 <= c.diffusion.p_uncond < 1, "diffusion.p_uncond must be in [0, 1)"),
             (0 < c.diffusion.beta_start <= c.diffusion.beta_end < 1, "need 0 < beta_start <= beta_end < 1"),

@@ -22,7 +22,7 @@ import torch
 from embody.gesture.checkpoint import Normaliser, checkpoint_config, load_checkpoint
 from embody.gesture.csmp import combine_speech
 from embody.gesture.denoiser import Denoiser
-from embody.gesture.diffusion import GaussianDiffusion, chunked, guided
+from embody.gesture.diffusion import GaussianDiffusion, chunked, guided, mix_experts
 from embody.gesture.errors import CheckpointError, GestureError
 from embody.gesture.features import (
     AudioFeatures,
@@ -56,7 +56,7 @@ class GestureGenerator:
         self.cfg = checkpoint_config(ckpt, self.source)
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         cfg = self.cfg
-        self.model = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.conditioning_dim, cfg.diffusion.steps)
+        self.model = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.denoiser_cond_dim, cfg.diffusion.steps)
         try:
             self.model.load_state_dict(ckpt["model"])
         except RuntimeError as exc:
@@ -76,6 +76,21 @@ class GestureGenerator:
         self._audio_fx: AudioFeatures | None = None
         self._text_fx: TextFeatures | None = None
         self.fps = float(feats.get("fps", cfg.features.fps))
+        self.partner: GestureGenerator | None = None
+
+    def set_unconditional(self, other: GestureGenerator) -> None:
+        """The unconditional model that "separate" guidance mixes with this one (public LDA form)."""
+        if other.cfg.denoiser.conditional:
+            raise CheckpointError(
+                f"{other.source}: not an unconditional model (denoiser.conditional is true)"
+            )
+        if not self.cfg.denoiser.conditional:
+            raise CheckpointError(f"{self.source}: the main checkpoint must be the conditional model")
+        if other.cfg.motion_dim != self.cfg.motion_dim or not np.allclose(
+            other.norms["motion"].mean, self.norms["motion"].mean, atol=1e-5
+        ):
+            raise CheckpointError(f"{other.source}: trained on other motion data than {self.source}")
+        self.partner = other
 
     # ------------------------------------------------------------------------------------ features
     @property
@@ -136,8 +151,15 @@ class GestureGenerator:
     ) -> Sample:
         cfg = self.cfg.diffusion
         scale = cfg.guidance_scale if guidance_scale is None else guidance_scale
+        if not self.cfg.denoiser.conditional:
+            raise GestureError(f"{self.source}: an unconditional model; use it as --unconditional-checkpoint")
         if cfg.guidance == "none":
             scale = 0.0  # a purely conditional model has no trained null conditioning
+        if cfg.guidance == "separate" and self.partner is None and scale != 0:
+            raise GestureError(
+                f"{self.source}: 'separate' guidance needs the unconditional model "
+                "(--unconditional-checkpoint) or guidance scale 0"
+            )
         sampler = sampler or cfg.sampler
         if sampler not in ("ddpm", "ddim"):
             raise GestureError(f"sampler must be 'ddpm' or 'ddim', got {sampler!r}")
@@ -147,7 +169,15 @@ class GestureGenerator:
         cond = self.conditioning(main, other)
         g = self.cfg.generate
         net = chunked(self.model, g.chunk_frames, g.chunk_overlap)
-        eps_fn = guided(net, cond, scale)
+        if cfg.guidance == "separate" and scale != 0:
+            assert self.partner is not None
+            base = chunked(self.partner.model, g.chunk_frames, g.chunk_overlap)
+            # eps_u + (1 + s)(eps_c - eps_u) = eps_c + s (eps_c - eps_u): the same scale convention
+            eps_fn = mix_experts(
+                lambda x, t: base(x, t, None, None), [lambda x, t: net(x, t, cond, None)], [1 + scale]
+            )
+        else:
+            eps_fn = guided(net, cond, scale)
         gen = torch.Generator().manual_seed(int(seed))
         autocast = (
             torch.autocast("cuda", dtype=torch.bfloat16) if self.device.type == "cuda" else _nullcontext()

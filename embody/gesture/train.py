@@ -373,7 +373,7 @@ def train_gesture(
 
     torch.manual_seed(cfg.train.seed)
     diffusion = GaussianDiffusion(cfg.diffusion.steps, cfg.diffusion.beta_start, cfg.diffusion.beta_end)
-    model = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.conditioning_dim, cfg.diffusion.steps).to(rt.device)
+    model = Denoiser(cfg.denoiser, cfg.motion_dim, cfg.denoiser_cond_dim, cfg.diffusion.steps).to(rt.device)
     t = cfg.train
     opt = torch.optim.Adam(model.parameters(), lr=t.lr, betas=(0.9, 0.999), eps=1e-8)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(t.warmup_steps, t.decay_gamma, t.decay_every))
