@@ -135,7 +135,7 @@ class RobotKinematics:
         self._local_col = self.point_local[:, :, None]
         self.frame_body = self.body_id(mapping.frame_body, f"{where}.frame")
         self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
-        self._qpos = m.qpos0.copy()
+        self.data.qpos[:] = m.qpos0
         self._jacp = np.zeros((3, m.nv))
         self._jp_out = np.zeros((len(bodies), 3, self.n))
 
@@ -151,8 +151,8 @@ class RobotKinematics:
 
     def set(self, q: np.ndarray) -> None:
         """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK."""
-        self._qpos[self.qadr] = q
-        self.data.qpos[:] = self._qpos
+        # Only the solved joints' entries are ever written; every other stays at qpos0 from __init__.
+        self.data.qpos[self.qadr] = q
         self._mj.mj_kinematics(self.model, self.data)
 
     def points(self) -> np.ndarray:

@@ -109,5 +109,5 @@ retarget:
     head: {kind: orientation, human: head, robot: head_tilt_link, weight: 0.5}
   posture_weight: 0.01         # pulls joints no term observes (none here) towards rest
   continuity_weight: 0.1       # pulls each frame towards the previous one: no jumps between IK branches
-  iterations: 3                # LM steps per frame, warm-started from the previous frame
+  iterations: 2                # LM steps per frame, warm-started (1-3 give the same figures after the limits)
   smoothing_hz: null           # optional low-pass before the limits (--smooth HZ)

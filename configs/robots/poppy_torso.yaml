@@ -79,5 +79,5 @@ retarget:
             frame: {human: "heading:pelvis", robot: base}}
   posture_weight: 0.01
   continuity_weight: 0.1
-  iterations: 3
+  iterations: 2
   smoothing_hz: null
