@@ -212,12 +212,15 @@ def test_local_port_in_use_is_a_clear_error(clip):
         busy.close()
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("127.0.0.1:39540", ("127.0.0.1", 39540)),
-    ("localhost", ("localhost", 39539)),
-    (":40000", ("127.0.0.1", 40000)),
-    ("[::1]:39541", ("::1", 39541)),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("127.0.0.1:39540", ("127.0.0.1", 39540)),
+        ("localhost", ("localhost", 39539)),
+        (":40000", ("127.0.0.1", 40000)),
+        ("[::1]:39541", ("::1", 39541)),
+    ],
+)
 def test_parse_target(text, expected):
     assert parse_target(text) == expected
 
@@ -243,23 +246,82 @@ def test_cli_streams_a_clip_with_mouth_to_a_receiver(tmp_path, capsys):
     assert "mapping twh" in err and f"{len(ticks)} bundles sent" in err
 
 
+def test_cli_bad_host_exits_2_with_one_error_line_and_no_traceback():
+    bvh = str(shared_path("genea2023", "text2motion_happy.bvh"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "embody", "avatar", bvh, "--host", "no-such-host.invalid"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("error: VMC target no-such-host.invalid:39539")
+    assert "cannot resolve host 'no-such-host.invalid'" in lines[0]
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--host", "no-such-host.invalid"], "cannot resolve host 'no-such-host.invalid'"),
         (["--port", "70000"], "port 70000 is out of range"),
+        (["--port", "vmc"], "port 'vmc' is not a number"),
+        (["--bind-port", "BUSY"], "is already in use"),
         (["--speed", "0"], "--speed must be a positive number"),
+        (["--rate", "nan"], "--rate must be a positive number"),
         (["--audio", "MOTION"], "cannot read as audio"),
         (["--skeleton", "zeggs"], "is not in the skeleton (root 'body_world'"),
+        (["--skeleton", "nao"], "no VRM mapping named 'nao'"),
     ],
 )
-def test_cli_bad_targets_and_inputs_exit_2_with_one_line(args, message):
+def test_cli_bad_targets_and_inputs_exit_2_with_one_line(args, message, capsys):
     bvh = str(shared_path("genea2023", "text2motion_happy.bvh"))
-    args = [bvh if a == "MOTION" else a for a in args]
-    proc = subprocess.run(
-        [sys.executable, "-m", "embody", "avatar", bvh, *args], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2, proc.stderr
-    lines = [x for x in proc.stderr.strip().splitlines() if x.startswith("error:")]
-    assert len(lines) == 1 and message in lines[0], proc.stderr
-    assert "Traceback" not in proc.stderr
+    busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    busy.bind(("0.0.0.0", 0))
+    try:
+        args = [bvh if a == "MOTION" else str(busy.getsockname()[1]) if a == "BUSY" else a for a in args]
+        code = main(["avatar", bvh, *args])
+    finally:
+        busy.close()
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], err
+
+
+def test_cli_missing_motion_file_exits_2(tmp_path, capsys):
+    assert main(["avatar", str(tmp_path / "none.bvh")]) == 2
+    assert "none.bvh" in capsys.readouterr().err
+
+
+def test_synthetic_clip_round_trip_without_shared_data():
+    """The project's own TWH-layout skeleton, arms and head waving: the same rebuild through the
+    streamer, so the round trip is checked on a fresh machine without the third-party samples."""
+    from embody.data.synthetic_skeleton import skeleton
+    from embody.motion import Motion
+
+    sk = skeleton()
+    T = 30
+    t = np.arange(T) / 30.0
+    rot = np.zeros((T, sk.n_joints, 3))
+    for name, axis, amp in [
+        ("b_l_arm", 2, -1.2),
+        ("b_r_arm", 0, 0.8),
+        ("b_l_forearm", 1, 1.0),
+        ("b_r_arm_twist", 0, 0.9),
+        ("b_spine2", 1, 0.3),
+        ("b_neck0", 0, 0.4),
+    ]:
+        rot[:, sk.index(name), axis] = amp * np.sin(2 * np.pi * 0.7 * t + axis)
+    motion = Motion(sk, 30.0, np.tile(sk.offsets[0], (T, 1)), rot)
+    anim = retarget_vrm(motion)
+    with VMCRecorder() as rec:
+        summary = stream_avatars([VMCSink(anim, "127.0.0.1", rec.port)], T, 120.0)
+        assert rec.wait_for(summary.ticks)
+    frames = rec.frames
+    index = np.array([round(f.t * 120.0) for f in frames])
+    rig = _rebuild(frames)
+    P, _ = forward_kinematics(motion)
+    P = P[index] * MIRROR
+    for bone, child, a, b in SEGMENTS:
+        assert _angle_deg(rig[child] - rig[bone], P[:, sk.index(b)] - P[:, sk.index(a)]).max() < 2.0, bone

@@ -261,3 +261,48 @@ def test_bad_mapping_files_are_one_line_errors(tmp_path, twh, edit, message):
 def test_unknown_mapping_name_lists_the_known_ones():
     with pytest.raises(AvatarError, match=r"no VRM mapping named 'robot'.*\['twh', 'zeggs'\]"):
         load_vrm_mapping("robot")
+
+
+# ------------------------------------------- properties on the project's own TWH-layout skeleton
+# (no third-party data: these run on a fresh machine too)
+def _synthetic():
+    from embody.data.synthetic_skeleton import skeleton
+
+    return skeleton()
+
+
+SYNTH = _synthetic()
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scale=st.floats(0.05, 3.0))
+def test_any_pose_of_the_twh_layout_is_reproduced(seed, scale):
+    """Random rotations on every joint (T = 4 frames): every VRM bone points where its source chain
+    points (direction-aligned bones in the ideal rig, rest-aligned ones from the source's T-pose)."""
+    rot = np.random.default_rng(seed).normal(0.0, scale, (4, SYNTH.n_joints, 3))
+    root = np.tile(SYNTH.offsets[0], (4, 1))
+    motion = Motion(SYNTH, 30.0, root, rot)
+    anim = retarget_vrm(motion)
+    P, _ = forward_kinematics(motion)
+    for b, bm in enumerate(anim.mapping.bones):
+        if bm.end is None or bm.end == "end_site":
+            continue
+        rig = np.einsum("tij,j->ti", anim.world_rotations[:, b], anim.tpose_directions[b])
+        human = P[:, SYNTH.index(bm.end)] - P[:, SYNTH.index(bm.joints[0])]
+        assert _angle_deg(rig, human).max() < 1e-3, bm.vrm
+    # Local rotations compose back to the world rotations, and quaternions are unit.
+    np.testing.assert_allclose(np.linalg.norm(anim.local_quats, axis=-1), 1.0, atol=1e-9)
+    _, W = rig_forward_kinematics(anim.parents, anim.offsets, anim.local_quats, anim.hips_position)
+    np.testing.assert_allclose(W, anim.world_rotations, atol=1e-9)
+
+
+def test_synthetic_t_pose_is_the_vrm_t_pose():
+    motion = Motion(SYNTH, 30.0, SYNTH.offsets[:1].copy(), np.zeros((1, SYNTH.n_joints, 3)))
+    anim = retarget_vrm(motion)
+    angles = np.degrees(Rotation.from_quat(anim.local_quats[0]).magnitude())
+    assert angles.max() < 6.0
+    # The rig's T-pose arms lie along +-X, legs down: a VRM T-pose.
+    i = anim.index
+    np.testing.assert_allclose(anim.tpose_directions[i("leftUpperArm")], [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(anim.tpose_directions[i("rightLowerArm")], [-1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(anim.tpose_directions[i("leftUpperLeg")], [0, -1, 0], atol=1e-12)
