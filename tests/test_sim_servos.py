@@ -342,3 +342,18 @@ def test_protocol1_parser_split_invariance(chunks, cuts):
         got += split.feed(stream[prev:e])
         prev = e
     assert got == whole
+
+
+def test_indirect_addressing_reads_and_writes_the_addressed_items():
+    bus, _ = make_bus()
+    s = bus.servos[1]
+    s.place(s.ticks_to_angle(3000))
+    # Indirect_Address_1..4 -> Present_Position (132..135), 5..8 -> Goal_Position (116..119)
+    addrs = b"".join((a).to_bytes(2, "little") for a in [132, 133, 134, 135, 116, 117, 118, 119])
+    assert status(bus, P.packet2(1, 0x03, (168).to_bytes(2, "little") + addrs))[1] == 0
+    _, err, data = status(bus, P.packet2(1, 0x02, H("E000 0400")))  # Indirect_Data_1..4
+    assert err == 0 and int.from_bytes(data, "little") == 3000
+    assert status(bus, P.packet2(1, 0x03, H("E400") + (1234).to_bytes(4, "little")))[1] == 0
+    assert s.goal_positions() == [1234]
+    assert status(bus, P.packet2(1, 0x03, H("E400 0010")))[1] == T.ERR_DATA_LENGTH  # half of Goal_Position
+    assert status(bus, P.packet2(1, 0x03, H("E000 00000000")))[1] == T.ERR_ACCESS  # Present_Position is R

@@ -207,7 +207,7 @@ def _indirect(first_addr: int, first_data: int, start: int, count: int) -> list[
     for k in range(count):
         n = start + k
         items.append(Item(f"Indirect_Address_{n}", first_addr + 2 * k, 2, RW, RAM,
-                          default=first_data + k, lo=first_data, hi=first_data + count * 2 + 10000))
+                          default=first_data + k, lo=64, hi=661))
         items.append(Item(f"Indirect_Data_{n}", first_data + k, 1, RW, RAM, lo=0, hi=255))
     return items
 

@@ -59,6 +59,9 @@ def _layout(table: T.ControlTable) -> dict[str, tuple[int, struct.Struct, int, i
     return lay
 
 
+# Indirect data regions: (first Indirect_Data address, first Indirect_Address address, count).
+_INDIRECT = ((224, 168, 28), (634, 578, 28))
+
 # Items whose writes do not change what the motion model caches in cfg().
 _NOT_CONFIG = frozenset({"Goal_Position", "Goal_Velocity", "Goal_Current", "Goal_PWM", "LED"})
 
@@ -325,9 +328,47 @@ class SimServo:
             return False
         return not (it.hi is not None and v > it.hi)
 
+    # --- indirect addressing (Protocol 2.0 X/MX(2.0)): Indirect_Data_n mirrors the byte at Indirect_Address_n
+    def _indirect_target(self, addr: int) -> int | None:
+        if not self.p2:
+            return None
+        for d0, a0, n in _INDIRECT:
+            if d0 <= addr < d0 + n:
+                return struct.unpack_from("<H", self.regs, a0 + 2 * (addr - d0))[0]
+        return None
+
+    def _touches_indirect(self, address: int, length: int) -> bool:
+        return self.p2 and any(address < d0 + n and d0 < address + length for d0, _, n in _INDIRECT)
+
+    def _indirect_write(self, t: float, address: int, data: bytes, instruction: int) -> int:
+        """Route a write of Indirect_Data bytes to the addressed items, checked as whole items."""
+        targets = []
+        for k, b in enumerate(data):
+            tgt = self._indirect_target(address + k)
+            if tgt is None:
+                return T.ERR_ACCESS  # a write mixing indirect data and other items
+            targets.append((tgt, b))
+        targets.sort()
+        groups: list[tuple[int, bytearray]] = []
+        for tgt, b in targets:
+            if groups and groups[-1][0] + len(groups[-1][1]) == tgt:
+                groups[-1][1].append(b)
+            else:
+                groups.append((tgt, bytearray([b])))
+        for addr, chunk in groups:
+            err = self.check_write(addr, bytes(chunk))
+            if err:
+                self.commands.append(Command(t, instruction, address, bytes(data), err))
+                return err
+        for addr, chunk in groups:
+            self.write(t, addr, bytes(chunk), instruction)
+        return 0
+
     def write(self, t: float, address: int, data: bytes, instruction: int = 0x03) -> int:
         """Check then apply a write; every attempt is recorded in :attr:`commands`."""
         self.advance(t)
+        if self._touches_indirect(address, len(data)):
+            return self._indirect_write(t, address, data, instruction)
         err = self.check_write(address, data)
         first = self.table.item_at(address)
         value = None
@@ -385,6 +426,13 @@ class SimServo:
         if address < 0 or address + length > self.table.size:
             return T.ERR_ACCESS, b""
         self._publish(t)
+        if self._touches_indirect(address, length):
+            out = bytearray(self.regs[address: address + length])
+            for k in range(length):
+                tgt = self._indirect_target(address + k)
+                if tgt is not None:
+                    out[k] = self.regs[tgt] if tgt < self.table.size else 0
+            return 0, bytes(out)
         return 0, bytes(self.regs[address: address + length])
 
     def goal_positions(self) -> list[int]:
