@@ -143,3 +143,21 @@ def test_physics_process_serves_the_op3():
                 break
         assert res == OK and abs(pos - 2048) < 50  # l_el rests at 0 rad in the simulation
         port.closePort()
+
+
+def test_trace_prints_every_instruction_and_reply():
+    import io
+
+    with SimulatedBus.from_servos([(1, "XM430-W350")]) as bus:
+        bus.trace = io.StringIO()
+        port = sdk.PortHandler(bus.port)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        ph = sdk.PacketHandler(2.0)
+        for _ in range(5):
+            if ph.ping(port, 1)[1] == OK:
+                break
+        port.closePort()
+        lines = bus.trace.getvalue().splitlines()
+    # environment.md's probe: this request and this reply (model 1020, firmware 45)
+    assert lines[0].endswith("-> ff ff fd 00 01 03 00 01 19 4e")
+    assert lines[1].endswith("<- ff ff fd 00 01 07 00 55 00 fc 03 2d 17 43")

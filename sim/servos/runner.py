@@ -49,6 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                                   "(see docs/servos.md)")
     p.add_argument("--registers", default=None,
                    help="register overrides for every servo, e.g. 'Return_Delay_Time=0'")
+    p.add_argument("--trace", action="store_true", help="print every instruction and reply (hex) on stderr")
     p.add_argument("--record", default=None,
                    help="write every command the servos received to this JSONL at exit")
 
@@ -132,6 +133,8 @@ def write_record(sb: SimulatedBus, path: str | os.PathLike) -> None:
 def serve(args: argparse.Namespace) -> int:
     """Start the bus, print its port, serve until SIGINT/SIGTERM or until the port vanishes."""
     sb = bus_from_args(args)
+    if getattr(args, "trace", False):
+        sb.trace = sys.stderr
     done = threading.Event()
 
     def _on_signal(signum, frame):  # noqa: ARG001

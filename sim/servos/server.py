@@ -48,6 +48,7 @@ class SimulatedBus:
         self.baudrate = int(baudrate)
         self.wire_timing = bool(wire_timing)
         self.strict_baud = bool(strict_baud)
+        self.trace = None  # a text stream: every instruction and reply in hex (debugging a driver)
         self.port: str = ""
         self._master = -1
         self._slave = -1
@@ -322,6 +323,13 @@ class SimulatedBus:
 
     def _dispatch(self, pkt: P.Packet, t_in: float, n_bytes: int) -> None:
         replies = self.bus.handle(pkt, t_in)
+        if self.trace is not None:
+            t = self.bus.rel(t_in)
+            flag = "" if pkt.ok else "  (bad CRC)"
+            self.trace.write(f"{t:10.6f} -> {pkt.raw.hex(' ')}{flag}\n")
+            for r in replies:
+                self.trace.write(f"{t:10.6f} <- {r.data.hex(' ')}\n")
+            self.trace.flush()
         if self.wire_timing:
             bt = self._byte_time()
             t = max(t_in, self._wire_free) + n_bytes * bt  # end of the instruction on the wire
