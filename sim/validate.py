@@ -141,8 +141,14 @@ def validate(
     if rep.unstable_step is None:
         checks.append(limits.achieved(rep.step_q, rep.step_frame, rep.achieved, spec.lower, spec.upper, names,
                                       cfg["achieved_limit_tolerance_deg"]))
-        checks.append(collision.check(sim.model, {"commanded": rep.commanded_qpos(), "achieved": rep.qpos},
-                                      sim.floor_geom, cfg["penetration_tolerance_mm"]))
+        # Commanded poses at every frame and half-way between frames (a fast swing can pass through a
+        # capsule between two frames); a half-way pose counts for the later frame.
+        cmd = rep.commanded_qpos()
+        between = (cmd[1:] + cmd[:-1]) / 2
+        checks.append(collision.check(
+            sim.model, {"commanded": cmd, "commanded_between": between, "achieved": rep.qpos},
+            sim.floor_geom, cfg["penetration_tolerance_mm"], n_frames=rep.n_frames,
+            frames_of={"commanded_between": np.arange(1, rep.n_frames)}))
         active = ~held
         checks.extend(tracking.tracking(commanded[:, active], rep.achieved[:, active],
                                         [n for n, a in zip(names, active, strict=True) if a],

@@ -24,15 +24,20 @@ def self_contacts(m: mujoco.MjModel, d: mujoco.MjData, floor_geom: int) -> list[
 
 
 def check(
-    m: mujoco.MjModel, poses: dict[str, np.ndarray], floor_geom: int, tolerance_mm: float
+    m: mujoco.MjModel, poses: dict[str, np.ndarray], floor_geom: int, tolerance_mm: float,
+    n_frames: int | None = None, frames_of: dict[str, np.ndarray] | None = None,
 ) -> CheckResult:
-    """``poses``: label -> (T, nq) full qpos per frame; fails on any contact deeper than ``tolerance_mm``."""
+    """``poses``: label -> (N, nq) full qpos; ``frames_of[label]`` gives the frame each row belongs to
+    (default: row k is frame k). Fails on any contact deeper than ``tolerance_mm``."""
     d = mujoco.MjData(m)
-    n_frames = len(next(iter(poses.values())))
+    frames_of = frames_of or {}
+    if n_frames is None:
+        n_frames = len(next(iter(poses.values())))
     depth = np.zeros(n_frames)
     pairs: dict[tuple[str, str], dict] = {}
     for label, qs in poses.items():
-        for k, q in enumerate(qs):
+        rows = frames_of.get(label, np.arange(len(qs)))
+        for k, q in zip(rows.tolist(), qs, strict=True):
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_collision(m, d)
