@@ -75,7 +75,7 @@ def test_left_is_left(op3):
 
 
 @pytest.mark.parametrize("robot", ["op3", "poppy_torso"])
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**31 - 1), frames=st.integers(2, 40), amplitude=st.floats(0.0, 0.5),
        jumps=st.booleans(), smooth=st.sampled_from([None, 6.0]))
 def test_random_motions_never_exceed_limits(robot, seed, frames, amplitude, jumps, smooth):
