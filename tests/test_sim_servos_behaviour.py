@@ -295,3 +295,10 @@ def test_protocol1_alarm_drops_torque_and_clears_when_the_condition_has_passed()
     assert not s.torque and s.p1_error_bits() & T.P1_ERR_OVERHEATING
     send(bus, P.packet1(1, 0x03, bytes([24, 1])))
     assert not s.torque  # still too hot
+
+
+def test_a_fault_on_any_servo_of_a_fast_read_shapes_the_whole_packet():
+    bus, clock = make_bus(((1, XM), (2, XM), (3, XM)), faults=parse_faults("late:2=15, crc:3"))
+    (r,) = send(bus, P.packet2(0xFE, 0x8A, bytes([132, 0, 4, 0, 1, 2, 3])))
+    assert r.chain == (1, 2, 3) and r.late == pytest.approx(0.015)
+    assert P.crc16(r.data[:-2]) != (r.data[-2] | r.data[-1] << 8)

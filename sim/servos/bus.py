@@ -52,6 +52,7 @@ class Reply:
     data: bytes
     delay: float = 0.0  # return delay time
     late: float = 0.0  # injected extra delay
+    chain: tuple[int, ...] = ()  # fast reads: every servo whose segment is in the packet
 
 
 @dataclass
@@ -173,13 +174,19 @@ class Bus:
         if not self.faults.faults:
             return r
         t = self.rel(now)
-        f = self.faults.window("late", r.servo_id, t)
-        if f is not None:
-            r.late = float(f.value or 0.0)
+        ids = r.chain or (r.servo_id,)
+
+        def window(kind: str):
+            # a fault on any servo of a fast-read chain shapes the whole packet
+            return next((f for i in ids if (f := self.faults.window(kind, i, t)) is not None), None)
+
+        lates = [float(f.value or 0.0) for i in ids if (f := self.faults.window("late", i, t)) is not None]
+        if lates:
+            r.late = max(lates)
         data = bytearray(r.data)
-        if self.faults.window("crc", r.servo_id, t) is not None:
+        if window("crc") is not None:
             data[-1] ^= 0x5A
-        f = self.faults.window("length", r.servo_id, t)
+        f = window("length")
         if f is not None:
             idx = 5 if self.protocol >= 2.0 else 3
             n = (data[idx] | (data[idx + 1] << 8)) if self.protocol >= 2.0 else data[idx]
@@ -394,9 +401,8 @@ class Bus:
             c = P.crc16(out[-2:], c)
         if not complete:
             out = out[:-2]  # the chain broke: no final CRC ever comes
-        faulted_id = next((s.id for s, _, _ in segments if self.faults.window("crc", s.id, self.rel(now))),
-                          first.id)
-        return [Reply(faulted_id, bytes(out), first.return_delay_s())]
+        chain = tuple(s.id for s, _, _ in segments)
+        return [Reply(first.id, bytes(out), first.return_delay_s(), chain=chain)]
 
     # --- Protocol 1.0 ------------------------------------------------------------------------------
     def _status1(self, s: SimServo, err: int, params: bytes = b"") -> Reply:
