@@ -228,3 +228,10 @@ def test_bad_smoothing_option(op3, tmp_path, capsys):
     save_motion(random_motion(0, 5, 0.1, False), src)
     err = _run_bad(["retarget", str(src), "--robot", "op3", "--smooth", "20"], tmp_path, capsys)
     assert "Nyquist" in err
+
+
+def test_online_refuses_chunks_at_another_rate(op3):
+    motion = random_motion(2, 10, 0.1, False, fps=60.0)
+    online = OnlineRetargeter(op3, motion.skeleton)
+    with pytest.raises(RetargetError, match="60 fps; online retargeting needs the robot's 30 Hz"):
+        online.push(motion)

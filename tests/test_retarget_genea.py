@@ -100,3 +100,14 @@ def test_poppy_torso_matches_hand_and_elbow_together():
     print(f"Poppy Torso pooled: hand {hand:.2f} deg, upper arm {upper:.1f} deg")
     assert hand <= 8.0
     assert upper <= 10.0  # the upper-arm twist joint lets the elbow follow too (OP3: ~40 deg)
+
+
+def test_zeggs_skeleton_is_picked_and_resampled(tmp_path, capsys):
+    from embody.cli import main
+
+    src = shared_path("other-skeletons", "zeggs_pose_60fps.bvh")
+    out = tmp_path / "z.npz"
+    assert main(["retarget", str(src), "--robot", "op3", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "using skeleton mapping zeggs.yaml" in err and "resampled from 60 fps" in err
+    assert out.exists()
