@@ -235,3 +235,17 @@ def test_online_refuses_chunks_at_another_rate(op3):
     online = OnlineRetargeter(op3, motion.skeleton)
     with pytest.raises(RetargetError, match="60 fps; online retargeting needs the robot's 30 Hz"):
         online.push(motion)
+
+
+def test_head_turning_left_turns_the_robot_head_left(op3):
+    # TWH faces +Z with left along +X: a turn about +Y by +30 degrees looks to the character's left.
+    # The OP3's head_pan turns about +z (up), so looking left is positive pan; nothing else moves.
+    T = 40
+    rot = arms_down(T)
+    sk = twh_like_skeleton()
+    rot[:, sk.index("b_head")] = np.outer(np.radians(np.linspace(0.0, 30.0, T)), [0.0, 1.0, 0.0])
+    traj, _ = retarget_motion(motion_from(rot), op3)
+    pan = traj.column("head_pan")
+    assert pan[-1] - pan[0] == pytest.approx(np.radians(30.0), abs=np.radians(2.0))
+    moved = {n for n, d in zip(traj.names, np.ptp(traj.positions, axis=0), strict=True) if d > 1e-6}
+    assert moved <= {"head_pan", "head_tilt"}, sorted(moved)
