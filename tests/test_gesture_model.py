@@ -363,3 +363,20 @@ def test_separate_models_guidance_public_lda_form(trained, tmp_path):
     mixed = gen.sample(sp, sp, seed=1, guidance_scale=1.5).features
     np.testing.assert_array_equal(only, mixed0)  # scale 0 is the conditional model here too
     assert not np.allclose(mixed, only)
+
+
+def test_time_stretch_resamples_and_scales_root_deltas():
+    from embody.gesture.train import stretched_window
+
+    r = np.random.default_rng(0)
+    raw = np.cumsum(r.standard_normal((400, 5)), axis=0)
+    raw[:, 4] = 0.1  # a constant root delta (m per frame)
+    norm = Normaliser.fit([raw + r.standard_normal(raw.shape) * [0, 0, 0, 0, 0.01]])
+    motion = norm.encode(raw)
+    cond = np.arange(400, dtype=np.float32)[:, None] * np.ones((1, 3), np.float32)
+    x, c = stretched_window(motion, cond, 100, 1.0, np.random.default_rng(1), np.array([4]), norm)
+    s = int(c[0, 0])
+    np.testing.assert_array_equal(x, motion[s : s + 100])
+    x, c = stretched_window(motion, cond, 100, 1.1, np.random.default_rng(1), np.array([4]), norm)
+    np.testing.assert_allclose(np.diff(c[:, 0]), 109 / 99, rtol=1e-4)  # 110 source frames into 100
+    np.testing.assert_allclose(norm.decode(x)[:, 4], 0.1 * 109 / 99, rtol=1e-4)  # faster: bigger steps

@@ -59,6 +59,8 @@ train:
   save_every: 2000
   log_every: 50
   seed: 553335
+  time_stretch_p: 0.1     # LDA gesture configs
+  time_stretch_range: 0.1
 generate:
   chunk_frames: 1800
   chunk_overlap: 150

@@ -97,6 +97,10 @@ class TrainConfig:
     save_every: int = 2000
     log_every: int = 50
     seed: int = 553335
+    # LDA's time-stretch augmentation: with this probability a window is cut from 1 +- range times its
+    # length and linearly resampled (speech and motion alike); root-delta channels scale with it
+    time_stretch_p: float = 0.1
+    time_stretch_range: float = 0.1
 
 
 @dataclass
@@ -155,6 +159,8 @@ class ModelConfig:
             (0 < c.csmp.train_hop <= c.csmp.context, "csmp.train_hop must be in (0, context]"),
             (0 < c.csmp.infer_hop <= c.csmp.context, "csmp.infer_hop must be in (0, context]"),
             (c.train.window >= 2, "train.window must be >= 2"),
+            (0 <= c.train.time_stretch_p <= 1, "train.time_stretch_p must be in [0, 1]"),
+            (0 <= c.train.time_stretch_range < 1, "train.time_stretch_range must be in [0, 1)"),
             (
                 all(d >= 0 for d in c.denoiser.dilation_cycle) and c.denoiser.dilation_cycle,
                 "bad dilation_cycle",

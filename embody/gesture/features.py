@@ -33,8 +33,9 @@ Public API (stable; ``embody.data`` relies on it):
   When the weights are not on this machine: ``ModelNotAvailable`` naming the id and how to fetch it.
 - ``SpeechFeatures(audio, text)`` and ``speech_features(audio_path, transcript_path, audio_fx,
   text_fx, n_frames=None)``: both streams of one speaker, aligned to the same frame count (from the
-  audio's duration unless given). ``silence_features(audio_fx, text_fx, n_frames)`` is an absent
-  interlocutor: data2vec audio of a silent waveform and zero text.
+  audio's duration unless given; shorter audio is padded with silence before extraction).
+  ``silence_features(audio_fx, text_fx, n_frames)`` is an absent interlocutor: data2vec audio of a
+  silent waveform and zero text.
 """
 
 from __future__ import annotations
@@ -469,6 +470,9 @@ def speech_features(
     if n_frames <= 0:
         raise FeatureError(f"{audio_path}: audio is shorter than one frame at {FPS:g} fps")
     words = read_word_timings(transcript_path) if transcript_path is not None else []
+    needed = int(math.ceil(n_frames / FPS * rate))
+    if len(samples) < needed:  # a shorter stream (an interlocutor) is silent after its end
+        samples = np.concatenate([samples, np.zeros(needed - len(samples), dtype=np.float32)])
     return SpeechFeatures(audio=audio_fx(samples, n_frames), text=text_fx(words, n_frames))
 
 

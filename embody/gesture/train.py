@@ -387,11 +387,20 @@ def train_gesture(
         step0 = int(ckpt["step"])
     p_uncond = cfg.diffusion.p_uncond if cfg.diffusion.guidance == "dropout" else 0.0
 
+    # the embody.motion feature layout ends with [root height, dX, dZ, dYaw]: the per-frame deltas
+    deltas = np.arange(cfg.motion_dim - 3, cfg.motion_dim) if meta.motion_features.get("joints") else None
+
     def batch_fn():
         ks = rng.choice(len(motions), size=t.batch_size, p=weights)
-        starts = [int(rng.integers(0, len(motions[k]) - window + 1)) for k in ks]
-        x0 = np.stack([motions[k][s : s + window] for k, s in zip(ks, starts, strict=True)])
-        c = np.stack([conds[k][s : s + window] for k, s in zip(ks, starts, strict=True)])
+        xs, cs = [], []
+        for k in ks:
+            f = 1.0
+            if t.time_stretch_p > 0 and rng.random() < t.time_stretch_p:
+                f = 1.0 + float(rng.uniform(-t.time_stretch_range, t.time_stretch_range))
+            x, c = stretched_window(motions[k], conds[k], window, f, rng, deltas, norms["motion"])
+            xs.append(x)
+            cs.append(c)
+        x0, c = np.stack(xs), np.stack(cs)
         steps = rng.integers(0, diffusion.steps, size=t.batch_size)
         noise = rng.standard_normal(x0.shape).astype(np.float32)
         drop = rng.random(t.batch_size) < p_uncond
@@ -432,6 +441,39 @@ def train_gesture(
         log_path=out / "gesture-loss.jsonl", progress=progress, label="gesture",
     )  # fmt: skip
     return path
+
+
+def stretched_window(
+    motion: np.ndarray,
+    cond: np.ndarray,
+    window: int,
+    factor: float,
+    rng: np.random.Generator,
+    deltas: np.ndarray | None = None,
+    norm: Normaliser | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A random ``window``-frame training pair cut from ``factor`` x window source frames, resampled.
+
+    ``factor`` > 1 squeezes more source into the window (faster motion), so the per-frame root deltas
+    (standardised columns ``deltas`` of ``norm``) are scaled by the same ratio in physical units.
+    """
+    src = int(round(window * factor))
+    if src < 2 or src > len(motion):
+        src = window
+    start = int(rng.integers(0, len(motion) - src + 1))
+    if src == window:
+        return motion[start : start + window], cond[start : start + window]
+    pos = start + np.arange(window) * (src - 1) / (window - 1)
+    lo = np.floor(pos).astype(int)
+    hi = np.minimum(lo + 1, len(motion) - 1)
+    w = (pos - lo)[:, None].astype(np.float32)
+    x = (motion[lo] * (1 - w) + motion[hi] * w).astype(np.float32)
+    c = (cond[lo] * (1 - w) + cond[hi] * w).astype(np.float32)
+    if deltas is not None and norm is not None:
+        ratio = (src - 1) / (window - 1)
+        mean, std = norm.mean[deltas], norm.std[deltas]
+        x[:, deltas] = x[:, deltas] * ratio + mean * (ratio - 1) / std
+    return x, c
 
 
 def read_loss_log(path: str | os.PathLike) -> list[dict[str, float]]:
