@@ -13,7 +13,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from embody.motion.errors import MotionFormatError
-from embody.motion.rotations import euler_continuous, euler_near, unroll_rotvecs
+from embody.motion.rotations import (
+    euler_continuous,
+    euler_near,
+    euler_to_rotvec,
+    quat_rotation,
+    rotvec_rotation,
+    unroll_rotvecs,
+)
 from embody.motion.skeleton import Skeleton
 
 
@@ -181,11 +188,7 @@ class Motion:
         orders = skeleton.rotation_orders
         for o in sorted(set(orders)):
             idx = np.array([j for j in range(J) if orders[j] == o])
-            rv[:, idx] = (
-                Rotation.from_euler(o, angles[:, idx].reshape(-1, 3), degrees=degrees)
-                .as_rotvec()
-                .reshape(T, len(idx), 3)
-            )
+            rv[:, idx] = euler_to_rotvec(o, angles[:, idx], degrees)
         hint = angles if degrees else np.rad2deg(angles)
         return cls(skeleton, fps, root_translation, unroll_rotvecs(rv), translations, hint)
 
@@ -200,9 +203,7 @@ class Motion:
     ) -> Motion:
         """From (T, J, 4) quaternions, scalar last."""
         q = np.asarray(quats, dtype=np.float64)
-        return cls.from_rotations(
-            skeleton, fps, root_translation, Rotation.from_quat(q.reshape(-1, 4)), translations
-        )
+        return cls.from_rotations(skeleton, fps, root_translation, quat_rotation(q), translations)
 
     @classmethod
     def from_matrices(
@@ -245,10 +246,10 @@ class Motion:
             pos = t_new * self.fps
             i0 = np.minimum(np.floor(pos + 1e-9).astype(np.int64), T - 2)
             u = np.clip(pos - i0, 0.0, 1.0)
-            r0 = Rotation.from_rotvec(self.rotations[i0].reshape(-1, 3))
-            r1 = Rotation.from_rotvec(self.rotations[i0 + 1].reshape(-1, 3))
+            r0 = rotvec_rotation(self.rotations[i0])
+            r1 = rotvec_rotation(self.rotations[i0 + 1])
             step = (r0.inv() * r1).as_rotvec().reshape(n_new, J, 3)
-            rot = r0 * Rotation.from_rotvec((step * u[:, None, None]).reshape(-1, 3))
+            rot = r0 * rotvec_rotation(step * u[:, None, None])
             rv = unroll_rotvecs(rot.as_rotvec().reshape(n_new, J, 3))
 
         def lerp(x: np.ndarray) -> np.ndarray:

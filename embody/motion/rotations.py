@@ -13,31 +13,77 @@ from scipy.spatial.transform import Rotation
 TWO_PI = 2.0 * np.pi
 
 
+def _nd_rotations() -> bool:
+    """scipy >= 1.17 accepts (T, J, 3) stacks, and its vectorised N-D path is 2-4x faster than the
+    1-D one for Euler conversion, rotvec output and composition; older scipy needs flat stacks."""
+    try:
+        Rotation.from_rotvec(np.zeros((1, 1, 3)))
+    except ValueError:
+        return False
+    return True
+
+
+ND = _nd_rotations()
+
+
+def _nd(values: np.ndarray, width: int) -> np.ndarray:
+    return values if ND or values.ndim <= 2 else values.reshape(-1, width)
+
+
+def euler_to_rotvec(order: str, angles: np.ndarray, degrees: bool) -> np.ndarray:
+    """(..., 3) Euler angles in intrinsic ``order`` -> (..., 3) rotation vectors, through scipy."""
+    angles = np.asarray(angles, dtype=np.float64)
+    rot = Rotation.from_euler(order, _nd(angles, 3), degrees=degrees)
+    return rot.as_rotvec().reshape(angles.shape)
+
+
+def rotvec_rotation(rotvecs: np.ndarray) -> Rotation:
+    """A scipy ``Rotation`` of a (..., 3) stack: N-D where scipy supports it, else flattened."""
+    return Rotation.from_rotvec(_nd(np.asarray(rotvecs, dtype=np.float64), 3))
+
+
+def quat_rotation(quats: np.ndarray) -> Rotation:
+    return Rotation.from_quat(_nd(np.asarray(quats, dtype=np.float64), 4))
+
+
 def unroll_rotvecs(rotvecs: np.ndarray) -> np.ndarray:
     """Make a (T, ..., 3) exp-map sequence continuous in time (no 2π jumps between frames).
 
     A rotation by angle θ about axis a is also a·(θ + 2πk) for any integer k (negative k flips the
-    axis). Frame by frame, the k closest to the previous unrolled vector is ``round((a·prev - θ)/2π)``.
+    axis). Frame by frame, the k closest to the previous unrolled vector is ``round((a·prev - θ)/2π)``;
+    at the identity (no axis) it is 2π·n along the previous vector. Frame 0 is kept as given.
+
+    The frame-by-frame pass only runs for the joints, and from the frame, where the input is not
+    already continuous in this sense; most joints of real motion never come near an angle of π.
     """
     r = np.array(rotvecs, dtype=np.float64, copy=True)
     if r.shape[0] < 2:
         return r
+    shape = r.shape
+    r = r.reshape(shape[0], -1, 3)
     theta = np.linalg.norm(r, axis=-1)
     safe = theta > 1e-12
     axis = np.where(safe[..., None], r / np.where(safe, theta, 1.0)[..., None], 0.0)
-    # Work in canonical angles [0, π] so frame 0 starts from scipy's own representation.
-    for t in range(1, r.shape[0]):
-        prev = r[t - 1]
-        proj = np.einsum("...i,...i->...", axis[t], prev)
-        k = np.round((proj - theta[t]) / TWO_PI)
-        r[t] = axis[t] * (theta[t] + TWO_PI * k)[..., None]
-        if not safe[t].all():
-            # Identity: any axis works, so the nearest equivalent is 2*pi*n along the previous axis.
+    # Which (frame, joint) would the greedy step change, taking the input's previous frame as given?
+    k = np.round((np.sum(axis[1:] * r[:-1], axis=-1) - theta[1:]) / TWO_PI)
+    turns = np.round(theta[:-1] / TWO_PI)
+    change = np.where(safe[1:], k != 0, turns != 0)
+    cols = np.nonzero(change.any(axis=0))[0]
+    if cols.size == 0:
+        return r.reshape(shape)
+    start = int(np.argmax(change[:, cols].any(axis=1))) + 1
+    sub, ax, th, ok = r[:, cols], axis[:, cols], theta[:, cols], safe[:, cols]
+    for t in range(start, shape[0]):
+        prev = sub[t - 1]
+        kt = np.round((np.sum(ax[t] * prev, axis=-1) - th[t]) / TWO_PI)
+        sub[t] = ax[t] * (th[t] + TWO_PI * kt)[:, None]
+        if not ok[t].all():
             norm = np.linalg.norm(prev, axis=-1)
-            turns = np.round(norm / TWO_PI)
-            ident = prev * np.where(norm > 0, TWO_PI * turns / np.where(norm > 0, norm, 1.0), 0.0)[..., None]
-            r[t] = np.where(safe[t][..., None], r[t], ident)
-    return r
+            n = np.round(norm / TWO_PI)
+            ident = prev * np.where(norm > 0, TWO_PI * n / np.where(norm > 0, norm, 1.0), 0.0)[:, None]
+            sub[t] = np.where(ok[t][:, None], sub[t], ident)
+    r[:, cols] = sub
+    return r.reshape(shape)
 
 
 def _alternative_euler(angles: np.ndarray, order: str) -> np.ndarray:
