@@ -10,7 +10,7 @@ is re-read line by line to name the offending line.
 
 from __future__ import annotations
 
-import warnings
+import io
 from pathlib import Path
 
 import numpy as np
@@ -304,19 +304,14 @@ def _fps_from_frame_time(frame_time: float) -> float:
 def _parse_frames(path: Path, lines: list[str], start: int, n_frames: int, n_ch: int) -> np.ndarray:
     """(n_frames, n_ch) floats from ``lines[start:]``: numpy fast path, per-line diagnosis on failure."""
     body = "\n".join(lines[start:])
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        try:
-            flat = np.fromstring(body, dtype=np.float64, sep=" ")
-            ok = True
-        except (DeprecationWarning, ValueError):
-            ok = False
-    if ok and flat.size == n_frames * n_ch:
-        rows = [ln for ln in lines[start:] if ln.strip()]
-        if len(rows) == n_frames:
-            data = flat.reshape(n_frames, n_ch)
-            _check_finite(path, data, lines, start)
-            return data
+    try:
+        # numpy's C text reader: faster than fromstring or float() per value; blank lines are skipped.
+        data = np.loadtxt(io.StringIO(body), dtype=np.float64, ndmin=2, comments=None)
+    except ValueError:
+        data = None
+    if data is not None and data.shape == (n_frames, n_ch):
+        _check_finite(path, data, lines, start)
+        return data
     _diagnose_frames(path, lines, start, n_frames, n_ch)
     raise MotionFormatError(
         f"{path}: line {start + 1}: frame data could not be read; expected {n_frames} lines of {n_ch} numbers"
