@@ -43,7 +43,8 @@ def _retry(fn, tries=5):
     """The SDK's own retry pattern (lerobot uses num_retry): a loaded CI box can miss one deadline."""
     for _ in range(tries - 1):
         out = fn()
-        res = out if isinstance(out, int) else out[-2] if len(out) == 3 else out[-1]
+        # the SDK returns result, (result, error) or (value, result, error)
+        res = out if isinstance(out, int) else out[1] if len(out) == 3 else out[0]
         if res == OK:
             return out
     return fn()
