@@ -141,3 +141,17 @@ def test_train_bad_inputs_exit_2(capsys, tmp_path):
     assert code == 2 and "--max-steps must be >= 1" in err
     code, _, err = _run(capsys, "model-info", str(tmp_path / "none.yaml"))
     assert code == 2 and "not found" in err
+
+
+def test_generate_motion_from_arrays(setup):
+    """The in-process API (for `embody serve`): samples + rate and a list of Word, no files."""
+    from embody.gesture.errors import FeatureError
+    from embody.gesture.features import Word
+    from embody.gesture.generate import GestureGenerator
+
+    gen = GestureGenerator(setup["ckpt"], "cpu", setup["models"][1], setup["models"][3])
+    samples = (0.1 * np.random.default_rng(1).standard_normal((2 * 22050, 2))).astype(np.float32)
+    motion = gen.generate_motion((samples, 22050), [Word(0.1, 0.6, "hello")], sampler="ddim", steps=3)
+    assert motion.n_frames == 60 and motion.fps == 30.0
+    with pytest.raises(FeatureError, match="expected finite"):
+        gen.generate_motion((np.zeros(0, np.float32), 16000), [])

@@ -457,23 +457,49 @@ class SpeechFeatures:
 
 
 def speech_features(
-    audio_path: str | os.PathLike,
-    transcript_path: str | os.PathLike | None,
+    audio_path: str | os.PathLike | tuple[np.ndarray, int],
+    transcript_path: str | os.PathLike | list[Word] | None,
     audio_fx: AudioFeatures,
     text_fx: TextFeatures,
     n_frames: int | None = None,
 ) -> SpeechFeatures:
-    """Features of one speaker; ``n_frames`` defaults to the audio's duration at 30 fps."""
-    samples, rate = load_audio(audio_path)
+    """Features of one speaker; ``n_frames`` defaults to the audio's duration at 30 fps.
+
+    Audio is a file or ``(samples, rate)``; the transcript a file, a list of ``Word`` or None (silence).
+    """
+    if isinstance(audio_path, tuple):
+        samples, rate = _in_memory_audio(*audio_path)
+        audio_path = "audio"
+    else:
+        samples, rate = load_audio(audio_path)
     if n_frames is None:
         n_frames = n_frames_for(len(samples), rate)
     if n_frames <= 0:
         raise FeatureError(f"{audio_path}: audio is shorter than one frame at {FPS:g} fps")
-    words = read_word_timings(transcript_path) if transcript_path is not None else []
+    if isinstance(transcript_path, list):
+        words = transcript_path
+    else:
+        words = read_word_timings(transcript_path) if transcript_path is not None else []
     needed = int(math.ceil(n_frames / FPS * rate))
     if len(samples) < needed:  # a shorter stream (an interlocutor) is silent after its end
         samples = np.concatenate([samples, np.zeros(needed - len(samples), dtype=np.float32)])
     return SpeechFeatures(audio=audio_fx(samples, n_frames), text=text_fx(words, n_frames))
+
+
+def _in_memory_audio(samples: np.ndarray, rate: int) -> tuple[np.ndarray, int]:
+    from scipy.signal import resample_poly
+
+    x = np.asarray(samples, dtype=np.float32)
+    if x.ndim == 2:
+        x = x.mean(axis=1)
+    if x.ndim != 1 or len(x) == 0 or not np.isfinite(x).all() or int(rate) <= 0:
+        raise FeatureError(
+            f"audio: expected finite (samples,) or (samples, channels) at a positive rate, got {x.shape}"
+        )
+    if int(rate) != SAMPLE_RATE:
+        g = math.gcd(int(rate), SAMPLE_RATE)
+        x = resample_poly(x, SAMPLE_RATE // g, int(rate) // g).astype(np.float32)
+    return x, SAMPLE_RATE
 
 
 def silence_features(audio_fx: AudioFeatures, text_fx: TextFeatures, n_frames: int) -> SpeechFeatures:

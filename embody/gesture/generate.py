@@ -107,10 +107,10 @@ class GestureGenerator:
 
     def speech(
         self,
-        audio: str | os.PathLike,
-        transcript: str | os.PathLike | None,
-        interlocutor_audio: str | os.PathLike | None = None,
-        interlocutor_transcript: str | os.PathLike | None = None,
+        audio: str | os.PathLike | tuple[np.ndarray, int],
+        transcript: str | os.PathLike | list | None,
+        interlocutor_audio: str | os.PathLike | tuple[np.ndarray, int] | None = None,
+        interlocutor_transcript: str | os.PathLike | list | None = None,
     ) -> tuple[SpeechFeatures, SpeechFeatures]:
         main = speech_features(audio, transcript, self.audio_fx, self.text_fx)
         if interlocutor_audio is None:
@@ -209,6 +209,18 @@ class GestureGenerator:
         spec = FeatureSpec(tuple(spec_d["joints"]), tuple(spec_d.get("translation_joints", ())))
         return features_to_motion(sample.features, spec, reference.skeleton, sample.fps, reference=reference)
 
+    def generate_motion(
+        self,
+        audio: str | os.PathLike | tuple[np.ndarray, int],
+        transcript: str | os.PathLike | list | None,
+        interlocutor_audio: str | os.PathLike | tuple[np.ndarray, int] | None = None,
+        interlocutor_transcript: str | os.PathLike | list | None = None,
+        **sample_kwargs,
+    ):
+        """Speech (files, or ``(samples, rate)`` and lists of ``Word``) -> ``embody.motion.Motion``."""
+        main, other = self.speech(audio, transcript, interlocutor_audio, interlocutor_transcript)
+        return self.to_motion(self.sample(main, other, **sample_kwargs))
+
     def generate_bvh(
         self,
         audio: str | os.PathLike,
@@ -220,8 +232,9 @@ class GestureGenerator:
     ) -> Path:
         from embody.motion import write_bvh
 
-        main, other = self.speech(audio, transcript, interlocutor_audio, interlocutor_transcript)
-        motion = self.to_motion(self.sample(main, other, **sample_kwargs))
+        motion = self.generate_motion(
+            audio, transcript, interlocutor_audio, interlocutor_transcript, **sample_kwargs
+        )
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
         write_bvh(motion, out)
