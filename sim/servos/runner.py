@@ -131,7 +131,8 @@ def write_record(sb: SimulatedBus, path: str | os.PathLike) -> None:
 
 
 def serve(args: argparse.Namespace) -> int:
-    """Start the bus, print its port, serve until SIGINT/SIGTERM or until the port vanishes."""
+    """Start the bus, print its port, serve until SIGINT/SIGTERM, until the port vanishes or until the
+    parent process exits."""
     sb = bus_from_args(args)
     if getattr(args, "trace", False):
         sb.trace = sys.stderr
@@ -147,7 +148,11 @@ def serve(args: argparse.Namespace) -> int:
         print(f"sim-servos: {len(sb.servos)} servos, protocol {sb.bus.protocol}, baud {sb.baudrate}, "
               f"wire timing {'on' if sb.wire_timing else 'off'}, physics {'on' if sb.bus.physics else 'off'}",
               file=sys.stderr, flush=True)
+        parent = os.getppid()
         while not done.wait(0.1):
+            if os.getppid() != parent:
+                print("sim-servos: parent process gone, stopping", file=sys.stderr, flush=True)
+                break  # never outlive the program that started us (no orphaned emulators)
             if sb.closed.is_set():
                 print("sim-servos: port vanished (fault)", file=sys.stderr, flush=True)
                 break
