@@ -13,7 +13,7 @@ import numpy as np
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "info",
-        help="frames, fps, duration, joints and root of a BVH, motion .npz or trajectory .npz",
+        help="frames, fps, joints, root of a BVH, motion or trajectory .npz",
         description="Describe a motion (.bvh, motion .npz) or robot trajectory (.npz) file.",
     )
     p.add_argument("file", type=Path, metavar="FILE")
@@ -31,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = subparsers.add_parser(
         "fk",
-        help="forward kinematics: joint positions (metres) of a BVH as .npz",
+        help="forward kinematics: joint positions (metres) of a BVH, as .npz",
         description="Write names (J,), parents (J,), positions (T, J, 3) in metres (Y up) and fps.",
     )
     p.add_argument("input", type=Path, metavar="IN.bvh")
