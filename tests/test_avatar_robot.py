@@ -15,6 +15,7 @@ from conftest import shared_path
 
 from embody.avatar.receiver import VMCRecorder
 from embody.avatar.streaming import avatar_sink
+from embody.errors import SafeAbort
 from embody.robot import load_robot
 from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry
 from embody.stream.schedule import now
@@ -76,7 +77,10 @@ def test_robot_and_avatars_share_the_loop_and_the_robot_goes_first(tmp_path):
             options,
             Telemetry(tel_path, header),
         )
-        summary = streamer.run(frames)
+        try:
+            summary = streamer.run(frames)
+        except SafeAbort as exc:  # name the robot-side reason (e.g. a loaded machine's missed replies)
+            pytest.fail(f"the robot stream aborted: {exc}; avatar calls: {len(live.calls)}")
         assert rec.wait_for(len(live.calls))
     ticks = [json.loads(x) for x in tel_path.read_text().splitlines() if '"tick"' in x]
     assert not summary.aborted and summary.ticks == len(ticks) >= N - summary.missed_deadlines

@@ -105,6 +105,7 @@ def test_streamed_pose_rebuilt_from_vmc_matches_the_human_clip(clip, tmp_path):
     for f in frames:
         assert f.addresses[0] == "/VMC/Ext/Root/Pos" and f.addresses[-2:] == ["/VMC/Ext/OK", "/VMC/Ext/T"]
         assert len(f.bones) == len(anim.bones) and f.ok == (1, 3, 0, 1)
+        assert f.bones["Hips"][0][0] == 0.0 and f.bones["Hips"][0][2] == 0.0  # the root carries travel
         assert "A" in f.blends and f.applied and 0.0 <= f.blends["A"] <= 1.0
     # Timing: /VMC/Ext/T is the telemetry's schedule on the shared clock (t_sched - frame 0's instant),
     # one frame per period of the stream rate.
@@ -236,11 +237,16 @@ def test_cli_streams_a_clip_with_mouth_to_a_receiver(tmp_path, capsys):
     bvh = shared_path("genea2023", "text2motion_happy.bvh")
     tel = tmp_path / "t.jsonl"
     with VMCRecorder() as rec:
-        code = main(["avatar", str(bvh), "--port", str(rec.port), "--speed", "8", "--telemetry", str(tel)])
+        wav = shared_path("genea2023", "welcome.wav")
+        code = main(
+            ["avatar", str(bvh), "--port", str(rec.port), "--speed", "8", "--telemetry", str(tel)]
+            + ["--audio", str(wav), "--mouth-blend", "aa"]
+        )
         _, ticks, summ = _read_telemetry(tel)
         assert rec.wait_for(len(ticks))
     assert code == 0
     assert len(rec.frames) == len(ticks) == summ["ticks"]
+    assert all(set(f.blends) == {"aa"} for f in rec.frames)
     assert 326 - summ["missed_deadlines"] <= summ["ticks"] <= 326
     err = capsys.readouterr().err
     assert "mapping twh" in err and f"{len(ticks)} bundles sent" in err
@@ -272,6 +278,7 @@ def test_cli_bad_host_exits_2_with_one_error_line_and_no_traceback():
         (["--audio", "MOTION"], "cannot read as audio"),
         (["--skeleton", "zeggs"], "is not in the skeleton (root 'body_world'"),
         (["--skeleton", "nao"], "no VRM mapping named 'nao'"),
+        (["--play-audio"], "--play-audio needs --audio WAV"),
     ],
 )
 def test_cli_bad_targets_and_inputs_exit_2_with_one_line(args, message, capsys):
@@ -325,3 +332,19 @@ def test_synthetic_clip_round_trip_without_shared_data():
     P = P[index] * MIRROR
     for bone, child, a, b in SEGMENTS:
         assert _angle_deg(rig[child] - rig[bone], P[:, sk.index(b)] - P[:, sk.index(a)]).max() < 2.0, bone
+
+
+def test_cli_play_audio_without_sounddevice_is_a_clear_error(capsys, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_sounddevice(name, *args, **kwargs):
+        if name == "sounddevice":
+            raise ImportError("no sounddevice")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_sounddevice)
+    bvh = str(shared_path("genea2023", "welcome.bvh"))
+    code = main(["avatar", bvh, "--audio", bvh.replace(".bvh", ".wav"), "--play-audio"])
+    assert code == 2 and "needs the sounddevice package" in capsys.readouterr().err

@@ -25,6 +25,7 @@ from __future__ import annotations
 import errno
 import socket
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,7 +51,7 @@ class VMCStats:
     dropped: int = 0  # the socket buffer was full (non-blocking send would have waited)
     errors: int = 0  # any other OSError of sendto (network down, ...)
     last_error: str | None = None
-    send_ms: list[float] = field(default_factory=list, repr=False)
+    send_ms: deque[float] = field(default_factory=lambda: deque(maxlen=100_000), repr=False)  # the latest
 
     def as_dict(self) -> dict:
         ms = np.asarray(self.send_ms) if self.send_ms else np.zeros(1)
@@ -100,6 +101,7 @@ class VMCSink:
         port: int = DEFAULT_PORT,
         *,
         mouth: MouthTrack | None = None,
+        mouth_blend: str = MOUTH_BLEND,
         bind_port: int | None = None,
         root_motion: bool = True,
     ) -> None:
@@ -108,6 +110,7 @@ class VMCSink:
         self.port = check_port(port, f"VMC target {host}")
         self.bind_port = None if bind_port is None else check_port(bind_port, "local VMC port")
         self.mouth = mouth
+        self.mouth_blend = str(mouth_blend)
         self.stats = VMCStats()
         self._sock: socket.socket | None = None
         self.address: tuple | None = None
@@ -117,7 +120,9 @@ class VMCSink:
         origin = np.array([hips[0, 0], a.hips_rest[1], hips[0, 2]])
         root = hips - origin if root_motion else np.zeros_like(hips)
         self._root = to_unity_position(root).astype(np.float32)
-        self._positions = to_unity_position(a.offsets).astype(np.float32)
+        offsets = a.offsets.copy()
+        offsets[0, [0, 2]] = 0.0  # the hips' height only: the root carries where the talker stands
+        self._positions = to_unity_position(offsets).astype(np.float32)
         self._quats = to_unity_quaternion(a.local_quats).astype(np.float32)
         self._template: np.ndarray | None = None
         self._slots: np.ndarray | None = None
@@ -241,7 +246,7 @@ class VMCSink:
             messages.append((_message("/VMC/Ext/Bone/Pos", name, *pos[b], *quat[b]), (16, 4)))
         if self.mouth is not None:
             opening = self.mouth.value_at(k / self.animation.fps)
-            messages.append((_message("/VMC/Ext/Blend/Val", MOUTH_BLEND, opening), (4, 1)))
+            messages.append((_message("/VMC/Ext/Blend/Val", self.mouth_blend, opening), (4, 1)))
             messages.append((_message("/VMC/Ext/Blend/Apply"), (0, 0)))
         messages.append((_message("/VMC/Ext/OK", 1, 3, 0, 1), (0, 0)))
         messages.append((_message("/VMC/Ext/T", float(t)), (4, 1)))

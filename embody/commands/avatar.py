@@ -21,6 +21,10 @@ def register(subparsers) -> None:
     p.add_argument("--host", default="127.0.0.1", help="VMC receiver host (default 127.0.0.1)")
     p.add_argument("--port", default="39539", help="VMC receiver port (default 39539, the VMC default)")
     p.add_argument("--audio", metavar="WAV", help="speech audio: drives the mouth blend shape 'A'")
+    p.add_argument("--mouth-blend", default="A", help="blend shape the mouth drives (default A; VRM 1.0: aa)")
+    p.add_argument(
+        "--play-audio", action="store_true", help="also play --audio here from frame 0 (needs sounddevice)"
+    )
     p.add_argument(
         "--skeleton",
         metavar="NAME|PATH",
@@ -55,8 +59,17 @@ def run(args: argparse.Namespace) -> int:
         motion = motion.resample(args.rate)
     animation = retarget_vrm(motion, args.skeleton)
     mouth = None if args.audio is None else mouth_track(args.audio, args.rate)
+    if args.play_audio and args.audio is None:
+        raise AvatarError("--play-audio needs --audio WAV")
+    on_start = _player(args.audio, args.speed) if args.play_audio else None
     sink = VMCSink(
-        animation, args.host, port, mouth=mouth, bind_port=bind_port, root_motion=not args.no_root_motion
+        animation,
+        args.host,
+        port,
+        mouth=mouth,
+        mouth_blend=args.mouth_blend,
+        bind_port=bind_port,
+        root_motion=not args.no_root_motion,
     )
     sink.open()  # a bad target fails here, before anything is printed or streamed
     stream_rate = args.rate * args.speed
@@ -70,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         animation.n_frames,
         stream_rate,
         telemetry=args.telemetry,
+        on_start=on_start,
         header={"avatar": f"{args.host}:{port}", "motion": str(args.motion)},
     )
     st = sink.stats
@@ -80,3 +94,16 @@ def run(args: argparse.Namespace) -> int:
         f"{st.dropped} dropped, {st.errors} send errors{last}\n"
     )
     return 0
+
+
+def _player(path: str, speed: float):
+    """A callable that starts playing ``path`` (the streamer calls it at frame 0's instant)."""
+    from embody.avatar.errors import AvatarError
+    from embody.avatar.mouth import read_mono
+
+    try:
+        import sounddevice  # type: ignore[import-not-found]
+    except ImportError:
+        raise AvatarError("--play-audio needs the sounddevice package (pip install sounddevice)") from None
+    samples, rate = read_mono(path)
+    return lambda: sounddevice.play(samples.astype("float32"), int(round(rate * speed)))
