@@ -348,3 +348,21 @@ def test_cli_play_audio_without_sounddevice_is_a_clear_error(capsys, monkeypatch
     bvh = str(shared_path("genea2023", "welcome.bvh"))
     code = main(["avatar", bvh, "--audio", bvh.replace(".bvh", ".wav"), "--play-audio"])
     assert code == 2 and "needs the sounddevice package" in capsys.readouterr().err
+
+
+def test_cli_streams_a_motion_npz(tmp_path, capsys):
+    """A motion .npz (what `embody convert` writes) on the project's own skeleton, no shared data."""
+    from embody.data.synthetic_skeleton import skeleton
+    from embody.motion import Motion, save_motion
+
+    sk = skeleton()
+    rot = np.zeros((20, sk.n_joints, 3))
+    rot[:, sk.index("b_l_arm"), 2] = np.linspace(0.0, -1.2, 20)
+    path = tmp_path / "wave.npz"
+    save_motion(Motion(sk, 30.0, np.tile(sk.offsets[0], (20, 1)), rot), path)
+    with VMCRecorder() as rec:
+        assert main(["avatar", str(path), "--port", str(rec.port), "--speed", "4"]) == 0
+        assert rec.wait_for(1)
+    err = capsys.readouterr().err
+    assert "20 frames" in err and "mapping twh" in err
+    assert len(rec.frames[-1].bones) == 50
