@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 import test_motion_samples as S
 from conftest import shared_path
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from embody.cli import main
 from embody.errors import EmbodyError
@@ -216,3 +218,23 @@ def test_motion_npz_with_nan_is_refused(tmp_path):
     save_motion(motion, tmp_path / "m.npz")
     with pytest.raises(MotionFormatError, match=r"m\.npz: frame 2: non-finite rotations"):
         load_motion(tmp_path / "m.npz")
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    st.integers(0, 10_000),
+    st.integers(0, 40),
+    st.sampled_from(
+        ["", "x", "{", "}", "JOINT", "End Site", "nan", "\n", "CHANNELS 2", "1e999", "\x00", "-"]
+    ),
+)
+def test_any_corruption_is_read_or_refused_cleanly(tmp_path, where, length, insert):
+    """Cut, splice or truncate a good file anywhere: either it still reads, or one MotionFormatError."""
+    text = good()
+    where %= len(text)
+    path = tmp_path / "fuzz.bvh"
+    path.write_text(text[:where] + insert + text[where + length :])
+    try:
+        read_bvh(path)
+    except MotionFormatError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
