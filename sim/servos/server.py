@@ -133,8 +133,13 @@ class SimulatedBus:
 
     def wait_idle(self, timeout: float = 2.0) -> bool:
         """Block until the server has read and handled every byte written to the port so far (tests use
-        this after a write that gets no reply, e.g. a sync write). False on timeout."""
+        this after a write that gets no reply, e.g. a sync write). False on timeout.
+
+        The kernel moves bytes from the pty's slave to its master asynchronously, so "nothing to read"
+        must hold twice, at least 2 ms and two server-loop iterations apart, with no partial packet
+        parsed and no reply waiting."""
         deadline = time.monotonic() + timeout
+        quiet_since: tuple[float, int] | None = None
         while time.monotonic() < deadline:
             if self._master < 0:
                 return True
@@ -142,11 +147,14 @@ class SimulatedBus:
                 waiting = struct.unpack("i", fcntl.ioctl(self._master, termios.FIONREAD, b"\0\0\0\0"))[0]
             except OSError:
                 return True
-            if waiting == 0 and not self._pending:
-                start = self._iterations
-                while self._iterations < start + 2 and time.monotonic() < deadline:
-                    time.sleep(0.0005)
-                return True
+            if waiting == 0 and not self._pending and not self._parser.pending:
+                now = time.monotonic()
+                if quiet_since is None:
+                    quiet_since = (now, self._iterations)
+                elif now - quiet_since[0] >= 0.002 and self._iterations >= quiet_since[1] + 2:
+                    return True
+            else:
+                quiet_since = None
             time.sleep(0.0005)
         return False
 
