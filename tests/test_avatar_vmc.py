@@ -279,6 +279,7 @@ def test_cli_bad_host_exits_2_with_one_error_line_and_no_traceback():
         (["--skeleton", "zeggs"], "is not in the skeleton (root 'body_world'"),
         (["--skeleton", "nao"], "no VRM mapping named 'nao'"),
         (["--play-audio"], "--play-audio needs --audio WAV"),
+        (["--omit", "hips"], "cannot omit 'hips'"),
     ],
 )
 def test_cli_bad_targets_and_inputs_exit_2_with_one_line(args, message, capsys):
@@ -361,8 +362,9 @@ def test_cli_streams_a_motion_npz(tmp_path, capsys):
     path = tmp_path / "wave.npz"
     save_motion(Motion(sk, 30.0, np.tile(sk.offsets[0], (20, 1)), rot), path)
     with VMCRecorder() as rec:
-        assert main(["avatar", str(path), "--port", str(rec.port), "--speed", "4"]) == 0
+        args = ["--port", str(rec.port), "--speed", "4", "--omit", "upperChest"]
+        assert main(["avatar", str(path), *args]) == 0
         assert rec.wait_for(1)
     err = capsys.readouterr().err
     assert "20 frames" in err and "mapping twh" in err
-    assert len(rec.frames[-1].bones) == 50
+    assert len(rec.frames[-1].bones) == 49 and "UpperChest" not in rec.frames[-1].bones

@@ -306,3 +306,23 @@ def test_synthetic_t_pose_is_the_vrm_t_pose():
     np.testing.assert_allclose(anim.tpose_directions[i("leftUpperArm")], [1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(anim.tpose_directions[i("rightLowerArm")], [-1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(anim.tpose_directions[i("leftUpperLeg")], [0, -1, 0], atol=1e-12)
+
+
+def test_omitted_bones_fold_into_their_parents(twh):
+    """An avatar without upperChest or shoulders: the chest then spans to the neck, the arms hang from
+    it, and every remaining bone still points where the human's does."""
+    full = load_vrm_mapping("twh")
+    lean = full.without(["UpperChest", "leftShoulder", "rightShoulder", "leftLittleDistal"])
+    assert not {"upperChest", "leftShoulder", "leftLittleDistal"} & set(lean.bone_names)
+    chest = lean.bones[lean.bone_names.index("chest")]
+    assert chest.joints == ("b_spine2", "b_spine3") and chest.end == "b_neck0"
+    anim = retarget_vrm(twh, lean)
+    assert anim.parents[anim.index("leftUpperArm")] == anim.index("chest")
+    segments = [s for s in TWH_SEGMENTS if s[0] not in ("chest", "upperChest", "leftShoulder")]
+    segments.append(("chest", "neck", "b_spine2", "b_neck0"))
+    worst = rig_directions(anim, twh, segments)
+    assert max(worst.values()) < 2.0, worst
+    with pytest.raises(AvatarError, match="cannot omit 'head': every VRM avatar has it"):
+        full.without(["head"])
+    with pytest.raises(AvatarError, match="cannot omit 'tail'"):
+        full.without(["tail"])

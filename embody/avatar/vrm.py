@@ -145,6 +145,38 @@ class VRMMapping:
         names |= {b.end for b in self.bones if b.end not in (None, END_SITE)}
         return names | set(self.tpose)
 
+    def without(self, omit: list[str] | tuple[str, ...]) -> VRMMapping:
+        """The mapping minus optional bones an avatar lacks (e.g. ``upperChest``, ``leftToes``).
+
+        A dropped bone that continues its VRM parent's chain is merged into it (the parent's chain runs
+        on to the dropped bone's end, so ``chest`` then spans spine2 -> neck), which keeps the parent
+        pointing where the whole human segment points; others (fingers, toes) are simply not sent.
+        Rotations stay exact either way: each bone's local rotation is taken from world rotations.
+        """
+        names = self.bone_names
+        lookup = {n.lower(): n for n in names} | {n.lower(): n for n in VRM_BONES}
+        drop = []
+        for raw in omit:
+            name = lookup.get(str(raw).strip().lower())
+            if name is None:
+                raise AvatarError(f"cannot omit {raw!r}: not a VRM humanoid bone (e.g. upperChest, leftToes)")
+            if name in VRM_REQUIRED:
+                raise AvatarError(f"cannot omit {name!r}: every VRM avatar has it (required bone)")
+            if name in names:
+                drop.append(name)
+        bones = {b.vrm: b for b in self.bones}
+        for name in [n for n in names if n in drop]:  # hierarchy order: parents merge first
+            bone = bones.pop(name)
+            parent = VRM_PARENT[name]
+            while parent is not None and parent not in bones:
+                parent = VRM_PARENT[parent]
+            host = bones.get(parent) if parent is not None else None
+            if host is not None and host.end == bone.joints[0]:
+                chain = host.joints + bone.joints
+                bones[parent] = BoneMap(host.vrm, chain, bone.end, host.align, host.direction)
+        kept = tuple(bones[n] for n in names if n in bones)
+        return VRMMapping(self.name, self.path, kept, self.tpose)
+
 
 _TOP_KEYS = {"name", "description", "tpose", "bones"}
 _BONE_KEYS = {"joints", "end", "align", "direction"}

@@ -30,6 +30,12 @@ def register(subparsers) -> None:
         metavar="NAME|PATH",
         help="VRM mapping (configs/skeletons/vrm_NAME.yaml or a path); default: the one that fits",
     )
+    p.add_argument(
+        "--omit",
+        metavar="BONES",
+        default="",
+        help="optional VRM bones your avatar lacks, comma-separated (e.g. upperChest,leftToes)",
+    )
     p.add_argument("--rate", type=float, default=30.0, help="stream rate in Hz (default 30; resamples)")
     p.add_argument("--speed", type=float, default=1.0, help="play faster (>1) or slower (<1) than real time")
     p.add_argument("--bind-port", metavar="N", help="send from this local UDP port (default: any)")
@@ -43,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from embody.avatar.mouth import mouth_track
     from embody.avatar.streaming import stream_avatars
     from embody.avatar.vmc import VMCSink, check_port
-    from embody.avatar.vrm import retarget_vrm
+    from embody.avatar.vrm import load_vrm_mapping, mapping_for_skeleton, retarget_vrm
     from embody.motion import load_motion
 
     for name in ("rate", "speed"):
@@ -57,7 +63,9 @@ def run(args: argparse.Namespace) -> int:
         raise AvatarError(f"{args.motion}: the motion has no frames")
     if not math.isclose(motion.fps, args.rate, rel_tol=1e-6):
         motion = motion.resample(args.rate)
-    animation = retarget_vrm(motion, args.skeleton)
+    mapping = load_vrm_mapping(args.skeleton) if args.skeleton else mapping_for_skeleton(motion.skeleton)
+    omit = [b for b in args.omit.split(",") if b.strip()]
+    animation = retarget_vrm(motion, mapping.without(omit) if omit else mapping)
     mouth = None if args.audio is None else mouth_track(args.audio, args.rate)
     if args.play_audio and args.audio is None:
         raise AvatarError("--play-audio needs --audio WAV")
