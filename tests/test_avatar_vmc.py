@@ -368,3 +368,24 @@ def test_cli_streams_a_motion_npz(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "20 frames" in err and "mapping twh" in err
     assert len(rec.frames[-1].bones) == 49 and "UpperChest" not in rec.frames[-1].bones
+
+
+def test_cli_sigint_stops_the_stream_with_exit_1():
+    import signal
+    import time
+
+    bvh = str(shared_path("genea2023", "twh_sample1.bvh"))  # 25 s: still streaming when interrupted
+    with VMCRecorder() as rec:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "embody", "avatar", bvh, "--port", str(rec.port)],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert rec.wait_for(3, timeout=60.0), "no frames arrived"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        time.sleep(0.1)
+        n = len(rec.frames)
+    assert proc.returncode == 1, err
+    assert "error: SIGINT received" in err and "Traceback" not in err
+    assert 3 <= n < 759
