@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import statistics
 import time
 
@@ -20,6 +21,7 @@ import numpy as np
 
 import embody  # noqa: F401  (environment defaults)
 from bench._report import machine, write_section
+from embody.errors import SafeAbort
 from embody.robot import load_robot
 from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds
 from embody.stream.schedule import sleep_until
@@ -71,35 +73,41 @@ def stream_once(robot, port: str, frames: np.ndarray, rate: float) -> tuple[dict
         sink,
         robot.joint_names,
         [j.servo_id for j in robot.joints],
-        robot.lower,
-        robot.upper,
+        sink.lower,
+        sink.upper,
         robot.max_velocity,
         robot.rest,
         opts,
         tel,
     )
     c0, w0 = time.process_time(), time.monotonic()
-    summary = s.run(frames)
+    try:
+        summary = s.run(frames)
+    except SafeAbort:  # reported in the table (on an overloaded machine the emulator can starve)
+        summary = s.tel.summary
     cpu = 100.0 * (time.process_time() - c0) / (time.monotonic() - w0)
     stats = dict(sink.bus.stats, incomplete=s.monitor.incomplete)
     return summary.as_dict(), cpu, stats
 
 
-def bus_cycle(robot, port: str, n: int = 300) -> float:
-    """Median seconds of one sync write + fast sync read of every servo (blocking, back to back)."""
+def bus_cycle(robot, port: str, n: int = 300) -> tuple[float, int]:
+    """Median seconds of one sync write + fast sync read of every servo (blocking, back to back), and
+    how many of the ``n`` reads came back incomplete."""
     sink = DynamixelSink(robot, port)
     sink.open()
     bus = sink.bus
     ticks = {c.servo_id: c.to_ticks(q) for c, q in zip(sink.codecs, robot.rest, strict=True)}
-    times = []
+    times, failed = [], 0
     for _ in range(n):
         t0 = time.perf_counter()
         bus.write_goals(ticks)
         state = bus.read_state("fast")
-        times.append(time.perf_counter() - t0)
-        assert not state.missing
+        if state.missing:
+            failed += 1
+        else:
+            times.append(time.perf_counter() - t0)
     sink.close(torque_off=False)
-    return statistics.median(times)
+    return statistics.median(times), failed
 
 
 def main() -> None:
@@ -113,7 +121,7 @@ def main() -> None:
     rate = robot.rate_hz
     base = sleep_baseline(min(args.ticks, 900), rate)
     with start_simulator("op3", baudrate=2_000_000, wire_timing=True) as sim:
-        cycle = bus_cycle(robot, sim.port)
+        cycle, cycle_failed = bus_cycle(robot, sim.port)
         summary, cpu, stats = stream_once(robot, sim.port, gesture_frames(robot, args.ticks, rate), rate)
         sweep = []
         for r in RATES:
@@ -138,6 +146,8 @@ def main() -> None:
         "",
         f"| {args.ticks} ticks at {rate:g} Hz | measured | target |",
         "|---|---|---|",
+        f"| completed | {'no: ' + str(summary['reason']) if summary['aborted'] else 'yes'} | yes |",
+        f"| ticks run | {summary['ticks']} | {args.ticks} + soft start |",
         f"| missed deadlines | {summary['missed_deadlines']} | 0 |",
         f"| tick lateness p50 / p99 / max | {j['p50']:.3f} / {j['p99']:.3f} / {j['max']:.3f} ms "
         "| p99 <= 1 ms |",
@@ -147,7 +157,7 @@ def main() -> None:
         f"| ticks without a complete state read | {stats['incomplete']} (reads {stats['reads']}, "
         f"retried {stats['retries']}, corrupt {stats['corrupt']}) | |",
         f"| bus cycle: sync write + fast sync read of 20 servos (median) | {cycle * 1000:.2f} ms "
-        f"(~{1 / cycle:.0f} Hz back to back) | |",
+        f"(~{1 / cycle:.0f} Hz back to back; {cycle_failed} of 300 incomplete) | |",
         f"| highest sustained loop rate (write + fast read of all 20, <= 1 % missed) | "
         f"{best if best is not None else 'none'} Hz | |",
         "",
@@ -162,6 +172,8 @@ def main() -> None:
             f"{s['jitter_ms']['p99']:.2f} | {c:.1f} | {'yes' if ok else 'no'} |"
         )
     lines += [
+        "",
+        f"Load average while it ran: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores.",
         "",
         "Lateness is `t_sent - t_sched` of each tick (the goal handed to the OS after its absolute "
         "deadline); a missed deadline is a goal sent after the next tick was due, or a skipped tick. The "

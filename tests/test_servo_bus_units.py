@@ -76,3 +76,15 @@ def test_encode_decode_by_servo_id_and_missing_is_nan():
 def test_round_trip_within_one_tick(q, offset, direction):
     c = JointCodec("j", 1, XM, direction=direction, zero_offset=offset, lower=-3.05, upper=3.05)
     assert abs(c.from_ticks(c.to_ticks(q)) - q) <= XM.rad_per_tick / 2 + 1e-9
+
+
+def test_limits_beyond_the_seam_are_narrowed_to_the_reachable_part():
+    # Poppy's elbow: zero offset -90 deg, limits [-140, 0] deg; the servo reaches servo angles >= -180.
+    c = JointCodec("l_elbow_y", 44, XM, zero_offset=math.radians(-90), lower=math.radians(-140), upper=0.0)
+    n = c.narrowed()
+    assert n.upper == 0.0 and n.lower == pytest.approx(XM.tick_to_rad(0) + math.radians(90))
+    n.check_range()
+    assert JointCodec("ok", 1, XM, lower=-1.0, upper=1.0).narrowed().lower == -1.0
+    far = JointCodec("far", 2, AX, zero_offset=0.0, lower=2.7, upper=3.0)  # AX-12A reaches only +-150 deg
+    with pytest.raises(JointRangeError, match="far"):
+        far.narrowed()

@@ -457,6 +457,14 @@ class DynamixelBus:
         another one before that instant, the request is sent again (at most ``retries`` times). The
         streamer passes a moment just before its next deadline, so retries never delay a goal.
         """
+        if reply_by is not None:
+            # Wait for the first answer up to half the time left (at least the SDK's own timeout): a
+            # reply that is merely late (a busy host, an emulator descheduled) still counts, and there is
+            # time left for one more request if it never comes.
+            port = self._require_port()
+            half_ms = (reply_by - time.monotonic()) * 500.0
+            if half_ms > port.remaining_s() * 1000.0:
+                port.setPacketTimeoutMillis(half_ms)
         state = self._collect_once()
         tries = 0
         while state.missing and reply_by is not None and tries < self.retries:

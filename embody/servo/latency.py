@@ -17,7 +17,7 @@ from pathlib import Path
 SYSFS_USB_SERIAL = Path("/sys/bus/usb-serial/devices")
 FTDI_DEFAULT_MS = 16
 #: Latency used on a pty: no USB frames, but the emulator is another process on a shared CPU.
-PTY_LATENCY_MS = 2.0
+PTY_LATENCY_MS = 5.0
 
 UDEV_RULE = 'ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1"'
 

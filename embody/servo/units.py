@@ -5,14 +5,16 @@ radians from the model's centre tick (2048 on X/MX, 512 on AX-12A), so ``zero_of
 reads when the joint is in its zero pose (``embody calibrate`` records it) and ``direction`` (+1/-1)
 says whether joint and servo turn the same way.
 
-In position mode a servo can only reach ticks ``position_min..position_max`` (0..4095): a joint whose
-range maps across that seam cannot be driven there at all, so :func:`JointCodec.check_range` refuses it
-at start-up. Present positions near the seam are unwrapped to the representation nearest the joint's
-range, so a reading of 4095 and one of 0 do not look like a full-turn jump.
+In position mode a servo can only reach ticks ``position_min..position_max`` (0..4095): the part of a
+joint's range that maps across that seam cannot be driven at all, so :meth:`JointCodec.narrowed` cuts
+the limits to the reachable part (the driver warns) and :meth:`JointCodec.check_range` refuses a range
+that lies wholly beyond it. Present positions near the seam are unwrapped to the representation nearest
+the joint's range, so a reading of 4095 and one of 0 do not look like a full-turn jump.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -68,6 +70,24 @@ class JointCodec:
         if span >= 2.0 * math.pi - 1e-9:  # a full-turn encoder: the seam is a wrap, not a wall
             q = self.mid + _wrap(q - self.mid)
         return q
+
+    def reachable(self) -> tuple[float, float]:
+        """The joint-angle interval the servo can reach in position mode (its ticks, through the offset)."""
+        t = self.table
+        a = self.direction * (t.tick_to_rad(t.position_min) - self.zero_offset)
+        b = self.direction * (t.tick_to_rad(t.position_max) - self.zero_offset)
+        return min(a, b), max(a, b)
+
+    def narrowed(self) -> JointCodec:
+        """This joint with its limits cut to what the servo can reach (the seam is a wall in position
+        mode); raises JointRangeError if nothing of the range is reachable."""
+        lo, hi = self.reachable()
+        new_lo, new_hi = max(self.lower, lo), min(self.upper, hi)
+        if new_lo >= new_hi:
+            self.check_range()
+        if (new_lo, new_hi) == (self.lower, self.upper):
+            return self
+        return dataclasses.replace(self, lower=new_lo, upper=new_hi)
 
     def check_range(self) -> None:
         """Refuse joints whose [lower, upper] maps outside the servo's reachable ticks (the seam)."""

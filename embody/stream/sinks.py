@@ -18,6 +18,7 @@ An avatar sink (VMC/OSC, issue 10) implements the same four methods.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -28,6 +29,8 @@ from embody.servo import tables as T
 from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoError, ServoState, describe_hw_error
 from embody.servo.units import JointCodec, decode, encode
 from embody.stream.schedule import now
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -117,9 +120,25 @@ class DynamixelSink:
     ) -> None:
         self.robot = robot
         self.names = tuple(j.name for j in robot.joints)
-        self.codecs = codecs_for(robot)
-        for c in self.codecs:
-            c.check_range()
+        self.codecs = []
+        for c in codecs_for(robot):
+            n = c.narrowed()
+            if n is not c:
+                log.warning(
+                    "joint %s (servo %d): limits [%.1f, %.1f] deg narrowed to [%.1f, %.1f] deg, the part its "
+                    "servo reaches in position mode (zero offset %.1f deg; the 0/4095 seam is a wall)",
+                    c.name,
+                    c.servo_id,
+                    math.degrees(c.lower),
+                    math.degrees(c.upper),
+                    math.degrees(n.lower),
+                    math.degrees(n.upper),
+                    math.degrees(c.zero_offset),
+                )
+            n.check_range()
+            self.codecs.append(n)
+        self.lower = np.array([c.lower for c in self.codecs])
+        self.upper = np.array([c.upper for c in self.codecs])
         self.ids = [c.servo_id for c in self.codecs]
         self.bus = DynamixelBus(
             port or robot.bus.port,
