@@ -31,7 +31,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "model-info", help="structure and parameter counts of a model config or checkpoint"
     )
-    p.add_argument("source", type=Path, help="model config YAML or checkpoint (.pt)")
+    p.add_argument("source", help="model config YAML or checkpoint (.pt), or 'demo' for the bundled one")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run_model_info)
 
@@ -41,7 +41,9 @@ def register(subparsers) -> None:
     p.add_argument("--interlocutor-audio", type=Path, help="the interlocutor's audio (default: silence)")
     p.add_argument("--interlocutor-transcript", type=Path, help="the interlocutor's word timings")
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--checkpoint", type=Path, help="gesture checkpoint (embody train gesture)")
+    src.add_argument(
+        "--checkpoint", help="gesture checkpoint (embody train gesture), or 'demo' for the bundled one"
+    )
     src.add_argument("--server", help="URL of an `embody serve` GPU host")
     p.add_argument(
         "--unconditional-checkpoint",
@@ -150,7 +152,9 @@ def model_info(source: Path) -> dict:
 
 
 def run_model_info(args: argparse.Namespace) -> int:
-    info = model_info(args.source)
+    from embody.demo_assets import resolve_checkpoint
+
+    info = model_info(resolve_checkpoint(args.source))
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -194,9 +198,11 @@ def run_generate(args: argparse.Namespace) -> int:
             **opts,
         )  # fmt: skip
     else:
+        from embody.demo_assets import resolve_checkpoint
         from embody.gesture.generate import GestureGenerator
 
-        gen = GestureGenerator(args.checkpoint, args.device, args.audio_model, args.text_model)
+        checkpoint = resolve_checkpoint(args.checkpoint)
+        gen = GestureGenerator(checkpoint, args.device, args.audio_model, args.text_model)
         if args.unconditional_checkpoint is not None:
             gen.set_unconditional(GestureGenerator(args.unconditional_checkpoint, args.device))
         path = gen.generate_bvh(
