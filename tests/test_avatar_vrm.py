@@ -326,3 +326,13 @@ def test_omitted_bones_fold_into_their_parents(twh):
         full.without(["head"])
     with pytest.raises(AvatarError, match="cannot omit 'tail'"):
         full.without(["tail"])
+
+
+def test_quaternions_stay_on_one_hemisphere_over_time():
+    """A bone turning steadily through 360 degrees: consecutive quaternions never jump sign."""
+    T = 90
+    rot = np.zeros((T, SYNTH.n_joints, 3))
+    rot[:, SYNTH.index("b_l_forearm"), 1] = np.linspace(0, 2 * np.pi, T)
+    anim = retarget_vrm(Motion(SYNTH, 30.0, np.tile(SYNTH.offsets[0], (T, 1)), rot))
+    q = anim.local_quats
+    assert (np.einsum("tbi,tbi->tb", q[1:], q[:-1]) > 0).all()

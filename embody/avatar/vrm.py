@@ -510,9 +510,10 @@ def retarget_vrm(motion: Motion, mapping: VRMMapping | str | Path | None = None)
         local[:, b] = W[:, b] if p < 0 else np.swapaxes(W[:, p], -1, -2) @ W[:, b]
     quats = Rotation.from_matrix(local.reshape(-1, 3, 3)).as_quat().reshape(T, B, 4)
     # Keep each bone's quaternion on one hemisphere over time, so receivers that interpolate don't flip.
-    for t in range(1, T):
-        flip = np.einsum("bi,bi->b", quats[t], quats[t - 1]) < 0
-        quats[t, flip] *= -1.0
+    # Frame t's sign is frame t-1's times the sign of their dot product: a running product.
+    if T > 1:
+        step = np.where(np.einsum("tbi,tbi->tb", quats[1:], quats[:-1]) < 0, -1.0, 1.0)
+        quats[1:] *= np.cumprod(step, axis=0)[..., None]
     hips = int(bound.start[0])
     tpose_dirs = np.einsum("bji,bj->bi", bound.align, bound.d0)  # A^T d0: the rig's T-pose direction
     return VRMAnimation(
