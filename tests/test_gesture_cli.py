@@ -26,7 +26,7 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
-    from gesture_toy import make_tiny_data2vec, make_toy_cache
+    from embody.gesture.toy import make_tiny_data2vec, make_toy_cache
 
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("cli")

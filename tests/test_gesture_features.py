@@ -28,7 +28,7 @@ from embody.gesture.features import (  # noqa: E402
 
 @pytest.fixture(scope="session")
 def tiny_models(tmp_path_factory):
-    from gesture_toy import make_tiny_data2vec
+    from embody.gesture.toy import make_tiny_data2vec
 
     return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
 

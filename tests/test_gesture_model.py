@@ -235,7 +235,7 @@ def test_normaliser_round_trip():
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A toy cache, a CSMP and a gesture model trained on it briefly (shared by the tests below)."""
-    from gesture_toy import make_toy_cache
+    from embody.gesture.toy import make_toy_cache
 
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("toy")

@@ -1,4 +1,11 @@
-"""Toy data for the gesture tests: a 5-joint BVH skeleton and a cache whose motion follows the speech."""
+"""Toy data for tests and benchmarks: a 5-joint skeleton, a cache whose motion follows the speech, and
+tiny random data2vec models (no downloads).
+
+Why: the real data (GENEA 2023) and the pretrained data2vec weights cannot be fetched here, and the
+model must still be shown to train, to follow its conditioning and to run end to end. In the toy
+cache the arms swing with an amplitude that follows a "speaking" signal hidden in the speech
+features, so a model that uses its conditioning moves more while its speaker speaks.
+"""
 
 from __future__ import annotations
 
