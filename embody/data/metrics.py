@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import linalg
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks, stft
 
@@ -45,7 +46,7 @@ def windows(x: np.ndarray, length: int = WINDOW, stride: int = STRIDE) -> np.nda
 
 
 def _sqrt_psd(s: np.ndarray) -> np.ndarray:
-    w, v = np.linalg.eigh((s + s.T) / 2)
+    w, v = linalg.eigh((s + s.T) / 2)
     return (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
 
 
@@ -67,12 +68,12 @@ def frechet_distance(a: np.ndarray, b: np.ndarray) -> float:
     tr2 = float(np.sum(bc * bc)) / n2
     d = a.shape[1]
     if min(len(a), len(b)) < d:
-        cross = np.linalg.svd(ac @ bc.T / np.sqrt(n1 * n2), compute_uv=False).sum()
+        cross = linalg.svdvals(ac @ bc.T / np.sqrt(n1 * n2)).sum()
     else:
         s1 = ac.T @ ac / n1
         s2 = bc.T @ bc / n2
         r1 = _sqrt_psd(s1)
-        cross = np.sqrt(np.clip(np.linalg.eigvalsh(r1 @ s2 @ r1), 0.0, None)).sum()
+        cross = np.sqrt(np.clip(linalg.eigh(r1 @ s2 @ r1, eigvals_only=True), 0.0, None)).sum()
     diff = mu1 - mu2
     return float(max(diff @ diff + tr1 + tr2 - 2.0 * cross, 0.0))
 
@@ -80,7 +81,9 @@ def frechet_distance(a: np.ndarray, b: np.ndarray) -> float:
 def frechet_from_stats(mu1: np.ndarray, s1: np.ndarray, mu2: np.ndarray, s2: np.ndarray) -> float:
     """Fréchet distance of N(mu1, s1) and N(mu2, s2) (for tests and precomputed statistics)."""
     r1 = _sqrt_psd(np.asarray(s1, dtype=np.float64))
-    cross = np.sqrt(np.clip(np.linalg.eigvalsh(r1 @ np.asarray(s2, dtype=np.float64) @ r1), 0.0, None)).sum()
+    cross = np.sqrt(
+        np.clip(linalg.eigh(r1 @ np.asarray(s2, dtype=np.float64) @ r1, eigvals_only=True), 0.0, None)
+    ).sum()
     diff = np.asarray(mu1, dtype=np.float64) - np.asarray(mu2, dtype=np.float64)
     return float(max(diff @ diff + np.trace(s1) + np.trace(s2) - 2.0 * cross, 0.0))
 
