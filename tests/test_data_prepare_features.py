@@ -10,53 +10,15 @@ from genea_layout import build_genea
 
 from embody.cli import main
 
-torch = pytest.importorskip("torch")
-transformers = pytest.importorskip("transformers")
+pytest.importorskip("torch")
+pytest.importorskip("transformers")
 tokenizers = pytest.importorskip("tokenizers")
-
-CORPUS = ["yeah like and do you know what I mean", "so we went there and it was big and round"]
-
 
 @pytest.fixture(scope="module")
 def tiny_models(tmp_path_factory):
-    from tokenizers import models, pre_tokenizers, trainers
+    from embody.gesture.toy import make_tiny_data2vec
 
-    root = tmp_path_factory.mktemp("hf")
-    torch.manual_seed(0)
-    acfg = transformers.Data2VecAudioConfig(
-        hidden_size=16,
-        num_hidden_layers=1,
-        num_attention_heads=2,
-        intermediate_size=32,
-        conv_dim=(8,) * 7,
-        num_conv_pos_embedding_groups=2,
-    )
-    transformers.Data2VecAudioModel(acfg).save_pretrained(root / "audio")
-    tok = tokenizers.Tokenizer(models.BPE(unk_token="<unk>"))
-    tok.pre_tokenizer = pre_tokenizers.Whitespace()
-    tok.train_from_iterator(
-        CORPUS * 5, trainers.BpeTrainer(vocab_size=80, special_tokens=["<s>", "<pad>", "</s>", "<unk>"])
-    )
-    fast = transformers.PreTrainedTokenizerFast(
-        tokenizer_object=tok,
-        bos_token="<s>",
-        eos_token="</s>",
-        cls_token="<s>",
-        sep_token="</s>",
-        pad_token="<pad>",
-        unk_token="<unk>",
-    )
-    fast.save_pretrained(root / "text")
-    tcfg = transformers.Data2VecTextConfig(
-        vocab_size=fast.vocab_size,
-        hidden_size=16,
-        num_hidden_layers=1,
-        num_attention_heads=2,
-        intermediate_size=32,
-        max_position_embeddings=64,
-    )
-    transformers.Data2VecTextModel(tcfg).save_pretrained(root / "text")
-    return root / "audio", root / "text"
+    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
 
 
 def test_prepare_with_features_writes_the_training_cache(tmp_path, tiny_models):
@@ -70,7 +32,7 @@ def test_prepare_with_features_writes_the_training_cache(tmp_path, tiny_models):
     assert main(args) == 0
 
     meta = dataset.read_meta(out)
-    assert meta.feature_dim == 16 and meta.motion_dim == 97 and meta.skeleton_bvh is not None
+    assert meta.feature_dim == 32 and meta.motion_dim == 97 and meta.skeleton_bvh is not None
     assert meta.motion_features["joints"][0] == "body_world"
     # the take with the planted pop is in exclude.txt, so it is kept out of the cache
     assert lay.pop[0] in (out / "exclude.txt").read_text()
