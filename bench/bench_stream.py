@@ -21,7 +21,7 @@ import numpy as np
 
 import embody  # noqa: F401  (environment defaults)
 from bench._report import machine, write_section
-from embody.errors import SafeAbort
+from embody.errors import EmbodyError
 from embody.robot import load_robot
 from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds
 from embody.stream.schedule import sleep_until
@@ -83,8 +83,9 @@ def stream_once(robot, port: str, frames: np.ndarray, rate: float) -> tuple[dict
     c0, w0 = time.process_time(), time.monotonic()
     try:
         summary = s.run(frames)
-    except SafeAbort:  # reported in the table (on an overloaded machine the emulator can starve)
+    except EmbodyError as exc:  # reported in the table (on an overloaded machine the emulator can starve)
         summary = s.tel.summary
+        summary.aborted, summary.reason = True, summary.reason or str(exc)
     cpu = 100.0 * (time.process_time() - c0) / (time.monotonic() - w0)
     stats = dict(sink.bus.stats, incomplete=s.monitor.incomplete)
     return summary.as_dict(), cpu, stats

@@ -76,3 +76,10 @@ def test_wrong_servo_model_on_the_bus(capsys, traj):
     with runner.start_process(servos="1..20:XL430-W250", baud=2_000_000) as proc:
         rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", proc.port])
     assert rc == 2 and "servo 1 is XL430-W250 (model 1060), configured XM430-W350 (1020)" in err
+
+
+def test_bad_gains_and_speed(capsys, traj):
+    rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", "sim", "--gains", "1,2"])
+    assert rc == 2 and "--gains expects three integers" in err
+    rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", "sim", "--speed", "2"])
+    assert rc == 2 and "--speed must be in (0, 1]" in err

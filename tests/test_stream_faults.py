@@ -208,3 +208,19 @@ def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
     assert summary["aborted"] and summary["reason"] == "SIGINT received"
     assert np.allclose(ticks[-1]["goal"], ROBOT.rest, atol=1e-6)
     assert_bus_side_safe(sim.commands())
+
+
+def test_torque_off_dry_run_and_gains_reach_the_servos(tmp_path):
+    rc, tel, cmds = stream(
+        tmp_path,
+        write_traj(tmp_path / "t.npz", seconds=1.0),
+        extra=("--torque-off", "--gains", "640,10,5", "--no-ramp"),
+    )
+    assert rc == 0
+    torque = [c["value"] for c in cmds if c.get("item") == "Torque_Enable" and c["id"] == 1]
+    assert torque and torque[-1] == 0 and 1 not in torque  # torque was never enabled
+    gains = {
+        c["item"]: c["value"] for c in cmds if c["id"] == 1 and str(c.get("item")).startswith("Position_")
+    }
+    assert gains == {"Position_P_Gain": 640, "Position_I_Gain": 10, "Position_D_Gain": 5}
+    assert_bus_side_safe(cmds)

@@ -57,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-configure", action="store_true", help="do not write servo registers at start-up")
     p.add_argument(
+        "--gains",
+        default=None,
+        metavar="P,I,D",
+        help="position-loop gains, raw register values (default: the model's factory values)",
+    )
+    p.add_argument(
         "--torque-off",
         action="store_true",
         help="dry run on hardware: goals go to the bus but torque stays off (no tracking check)",
@@ -103,6 +109,14 @@ def run(args: argparse.Namespace) -> int:
     rate = float(args.rate or robot.rate_hz)
     if not rate > 0:
         raise UsageError(f"--rate must be positive, got {rate}")
+    gains = None
+    if args.gains is not None:
+        try:
+            gains = tuple(int(v) for v in args.gains.split(","))
+        except ValueError:
+            gains = ()
+        if len(gains) != 3 or not all(0 <= g <= 16383 for g in gains):
+            raise UsageError(f"--gains expects three integers P,I,D in 0..16383, got {args.gains!r}")
     if not 0 < args.speed <= 1:
         raise UsageError(f"--speed must be in (0, 1], got {args.speed}")
     if args.speed != 1.0:
@@ -123,7 +137,13 @@ def run(args: argparse.Namespace) -> int:
     try:
         port = sim.port if sim else args.port
         sink = DynamixelSink(
-            robot, port, args.baud, latency_ms=args.latency_ms, configure=not args.no_configure
+            robot,
+            port,
+            args.baud,
+            latency_ms=args.latency_ms,
+            configure=not args.no_configure,
+            torque=not args.torque_off,
+            gains=gains,
         )
         thresholds = Thresholds.from_mapping(robot.monitoring)
         if args.torque_off:  # the servos do not follow, so tracking error means nothing

@@ -267,8 +267,12 @@ class DynamixelBus:
         """Every configured id answers, with the configured model; else ServoMismatch naming them."""
         problems = []
         for servo_id in self.ids:
-            number = self.ping(servo_id)
             table = self.tables[servo_id]
+            number = None
+            for _ in range(self.retries + 1):  # a late stale status packet can pass for a ping reply
+                number = self.ping(servo_id)
+                if number is None or number == table.model_number:
+                    break
             if number is None:
                 problems.append(f"servo {servo_id} ({table.model}) does not answer")
             elif number != table.model_number:

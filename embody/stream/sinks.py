@@ -75,12 +75,21 @@ def codecs_for(robot) -> list[JointCodec]:
     ]
 
 
-def servo_settings(robot, codecs: list[JointCodec], return_delay: int = 0) -> dict[int, dict[str, int]]:
+GAIN_ITEMS = {  # (P, I, D) position-loop gain registers by table family
+    "p2": ("Position_P_Gain", "Position_I_Gain", "Position_D_Gain"),
+    "mx1": ("P_Gain", "I_Gain", "D_Gain"),
+}
+
+
+def servo_settings(
+    robot, codecs: list[JointCodec], return_delay: int = 0, gains: tuple[int, int, int] | None = None
+) -> dict[int, dict[str, int]]:
     """Registers written at start-up per servo (EEPROM with torque off, see DynamixelBus.configure).
 
     Position mode, return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
-    limits as the servo's own position limits, and the joint's max velocity/acceleration as its profile,
-    so the servo itself refuses what the gate would have refused.
+    limits as the servo's own position limits, the joint's max velocity/acceleration as its profile
+    (so the servo itself refuses what the gate would have refused), and the position-loop gains:
+    ``gains`` (raw P, I, D) or the model's factory values (XM430: 800, 0, 0, as ROBOTIS' OP3 set-up).
     """
     out: dict[int, dict[str, int]] = {}
     for codec, joint in zip(codecs, robot.joints, strict=True):
@@ -100,6 +109,9 @@ def servo_settings(robot, codecs: list[JointCodec], return_delay: int = 0) -> di
             # Profile acceleration unit: 214.577 rev/min^2.
             acc_unit = 214.577 * 2.0 * math.pi / 3600.0
             regs["Profile_Acceleration"] = max(1, min(32767, round(float(joint.max_acceleration) / acc_unit)))
+        names = GAIN_ITEMS["p2"] if "Position_P_Gain" in t else GAIN_ITEMS["mx1"] if "P_Gain" in t else ()
+        for k, name in enumerate(names):
+            regs[name] = int(gains[k]) if gains is not None else t[name].default
         out[codec.servo_id] = regs
     return out
 
@@ -117,6 +129,7 @@ class DynamixelSink:
         retries: int = 2,
         configure: bool = True,
         torque: bool = True,
+        gains: tuple[int, int, int] | None = None,
     ) -> None:
         self.robot = robot
         self.names = tuple(j.name for j in robot.joints)
@@ -150,6 +163,7 @@ class DynamixelSink:
         )
         self._configure = configure
         self._torque = torque
+        self._gains = gains
         self._index = {sid: i for i, sid in enumerate(self.ids)}
 
     def open(self) -> Reading:
@@ -157,7 +171,7 @@ class DynamixelSink:
         bus.open(probe=False)
         bus.check_models()
         if self._configure:
-            bus.configure(servo_settings(self.robot, self.codecs))
+            bus.configure(servo_settings(self.robot, self.codecs, gains=self._gains))
         bus.read_mode = bus._probe_read_mode()  # noqa: SLF001 - after configure: return delay 0 first
         state = bus.read_state_retry()
         reading = self._reading(state)
