@@ -147,7 +147,10 @@ def main() -> None:
     t_iter = (time.perf_counter() - t0) / n_it
 
     n_base = min(200, T)
-    t_scipy = _scipy_baseline(prep, targets, n_base)
+    # scipy needs a fixed number of residuals: compare on the matching terms only (no keep-out rows)
+    plain = prepare(spec, motion.skeleton)
+    plain.solver.contacts = None
+    t_scipy = _scipy_baseline(plain, targets, n_base)
     t_mink = _mink_baseline(prepare(spec, motion.skeleton), targets, n_base)
 
     per_frame_us = 1e6 * t_core / T

@@ -43,6 +43,7 @@ class Limiter:
         dt = 1.0 / float(fps)
         self.vstep = np.asarray(max_velocity, dtype=np.float64) * dt * (1.0 - MARGIN)
         self.h = np.asarray(max_acceleration, dtype=np.float64) * dt * dt * (1.0 - MARGIN)
+        self._h3 = np.concatenate([self.h, self.h, self.h])
         if (self.upper < self.lower).any() or (self.vstep <= 0).any() or (self.h <= 0).any():
             raise ValueError("limits: need lower <= upper and positive velocity and acceleration limits")
         self.y: np.ndarray | None = None  # last output position
@@ -66,10 +67,13 @@ class Limiter:
         # Tracking step: follow the target's own motion, plus a braking approach to remove the error.
         s_tgt = x - self.x_prev
         err = x - y - s_tgt
-        want = s_tgt + np.sign(err) * max_step(np.abs(err), h)
+        # One call for the three stopping bounds: the error to remove, the room to each limit.
+        n = len(y)
+        steps = max_step(np.concatenate([np.abs(err), self.upper - y, y - self.lower]), self._h3)
+        want = s_tgt + np.sign(err) * steps[:n]
         # Hard interval: acceleration, velocity, and able to stop before either position limit.
-        hi = np.minimum(np.minimum(s_prev + h, self.vstep), max_step(self.upper - y, h))
-        lo = np.maximum(np.maximum(s_prev - h, -self.vstep), -max_step(y - self.lower, h))
+        hi = np.minimum(np.minimum(s_prev + h, self.vstep), steps[n:2 * n])
+        lo = np.maximum(np.maximum(s_prev - h, -self.vstep), -steps[2 * n:])
         # Non-empty by construction when the previous frame was admissible; guard against rounding,
         # keeping the position limits.
         lo = np.minimum(lo, hi)

@@ -26,6 +26,10 @@ Robot ``retarget:`` section::
     posture_weight: 0.02                # pulls joints no term observes towards the robot's rest pose
     continuity_weight: 0.05             # pulls each frame towards the previous one (no branch jumps)
     smoothing_hz: null                  # optional low-pass cut-off for the joint trajectories
+    keep_out: {bodies: [body_link, ...], points: [l_elbow, ...], margin: 0.03, weight: 1000}
+        # self-collision: the points stay ``margin`` outside the boxes around those bodies' collision
+        # geoms (taken at the hold pose, in the frame body; the bodies must not move with solved joints)
+    apart: {pairs: [[l_wrist, r_wrist]], distance: 0.05, weight: 1000}   # keep point pairs apart
 """
 
 from __future__ import annotations
@@ -185,6 +189,8 @@ class RetargetMapping:
     damping: float = 1e-4
     iterations: int = 4
     smoothing_hz: float | None = None
+    keep_out: dict | None = None  # {bodies, points, margin, weight}: stay out of those bodies' geoms
+    apart: dict | None = None  # {pairs, distance, weight}: keep point pairs apart
     source: str = "retarget"
     extra: dict = field(default_factory=dict)
 
@@ -289,8 +295,32 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMap
     if smoothing is not None:
         smoothing = _number(raw, "smoothing_hz", 0.0, where, minimum=1e-6)
     iterations = int(_number(raw, "iterations", 4, where, minimum=1))
+    keep_out = raw.get("keep_out")
+    if keep_out is not None:
+        kw = f"{where}.keep_out"
+        if not isinstance(keep_out, dict) or not keep_out.get("bodies") or not keep_out.get("points"):
+            raise RetargetError(f"{kw}: expected {{bodies: [BODY, ...], points: [POINT, ...], margin: m}}")
+        for pt in keep_out["points"]:
+            if pt not in points:
+                raise RetargetError(f"{kw}.points: {pt!r} is not in {where}.points")
+        keep_out = {"bodies": [str(b) for b in keep_out["bodies"]],
+                    "points": [str(x) for x in keep_out["points"]],
+                    "margin": _number(keep_out, "margin", 0.02, kw),
+                    "weight": _number(keep_out, "weight", 100.0, kw)}
+    apart = raw.get("apart")
+    if apart is not None:
+        aw = f"{where}.apart"
+        pairs = apart.get("pairs") if isinstance(apart, dict) else None
+        if not pairs or not all(isinstance(pr, list) and len(pr) == 2 for pr in pairs):
+            raise RetargetError(f"{aw}: expected {{pairs: [[POINT, POINT], ...], distance: m}}")
+        for pt in (x for pr in pairs for x in pr):
+            if pt not in points:
+                raise RetargetError(f"{aw}.pairs: {pt!r} is not in {where}.points")
+        apart = {"pairs": [(str(a), str(b)) for a, b in pairs],
+                 "distance": _number(apart, "distance", 0.05, aw),
+                 "weight": _number(apart, "weight", 100.0, aw)}
     known_keys = {"skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
-                  "continuity_weight", "damping", "iterations", "smoothing_hz"}
+                  "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart"}
     return RetargetMapping(
         skeleton=str(raw.get("skeleton", "twh")),
         frame_body=str(frame["body"]),
@@ -306,6 +336,8 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMap
         damping=_number(raw, "damping", 1e-4, where),
         iterations=iterations,
         smoothing_hz=smoothing,
+        keep_out=keep_out,
+        apart=apart,
         source=source,
         extra={k: v for k, v in raw.items() if k not in known_keys},
     )

@@ -54,6 +54,6 @@ class OnlineRetargeter:
             q = st.ideal(targets[t])
             if st.smoother is not None:
                 q = st.smoother.step(q[None])[0]
-            out[t] = st.limit(st.full(q))
+            out[t] = st.limit(st.full(q), targets[t])
         self.frames += chunk.n_frames
         return out

@@ -24,6 +24,8 @@ from retarget.targets import HumanSide, human_targets, prepare_human
 #: it is converged fully, so a still human gives a still robot from the first frame on.
 FIRST_FRAME_ITERATIONS = 300
 FIRST_FRAME_TOL = 1e-12
+#: LM steps inside the limiter's box for a frame whose limited step would collide.
+CONTACT_ITERATIONS = 4
 
 
 def check_motion(motion, source: str) -> None:
@@ -89,8 +91,52 @@ def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "moti
     rest = np.clip(spec.rest[solved], lower[solved], upper[solved])
     solver = Solver(kin, mapping, lower[solved], upper[solved], rest)
     human = prepare_human(mapping, skmap, list(skeleton.names), skeleton.rest_positions(), solver, source)
+    if mapping.keep_out is not None or mapping.apart is not None:
+        boxes = None
+        if mapping.keep_out is not None:
+            boxes = keep_out_boxes(spec.mjcf, mapping, kin, dict(zip(names, hold, strict=True)), where)
+        solver.set_contacts(boxes)
     return Prepared(spec, mapping, skmap, solver, human, solved, hold, lower, upper,
                     spec.max_velocity.copy(), spec.max_acceleration.copy(), notes)
+
+
+def keep_out_boxes(mjcf, mapping: RetargetMapping, kin: RobotKinematics, pose: dict[str, float],
+                   where: str) -> np.ndarray:
+    """(B, 2, 3) corners (frame-body coordinates) of boxes around the collision geoms of the
+    ``keep_out`` bodies, with every joint at ``pose``. Those bodies must not move with solved joints."""
+    import mujoco
+
+    frame_moves = kin.anc[kin.frame_body]
+    try:
+        model = mujoco.MjModel.from_xml_path(str(mjcf))
+    except ValueError as exc:
+        raise RetargetError(f"{mjcf}: cannot load the robot model ({str(exc).splitlines()[0]})") from None
+    data = mujoco.MjData(model)
+    for name, value in pose.items():
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid >= 0:
+            data.qpos[model.jnt_qposadr[jid]] = value
+    mujoco.mj_kinematics(model, data)
+    fb = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, mapping.frame_body)
+    Rf, pf = data.xmat[fb].reshape(3, 3), data.xpos[fb]
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    boxes = []
+    for body in mapping.keep_out["bodies"]:
+        bid = kin.body_id(body, f"{where}: retarget.keep_out.bodies")
+        if (kin.anc[bid] != frame_moves).any():
+            raise RetargetError(f"{where}: retarget.keep_out.bodies: {body!r} moves with the solved joints "
+                                f"relative to the frame body; only fixed obstacles are supported")
+        for g in np.nonzero(model.geom_bodyid == bid)[0]:
+            if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
+                continue  # visual only
+            centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+            corners = centre + signs * half  # geom frame
+            world = data.geom_xpos[g] + corners @ data.geom_xmat[g].reshape(3, 3).T
+            local = (world - pf) @ Rf
+            boxes.append([local.min(0), local.max(0)])
+    if not boxes:
+        raise RetargetError(f"{where}: retarget.keep_out.bodies have no collision geoms")
+    return np.array(boxes)
 
 
 def _pick_skeleton(default: SkeletonMap, mapping: RetargetMapping, joint_names: list[str], source: str,
@@ -150,8 +196,23 @@ class FrameStepper:
         out[self.prep.solved] = q_solved
         return out
 
-    def limit(self, q_full: np.ndarray) -> np.ndarray:
-        return self.limiter.step(q_full)
+    def limit(self, q_full: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """The limiter's step towards ``q_full``. Where that step would put an arm into the body (the
+        joints lag the IK path differently), the solver re-solves inside the box the limiter admits, so
+        the joints move around the obstacle; the hard limits hold either way."""
+        lim = self.limiter
+        want, lo, hi = lim.plan(q_full)
+        solver = self.prep.solver
+        s = self.prep.solved
+        # Only where the limiter changed the IK solution (which already kept out of the body) can the
+        # limited pose collide.
+        if (solver.contacts is not None and lim.y is not None
+                and np.abs(want[s] - q_full[s]).max() > 1e-9):
+            if solver.contact_penalty(want[s]) > 0.0:
+                want = want.copy()
+                want[s] = solver.solve(targets, want[s], lo[s], hi[s], q_ref=want[s],
+                                       iterations=CONTACT_ITERATIONS)
+        return lim.commit(want)
 
 
 def retarget_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_hz: float | None = None,
@@ -170,7 +231,7 @@ def retarget_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
     out = np.empty((T, len(prep.names)))
     active = np.zeros(out.shape, dtype=bool)
     for t in range(T):
-        out[t] = st.limit(st.full(smoothed[t]))
+        out[t] = st.limit(st.full(smoothed[t]), targets[t])
         active[t] = st.limiter.active
     return ideal, out, active
 

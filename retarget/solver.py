@@ -47,6 +47,11 @@ def load_kinematic_model(mjcf: str | Path):
 
 
 _MOVING_JOINTS = (3, 2)  # mjJNT_HINGE, mjJNT_SLIDE
+#: Step halvings allowed when self-collision penalties are active.
+BACKTRACKS = 4
+#: After a step smaller than this (rad) from a pose clear of the body, later steps in the same frame
+#: skip the self-collision rows (a point moves < 3 mm per 0.01 rad on the OP3's 26 cm arm).
+SMALL_STEP = 0.01
 
 
 def log_so3(R: np.ndarray) -> np.ndarray:
@@ -137,7 +142,6 @@ class RobotKinematics:
         self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
         self.data.qpos[:] = m.qpos0
         self._jacp = np.zeros((3, m.nv))
-        self._jp_out = np.zeros((len(bodies), 3, self.n))
 
     def body_id(self, name: str, where: str) -> int:
         bid = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, name)
@@ -154,6 +158,7 @@ class RobotKinematics:
         # Only the solved joints' entries are ever written; every other stays at qpos0 from __init__.
         self.data.qpos[self.qadr] = q
         self._mj.mj_kinematics(self.model, self.data)
+        self._mj.mj_comPos(self.model, self.data)
 
     def points(self) -> np.ndarray:
         """(k, 3) world positions of every mapping point at the current configuration."""
@@ -170,13 +175,13 @@ class RobotKinematics:
     def rots(self, bodies: np.ndarray) -> np.ndarray:
         return self.data.xmat[bodies].reshape(-1, 3, 3)
 
-    def jac_points(self, P: np.ndarray) -> np.ndarray:
-        """(k, 3, n) translational Jacobians (``mj_jac``) of the mapping points at world positions ``P``."""
+    def jac_points(self, P: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """(len(which), 3, n) translational Jacobians (``mj_jac``) of the mapping points ``which``
+        at world positions ``P[which]``."""
         mj, m, d = self._mj, self.model, self.data
-        mj.mj_comPos(m, d)
-        out = self._jp_out
-        for k in range(P.shape[0]):
-            mj.mj_jac(m, d, self._jacp, None, P[k], int(self.point_body[k]))
+        out = np.empty((len(which), 3, self.n))
+        for k, i in enumerate(which):
+            mj.mj_jac(m, d, self._jacp, None, P[i], int(self.point_body[i]))
             out[k] = self._jacp[:, self.dadr]
         return out
 
@@ -201,6 +206,10 @@ class _Vectors:
     any_direction: bool
 
     def __post_init__(self) -> None:
+        # the points whose Jacobians the terms need, and where a and b sit in that list
+        self.jac_points = np.unique(np.concatenate([self.a, self.b])).astype(np.int64)
+        self.a_pos = np.searchsorted(self.jac_points, self.a)
+        self.b_pos = np.searchsorted(self.jac_points, self.b)
         self.inv_length = 1.0 / np.maximum(self.length, 1e-12)
         self.direction_rows = np.nonzero(~self.is_reach)[0]
         same = bool(len(self.frame)) and bool((self.frame == self.frame[0]).all())
@@ -216,6 +225,25 @@ class _Orientation:
     zero_rel: np.ndarray
     body_mask: np.ndarray  # (n, 1): hinges that turn the body
     frame_mask: np.ndarray | None  # (n, 1): hinges that turn the frame (None: the frame is fixed)
+
+
+@dataclass
+class _Contacts:
+    """One-sided penalties against self-collision: points outside boxes, point pairs apart."""
+
+    points: np.ndarray  # (k,) point indices kept out of the boxes
+    lo: np.ndarray  # (B, 3) box corners in frame-body coordinates
+    hi: np.ndarray
+    margin: float
+    sqrt_w: float
+    pair_a: np.ndarray  # (p,) point indices
+    pair_b: np.ndarray
+    distance: float
+    pair_sqrt_w: float
+
+    def __post_init__(self) -> None:
+        self.centre = (self.lo + self.hi) * 0.5
+        self.half = (self.hi - self.lo) * 0.5
 
 
 class Solver:
@@ -269,10 +297,74 @@ class Solver:
         self.n_terms = len(mapping.terms)
         self.m = 3 * self.n_terms
         self._diag = np.arange(kin.n) * (kin.n + 1)
+        self.contacts: _Contacts | None = None
+
+    def set_contacts(self, boxes: np.ndarray | None) -> None:
+        """Switch on the mapping's ``keep_out`` (``boxes`` (B, 2, 3): corners in frame coordinates) and
+        ``apart`` penalties."""
+        mp, kin = self.mapping, self.kin
+        ko, ap = mp.keep_out, mp.apart
+        if ko is None and ap is None:
+            return
+        empty = np.zeros(0, dtype=np.int64)
+        pts = np.array([kin.point_index[p] for p in ko["points"]], dtype=np.int64) if ko else empty
+        b = np.zeros((0, 2, 3)) if boxes is None else np.asarray(boxes, dtype=np.float64)
+        pa = np.array([kin.point_index[a] for a, _ in ap["pairs"]], dtype=np.int64) if ap else empty
+        pb = np.array([kin.point_index[c] for _, c in ap["pairs"]], dtype=np.int64) if ap else empty
+        self.contacts = _Contacts(pts, b[:, 0], b[:, 1], ko["margin"] if ko else 0.0,
+                                  float(np.sqrt(ko["weight"])) if ko else 0.0, pa, pb,
+                                  ap["distance"] if ap else 0.0, float(np.sqrt(ap["weight"])) if ap else 0.0)
+
+    def _contact_rows(self, P: np.ndarray, with_jac: bool):
+        """Residuals and Jacobian rows of the self-collision penalties that are active (penetrating
+        the margin); none at all when the arms are clear, which is most frames."""
+        c, kin = self.contacts, self.kin
+        res, jac = [], []
+        if len(c.points) and len(c.lo):
+            Rf = kin.data.xmat[kin.frame_body].reshape(3, 3)
+            Pf = (P[c.points] - kin.data.xpos[kin.frame_body]) @ Rf  # (k, 3) frame coordinates
+            d = Pf[:, None, :] - c.centre[None]  # (k, B, 3)
+            qd = np.abs(d) - c.half
+            outside = np.maximum(qd, 0.0)
+            out_norm = np.sqrt((outside * outside).sum(-1))
+            sdf = out_norm + np.minimum(qd.max(-1), 0.0)  # signed distance to each box
+            hit_k, hit_b = np.nonzero(sdf < c.margin)
+            if len(hit_k):
+                res.append(c.sqrt_w * (c.margin - sdf[hit_k, hit_b]))
+                if with_jac:
+                    dh, qh, on = d[hit_k, hit_b], qd[hit_k, hit_b], out_norm[hit_k, hit_b]
+                    sign = np.where(dh >= 0, 1.0, -1.0)
+                    grad_out = sign * np.maximum(qh, 0.0) / np.maximum(on, 1e-12)[:, None]
+                    grad_in = sign * (qh == qh.max(-1, keepdims=True))
+                    normal = np.where((on > 0)[:, None], grad_out, grad_in)  # outward, frame coords
+                    Jf = Rf.T @ kin.jac_points(P, c.points[hit_k])  # (h, 3, n)
+                    jac.append(-c.sqrt_w * (normal[:, None, :] @ Jf)[:, 0, :])
+        if len(c.pair_a):
+            v = P[c.pair_a] - P[c.pair_b]
+            dist = np.sqrt((v * v).sum(1))
+            hit = np.nonzero(dist < c.distance)[0]
+            if len(hit):
+                res.append(c.pair_sqrt_w * (c.distance - dist[hit]))
+                if with_jac:
+                    u = v[hit] / np.maximum(dist[hit], 1e-12)[:, None]
+                    dJ = kin.jac_points(P, c.pair_a[hit]) - kin.jac_points(P, c.pair_b[hit])
+                    jac.append(-c.pair_sqrt_w * (u[:, None, :] @ dJ)[:, 0, :])
+        if not res:
+            return None, None
+        return np.concatenate(res), (np.concatenate(jac) if with_jac else None)
+
+    def contact_penalty(self, q: np.ndarray) -> float:
+        """Largest self-collision penalty residual at ``q`` (0: clear), without the matching terms."""
+        if self.contacts is None:
+            return 0.0
+        self.kin.set(q)
+        rc, _ = self._contact_rows(self.kin.points(), False)
+        return 0.0 if rc is None else float(rc.max())
 
     # ------------------------------------------------------------------ residuals
-    def residuals(self, q: np.ndarray, targets: np.ndarray, with_jac: bool = True):
-        """Stacked weighted residuals (m,) and Jacobian (m, n) at ``q``.
+    def residuals(self, q: np.ndarray, targets: np.ndarray, with_jac: bool = True, contacts: bool = True):
+        """Stacked weighted residuals (m,) and Jacobian (m, n) at ``q``: three rows per term, then the
+        active self-collision rows (their number varies).
 
         ``targets`` is (n_terms, 3, 3): ``[k, 0]`` the target vector of a reach/direction term, ``[k]``
         the target rotation (frame coordinates) of an orientation term.
@@ -283,6 +375,7 @@ class Solver:
         r = np.empty((self.n_terms, 3))
         J = np.empty((self.n_terms, 3, n)) if with_jac else None
         vec = self.vec
+        P = None
         if len(vec.rows):
             P = kin.points()
             V = P[vec.b] - P[vec.a]  # (k, 3) world
@@ -297,8 +390,8 @@ class Solver:
             U = W * scale[:, None]
             r[vec.rows] = vec.sqrt_w[:, None] * (U - targets[vec.rows, 0])
             if with_jac:
-                JP = kin.jac_points(P)
-                dV = JP[vec.b] - JP[vec.a]  # (k, 3, n)
+                JT = kin.jac_points(P, vec.jac_points)
+                dV = JT[vec.b_pos] - JT[vec.a_pos]  # (k, 3, n)
                 if vec.moving_frame:
                     Jf = kin.jac_rots(vec.frame)
                     dV = dV + np.cross(V[:, :, None], Jf, axis=1)  # d(Rf^T v) = Rf^T (dv + [v]x dw_f)
@@ -319,8 +412,15 @@ class Solver:
                 if o.frame_mask is not None:
                     Jw = Jw - (axis * o.frame_mask).T
                 J[o.row] = o.sqrt_w * (Rf.T @ Jw)
+        if contacts and self.contacts is not None:
+            if P is None:
+                P = kin.points()
+            rc, Jc = self._contact_rows(P, with_jac)
+            if rc is not None:
+                r_all = np.concatenate([r.reshape(-1), rc])
+                return r_all, (np.concatenate([J.reshape(3 * self.n_terms, n), Jc]) if with_jac else None)
         if with_jac:
-            return r.reshape(-1), J.reshape(self.m, n)
+            return r.reshape(-1), J.reshape(3 * self.n_terms, n)
         return r.reshape(-1), None
 
     # ------------------------------------------------------------------ solve
@@ -342,8 +442,9 @@ class Solver:
         ref = q if q_ref is None else q_ref
         reg = wp + wc + mp.damping
         diag = self._diag
+        check_contacts = True
         for _ in range(iters):
-            r, J = self.residuals(q, targets)
+            r, J = self.residuals(q, targets, contacts=check_contacts)
             g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
             H = J.T @ J
             H.flat[diag] += reg
@@ -356,8 +457,26 @@ class Solver:
                 if free.any():
                     step[free] = -_spd_solve(H[np.ix_(free, free)], g[free])
             q_new = np.clip(q + step, lo, hi)
+            if len(r) > 3 * self.n_terms:
+                # Self-collision rows are active: they switch on and off along the step, so accept it
+                # only if it lowers the objective, else halve it (a few times at most).
+                def cost(x, rr):
+                    return rr @ rr + wp * np.sum((x - self.rest) ** 2) + wc * np.sum((x - ref) ** 2)
+
+                c0 = cost(q, r)
+                for _ in range(BACKTRACKS):
+                    r_new, _ = self.residuals(q_new, targets, with_jac=False)
+                    if cost(q_new, r_new) <= c0:
+                        break
+                    step = 0.5 * step
+                    q_new = np.clip(q + step, lo, hi)
+                else:
+                    q_new = q  # no descent along this step: stay
             moved = float(np.max(np.abs(q_new - q)))
             q = q_new
             if moved < tol:
                 break
+            # Clear of the body and only a small step taken: the next steps need not look again.
+            if len(r) == 3 * self.n_terms and moved < SMALL_STEP:
+                check_contacts = False
         return q

@@ -71,6 +71,8 @@ def test_solve_respects_bounds_and_reaches_a_reachable_pose(prep):
     solver = prep.solver
     rng = np.random.default_rng(1)
     q_true = rng.uniform(solver.lower, solver.upper)
+    while solver.contact_penalty(q_true) > 0:  # a pose clear of the body (keep_out)
+        q_true = rng.uniform(solver.lower, solver.upper)
     # targets that the robot itself produces at q_true: reachable exactly
     from retarget.report import achieved
 
@@ -80,7 +82,7 @@ def test_solve_respects_bounds_and_reaches_a_reachable_pose(prep):
     q = solver.solve(targets, start, iterations=300, tol=1e-12, continuity=False)
     assert (q >= solver.lower).all() and (q <= solver.upper).all()
     r, _ = solver.residuals(q, targets, False)
-    assert np.linalg.norm(r) < 0.05
+    assert np.linalg.norm(r[: 3 * solver.n_terms]) < 0.05
     narrow_lo, narrow_hi = solver.lower + 0.1 * (solver.upper - solver.lower), solver.upper - 0.4 * (
         solver.upper - solver.lower)
     q2 = solver.solve(targets, solver.rest, narrow_lo, narrow_hi, iterations=50)
@@ -141,3 +143,41 @@ def test_skeleton_files_resolve_and_name_missing_bones():
         twh.resolve(["b_root"], ["l_wrist"], "clip.bvh")
     with pytest.raises(RetargetError, match="no such skeleton mapping"):
         SkeletonMap.load("nonexistent")
+
+
+def test_keep_out_penalties_have_exact_jacobians_and_push_points_out():
+    spec = load_robot("op3")
+    if not spec.retarget.get("keep_out"):
+        pytest.skip("op3 has no keep_out")
+    solver = prepare(spec, twh_like_skeleton()).solver
+    rng = np.random.default_rng(3)
+    targets = np.zeros((solver.n_terms, 3, 3))
+    targets[:] = np.eye(3)
+    checked = 0
+    for _ in range(100):
+        q = rng.uniform(solver.lower, solver.upper)
+        r, J = solver.residuals(q, targets)
+        if len(r) == 3 * solver.n_terms:
+            continue  # clear of the body: no penalty rows
+        eps = 1e-7
+        for i in range(len(q)):
+            dq = np.zeros_like(q)
+            dq[i] = eps
+            plus = solver.residuals(q + dq, targets, False)[0]
+            minus = solver.residuals(q - dq, targets, False)[0]
+            if len(plus) == len(minus) == len(r):  # the same penalties active on both sides
+                rows = slice(3 * solver.n_terms, None)  # the penalty rows
+                assert np.allclose(J[rows, i], ((plus - minus) / (2 * eps))[rows], atol=1e-5)
+        checked += 1
+        # and an LM step taken while penalties are active never raises the objective (backtracking)
+        from retarget.report import achieved
+
+        own = achieved(solver, q[None])[0]
+        wp = solver.mapping.posture_weight
+
+        def objective(x, own=own, wp=wp):
+            rr, _ = solver.residuals(x, own, False)
+            return rr @ rr + wp * np.sum((x - solver.rest) ** 2)
+
+        assert objective(solver.solve(own, q, iterations=1, continuity=False)) <= objective(q) + 1e-12
+    assert checked > 10
