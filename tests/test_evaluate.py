@@ -210,3 +210,18 @@ def test_fgd_bad_config_and_data(tmp_path, twh):
         train_fgd(cfg, twh, tmp_path / "o", max_steps=1)
     with pytest.raises(FGDError, match="no BVH files"):
         train_fgd("configs/model/fgd.yaml", tmp_path, tmp_path / "o", max_steps=1)
+
+
+def test_generated_takes_find_their_speech_in_the_reference_split(twh, tmp_path, capsys):
+    _beat_take(twh, tmp_path / "flat", 0)
+    split = tmp_path / "val" / "main-agent"
+    (split / "bvh").mkdir(parents=True)
+    (split / "wav").mkdir()
+    shutil.move(tmp_path / "flat" / "beat.bvh", split / "bvh" / "beat.bvh")
+    shutil.move(tmp_path / "flat" / "beat.wav", split / "wav" / "beat.wav")
+    _beat_take(twh, tmp_path / "gen", 7)
+    (tmp_path / "gen" / "beat.wav").unlink()  # generated folder: BVH only
+    assert main(["evaluate", str(tmp_path / "gen"), str(tmp_path / "val"), "--json"]) == 0
+    bc = json.loads(capsys.readouterr().out)["metrics"]["beat_consistency"]
+    assert bc["files_generated"] == 1 and bc["files_reference"] == 1
+    assert bc["generated"] < bc["reference"]

@@ -8,7 +8,8 @@ kinematics (metres, 30 fps), and
   (``--fgd-checkpoint``, from ``embody train fgd``) and in the raw (flattened, z-normalised) space;
   without a checkpoint only the raw distance is reported, normalised with the reference's statistics;
 - beat consistency of each set against its speech (a WAV with the BVH's stem, looked for in
-  ``--audio-dir``, next to the BVH, or in the GENEA ``main-agent/wav`` folder);
+  ``--audio-dir``, next to the BVH, in the GENEA ``main-agent/wav`` folder, and for generated files
+  also in the reference folder, since generated takes carry the names of the takes they re-enact);
 - mean acceleration and jerk of the joints (m/s^2, m/s^3) of each set;
 - Hellinger distance between the joint-speed histograms of the two sets;
 - diversity (mean pairwise distance of window features) of each set.
@@ -139,8 +140,9 @@ def evaluate_dirs(
     audio = [Path(audio_dir)] if audio_dir else []
     if audio_dir and not Path(audio_dir).is_dir():
         raise EvaluationError(f"{audio_dir}: --audio-dir folder not found")
-    gen = load_set(generated, audio)
     ref = load_set(reference, audio)
+    # Generated takes are usually named after the reference takes whose speech drove them.
+    gen = load_set(generated, audio + [ref.root / "main-agent" / "wav", ref.root])
     encoder = None
     length, stride = M.WINDOW, M.STRIDE
     if fgd_checkpoint is not None:
