@@ -69,10 +69,17 @@ class GaussianDiffusion:
         sampler: str = "ddpm",
         k: int | None = None,
         progress: Callable[[int, int], None] | None = None,
+        known: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> torch.Tensor:
         """Draw x_0 from noise. All randomness comes from ``generator`` on the CPU, so a seed gives the
-        same sample on any device (up to the device's arithmetic)."""
+        same sample on any device (up to the device's arithmetic).
+
+        ``known = (x0, mask)``: frames where the (T,) bool ``mask`` is set are pinned to ``x0`` by
+        replacement (before every step they are set to ``q_sample(x0, t)``), so the rest is denoised as a
+        continuation of them (how ``GestureGenerator.sample_chunks`` joins streamed chunks)."""
         x = torch.randn(shape, generator=generator, device="cpu").to(device)
+        if known is not None:
+            eps_fn = _pin(self, eps_fn, known, generator)
         if sampler == "ddim":
             return self._ddim(eps_fn, x, k or self.steps, progress)
         for n in reversed(range(self.steps)):
@@ -110,6 +117,19 @@ class GaussianDiffusion:
             if progress:
                 progress(len(ts) - i, len(ts))
         return x
+
+
+def _pin(diffusion: GaussianDiffusion, eps_fn: EpsFn, known, generator: torch.Generator) -> EpsFn:
+    """eps_fn that first overwrites the known frames of x_t (in place, so the sampler's update uses
+    them too) with a fresh forward-noised copy of their clean values at step t."""
+    x0, mask = known
+
+    def fn(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        noise = torch.randn(x0.shape, generator=generator, device="cpu").to(x.device, x.dtype)
+        x[:, mask] = diffusion.q_sample(x0.to(x.device, x.dtype), t, noise)[:, mask]
+        return eps_fn(x, t)
+
+    return fn
 
 
 def guided(model: Callable[..., torch.Tensor], cond: torch.Tensor | None, scale: float) -> EpsFn:

@@ -139,16 +139,8 @@ class GestureGenerator:
         )
         return torch.from_numpy(self.norms["cond"].encode(c))[None].to(self.device)
 
-    @torch.no_grad()
-    def sample(
-        self,
-        main: SpeechFeatures,
-        other: SpeechFeatures,
-        seed: int = 0,
-        guidance_scale: float | None = None,
-        sampler: str | None = None,
-        steps: int | None = None,
-    ) -> Sample:
+    def _sampling(self, guidance_scale: float | None, sampler: str | None, steps: int | None):
+        """Checked (scale, sampler, k) for this model."""
         cfg = self.cfg.diffusion
         scale = cfg.guidance_scale if guidance_scale is None else guidance_scale
         if not self.cfg.denoiser.conditional:
@@ -166,28 +158,106 @@ class GestureGenerator:
         k = steps or cfg.ddim_steps
         if sampler == "ddim" and not 1 <= k <= self.diffusion.steps:
             raise GestureError(f"--steps must be in 1..{self.diffusion.steps}, got {k}")
-        cond = self.conditioning(main, other)
+        return scale, sampler, k
+
+    def _eps_fn(self, cond: torch.Tensor, scale: float):
         g = self.cfg.generate
         net = chunked(self.model, g.chunk_frames, g.chunk_overlap)
-        if cfg.guidance == "separate" and scale != 0:
+        if self.cfg.diffusion.guidance == "separate" and scale != 0:
             assert self.partner is not None
             base = chunked(self.partner.model, g.chunk_frames, g.chunk_overlap)
             # eps_u + (1 + s)(eps_c - eps_u) = eps_c + s (eps_c - eps_u): the same scale convention
-            eps_fn = mix_experts(
+            return mix_experts(
                 lambda x, t: base(x, t, None, None), [lambda x, t: net(x, t, cond, None)], [1 + scale]
             )
-        else:
-            eps_fn = guided(net, cond, scale)
+        return guided(net, cond, scale)
+
+    def _autocast(self):
+        if self.device.type == "cuda":
+            return torch.autocast("cuda", dtype=torch.bfloat16)
+        return _nullcontext()
+
+    @torch.no_grad()
+    def sample(
+        self,
+        main: SpeechFeatures,
+        other: SpeechFeatures,
+        seed: int = 0,
+        guidance_scale: float | None = None,
+        sampler: str | None = None,
+        steps: int | None = None,
+    ) -> Sample:
+        scale, sampler, k = self._sampling(guidance_scale, sampler, steps)
+        cond = self.conditioning(main, other)
+        eps_fn = self._eps_fn(cond, scale)
         gen = torch.Generator().manual_seed(int(seed))
-        autocast = (
-            torch.autocast("cuda", dtype=torch.bfloat16) if self.device.type == "cuda" else _nullcontext()
-        )
-        with autocast:
+        with self._autocast():
             x = self.diffusion.sample(
                 eps_fn, (1, main.n_frames, self.cfg.motion_dim), gen, self.device, sampler, k
             )
         feats = self.norms["motion"].decode(x[0].float().cpu().numpy())
         return Sample(features=feats, fps=self.fps)
+
+    @torch.no_grad()
+    def sample_chunks(
+        self,
+        main: SpeechFeatures,
+        other: SpeechFeatures,
+        chunk_frames: int = 90,
+        overlap: int = 20,
+        seed: int = 0,
+        guidance_scale: float | None = None,
+        sampler: str | None = None,
+        steps: int | None = None,
+    ):
+        """Like ``sample``, but each ``chunk_frames`` window is denoised to the end before the next one
+        starts, and its motion features (de-standardised, (k, motion_dim)) are yielded at once, so a
+        stream can start after the first window instead of the whole utterance (``embody serve``).
+
+        Seamless joins: window i+1 begins ``overlap`` frames before window i ends, with those frames
+        pinned to window i's result while denoising (``GaussianDiffusion.sample(known=...)``), and
+        the overlap is cross-faded from window i's frames to window i+1's. The last ``overlap``
+        frames of a window are held back until the next one exists; the chunks concatenate to
+        exactly ``main.n_frames`` frames.
+        """
+        if overlap < 0 or chunk_frames <= 2 * overlap:
+            raise GestureError(
+                f"stream chunks: need 0 <= overlap < chunk frames / 2, got {chunk_frames}, {overlap}"
+            )
+        scale, sampler, k = self._sampling(guidance_scale, sampler, steps)
+        cond = self.conditioning(main, other)
+        gen = torch.Generator().manual_seed(int(seed))
+        total, dim = main.n_frames, self.cfg.motion_dim
+        decode = self.norms["motion"].decode
+        tail: torch.Tensor | None = None  # (1, overlap, dim) held back, in the model's space
+        start = 0
+        while True:
+            s = 0 if tail is None else start - tail.shape[1]
+            end = min(total, s + chunk_frames)
+            n = end - s
+            known = None
+            if tail is not None:
+                x0 = torch.zeros((1, n, dim), device=self.device)
+                x0[:, : tail.shape[1]] = tail
+                mask = torch.zeros(n, dtype=torch.bool, device=self.device)
+                mask[: tail.shape[1]] = True
+                known = (x0, mask)
+            eps_fn = self._eps_fn(cond[:, s:end], scale)
+            with self._autocast():
+                x = self.diffusion.sample(eps_fn, (1, n, dim), gen, self.device, sampler, k, known=known)
+            x = x.float()
+            if tail is not None:
+                m = tail.shape[1]
+                w = torch.linspace(0.0, 1.0, m + 2, device=x.device)[1:-1].view(1, m, 1)
+                w = torch.sin(w * torch.pi / 2) ** 2  # 0 -> 1: from the held frames to the new window
+                x[:, :m] = (1 - w) * tail + w * x[:, :m]
+            last = end >= total
+            keep = n if last else n - overlap
+            yield decode(x[0, :keep].cpu().numpy())
+            if last:
+                return
+            tail = x[:, keep:]
+            start = end
 
     # ---------------------------------------------------------------------------------------- BVH
     def to_motion(self, sample: Sample):

@@ -1,0 +1,537 @@
+"""The whole chain as one function: speech -> motion -> robot trajectory -> MuJoCo verdict -> servos.
+
+``perform(speech, transcript, options)``:
+
+- offline (default): the whole motion (a local checkpoint, or ``POST /v1/gestures`` of a server) ->
+  ``retarget_motion`` -> ``sim.validate``; a trajectory that fails validation is never streamed
+  (``ValidationRejected``, exit 1, the report's table in the message); then optional render, then the
+  streamer with the speech started on the same clock as frame 0 (and optional VMC avatar).
+- live (``options.live``): the server's WebSocket stream; each chunk is retargeted online
+  (``OnlineRetargeter``, the offline stages run causally) and validated with the frames before it as
+  context, then queued for the streamer, which starts as soon as the first validated frames exist.
+  A chunk that fails validation, or a stream that breaks, stops the robot with a ramp to rest
+  (never a held stale pose); the latency from the first audio byte sent to the first servo command
+  is measured and reported.
+
+No torch here unless a local checkpoint is used (``embody.gesture`` is imported only then).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from embody.errors import CheckFailed, EmbodyError, SafeAbort, UsageError
+
+log = logging.getLogger(__name__)
+
+DEMO_CHECKPOINT = Path(__file__).resolve().parent / "assets" / "demo_model" / "checkpoint.pt"
+
+
+class ValidationRejected(CheckFailed):
+    """The trajectory failed validation in MuJoCo, so nothing was streamed (exit 1)."""
+
+    def __init__(self, message: str, report: dict | None = None):
+        super().__init__(message)
+        self.report = report
+
+
+def resolve_checkpoint(name_or_path: str | Path) -> Path:
+    """``demo`` -> the bundled demo checkpoint; anything else is a path (the demo engineer's resolver
+    ``embody.demo_assets.resolve_checkpoint`` is used when it exists)."""
+    try:
+        from embody.demo_assets import resolve_checkpoint as resolver  # type: ignore[import-not-found]
+    except ImportError:
+        resolver = None
+    if resolver is not None:
+        return Path(resolver(name_or_path))
+    if str(name_or_path) == "demo":
+        if not DEMO_CHECKPOINT.is_file():
+            raise UsageError(f"--checkpoint demo: the bundled demo checkpoint {DEMO_CHECKPOINT} is missing")
+        return DEMO_CHECKPOINT
+    return Path(name_or_path)
+
+
+@dataclass
+class PerformOptions:
+    robot: str = "op3"
+    checkpoint: str | Path | None = None
+    server: str | None = None
+    token: str | None = None
+    port: str = "sim"  # serial device, "sim" (the emulator in its own process) or None (no streaming)
+    baud: int | None = None
+    physics: bool = False  # with port "sim"
+    live: bool = False
+    render: str | Path | None = None
+    avatar: str | None = None  # HOST:PORT of a VMC receiver
+    play_audio: bool = True  # through sounddevice when installed
+    motion_out: str | Path | None = None
+    trajectory_out: str | Path | None = None
+    report_out: str | Path | None = None
+    telemetry: str | Path | None = None
+    sample: dict[str, Any] = field(default_factory=dict)  # seed, guidance_scale, sampler, steps
+    device: str | None = None
+    audio_model: str | None = None
+    text_model: str | None = None
+    interlocutor_audio: str | Path | None = None
+    interlocutor_transcript: str | Path | None = None
+    stall_timeout_s: float = 10.0  # live: no new frames for this long -> stop safely
+    ramp_speed: float = 0.25
+    progress: Callable[[str], None] | None = None
+    sim_record: str | Path | None = None  # with port "sim": the emulator's command record (tests)
+
+
+@dataclass
+class PerformResult:
+    motion: Any = None
+    trajectory: Any = None
+    validation: dict | None = None
+    retarget_report: dict | None = None
+    summary: Any = None  # embody.stream.Summary
+    latency: dict | None = None
+    video: Path | None = None
+    frames_streamed: int = 0
+
+
+def _say(opts: PerformOptions, text: str) -> None:
+    if opts.progress is not None:
+        opts.progress(text)
+
+
+def _write_json(path: str | Path | None, data: dict) -> None:
+    if path is not None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(data, indent=2) + "\n")
+
+
+def _check_inputs(speech: Path, transcript: Path, opts: PerformOptions) -> None:
+    for label, p in (("speech", speech), ("--transcript", transcript)):
+        if not Path(p).is_file():
+            raise UsageError(f"{p}: {label} file not found")
+    if (opts.checkpoint is None) == (opts.server is None):
+        raise UsageError("perform needs exactly one of --checkpoint C or --server URL")
+    if opts.live and opts.server is None:
+        raise UsageError("--live streams from a server's WebSocket: give --server URL")
+    if opts.live and opts.render:
+        raise UsageError("--render needs the whole trajectory first; it cannot be combined with --live")
+    if opts.live and opts.port is None:
+        raise UsageError("--live needs a --port to stream to")
+    if opts.physics and opts.port != "sim":
+        raise UsageError("--physics only applies with --port sim")
+
+
+# ------------------------------------------------------------------------------------- generation
+def generate_motion(speech: Path, transcript: Path, opts: PerformOptions):
+    if opts.server is not None:
+        from embody.client import GestureClient
+
+        client = GestureClient(opts.server, token=opts.token)
+        return client.generate(speech, transcript, interlocutor_audio=opts.interlocutor_audio,
+                               interlocutor_transcript=opts.interlocutor_transcript, **opts.sample)
+    from embody.gesture.generate import GestureGenerator
+
+    ckpt = resolve_checkpoint(opts.checkpoint)
+    gen = GestureGenerator(ckpt, opts.device, opts.audio_model, opts.text_model)
+    return gen.generate_motion(speech, transcript, opts.interlocutor_audio, opts.interlocutor_transcript,
+                               **{k: v for k, v in opts.sample.items() if v is not None})  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------- streaming
+def _audio_hook(speech: Path, opts: PerformOptions) -> Callable[[], None] | None:
+    """Speech playback started by the streamer at frame 0's instant (sounddevice, when present)."""
+    if not opts.play_audio:
+        return None
+    try:
+        import sounddevice  # type: ignore[import-not-found]
+    except ImportError:
+        _say(opts, "note: speech not played (install sounddevice for audio output); timing unchanged")
+        return None
+    import soundfile
+
+    data, rate = soundfile.read(str(speech), dtype="float32")
+
+    def play() -> None:
+        try:
+            sounddevice.play(data, rate)
+        except Exception as exc:  # noqa: BLE001 - no output device must not stop the robot
+            log.warning("speech playback failed: %s", exc)
+
+    return play
+
+
+class _Rig:
+    """The robot's sink, streamer options and (with port 'sim') the emulator process."""
+
+    def __init__(self, spec, opts: PerformOptions):
+        from embody.stream import DynamixelSink, StreamOptions, Thresholds
+        from embody.stream.simport import start_simulator
+
+        self.spec = spec
+        self.sim = None
+        if opts.port == "sim":
+            self.sim = start_simulator(str(spec.path), baudrate=opts.baud, physics=opts.physics,
+                                       record=opts.sim_record)  # fmt: skip
+        try:
+            self.port = self.sim.port if self.sim else opts.port
+            self.sink = DynamixelSink(spec, self.port, opts.baud)
+        except BaseException:
+            self.close()
+            raise
+        self.rate = float(spec.rate_hz)
+        self.thresholds = Thresholds.from_mapping(spec.monitoring)
+        self.StreamOptions = StreamOptions
+
+    def header(self) -> dict:
+        return {"names": list(self.spec.joint_names), "rate_hz": self.rate, "robot": self.spec.name,
+                "port": self.port}  # fmt: skip
+
+    def streamer(self, cls, options, telemetry_path):
+        from embody.stream import Telemetry
+
+        return cls(self.sink, self.spec.joint_names, [j.servo_id for j in self.spec.joints], self.sink.lower,
+                   self.sink.upper, self.spec.max_velocity, self.spec.rest, options,
+                   Telemetry(telemetry_path, self.header()))  # fmt: skip
+
+    def close(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+
+
+# ----------------------------------------------------------------------------------------- offline
+def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) -> PerformResult:
+    """Run the chain; see the module docstring. Raises ``ValidationRejected`` / ``SafeAbort`` (exit 1)."""
+    speech, transcript = Path(speech), Path(transcript)
+    _check_inputs(speech, transcript, opts)
+    if opts.live:
+        return perform_live(speech, transcript, opts)
+    from embody.robot import load_robot
+    from retarget import retarget_motion
+    from sim.validate import format_table, validate
+
+    spec = load_robot(opts.robot)
+    res = PerformResult()
+    t = time.perf_counter()
+    _say(opts, f"generating motion ({'server ' + opts.server if opts.server else 'checkpoint'}) ...")
+    res.motion = generate_motion(speech, transcript, opts)
+    _say(opts, f"motion: {res.motion.n_frames} frames at {res.motion.fps:g} fps "
+               f"({time.perf_counter() - t:.1f} s)")  # fmt: skip
+    if opts.motion_out:
+        from embody.motion import save_motion
+
+        Path(opts.motion_out).parent.mkdir(parents=True, exist_ok=True)
+        save_motion(res.motion, opts.motion_out)
+    res.trajectory, res.retarget_report = retarget_motion(res.motion, spec, source=speech.name)
+    if opts.trajectory_out:
+        from embody.trajectory import save_trajectory
+
+        Path(opts.trajectory_out).parent.mkdir(parents=True, exist_ok=True)
+        save_trajectory(res.trajectory, opts.trajectory_out)
+    _say(opts, f"retargeted to {spec.name}: {res.trajectory.n_frames} frames; validating in MuJoCo ...")
+    report = validate(spec, res.trajectory, source=speech.name)
+    res.validation = report.to_dict()
+    _write_json(opts.report_out, res.validation)
+    table = format_table(report)
+    if not report.passed:
+        raise ValidationRejected(
+            "the trajectory failed validation in MuJoCo; nothing was streamed\n" + table, res.validation
+        )
+    _say(opts, table)
+    if opts.render:
+        res.video = _render(report, res.motion, speech, opts)
+        _say(opts, f"video: {res.video}")
+    if opts.port is None:
+        return res
+    res.summary = _stream_offline(spec, res, speech, opts)
+    return res
+
+
+def _render(report, motion, speech: Path, opts: PerformOptions) -> Path:
+    import tempfile
+
+    from embody.motion import write_bvh
+    from sim import render
+
+    with tempfile.TemporaryDirectory() as tmp:
+        bvh = Path(tmp) / "motion.bvh"
+        write_bvh(motion, bvh)
+        avatar = render.load_avatar(bvh, report.fps, report.n_frames)
+    return render.render_video(report.replay, opts.render, audio=speech, avatar=avatar)
+
+
+def _stream_offline(spec, res: PerformResult, speech: Path, opts: PerformOptions):
+    from embody.stream import Streamer, plan_frames
+
+    rig = _Rig(spec, opts)
+    try:
+        frame_sinks = ()
+        if opts.avatar:
+            from embody.avatar.streaming import avatar_sink
+
+            frame_sinks = (avatar_sink(res.motion, opts.avatar, rig.rate, audio=speech),)
+        options = rig.StreamOptions(rate_hz=rig.rate, ramp_speed=opts.ramp_speed,
+                                    on_start=_audio_hook(speech, opts), frame_sinks=frame_sinks,
+                                    thresholds=rig.thresholds)  # fmt: skip
+        streamer = rig.streamer(Streamer, options, opts.telemetry)
+        frames = plan_frames(res.trajectory, spec.joint_names, spec.rest, rig.rate)
+        _say(opts, f"streaming {len(frames)} frames to {rig.port} at {rig.rate:g} Hz ...")
+        try:
+            summary = streamer.run(frames)
+        except SafeAbort:
+            _say(opts, streamer.tel.summary.human(rig.rate))
+            raise
+        res.frames_streamed = len(frames)
+        _say(opts, summary.human(rig.rate))
+        return summary
+    finally:
+        rig.close()
+
+
+# -------------------------------------------------------------------------------------------- live
+class _Feed:
+    """Validated frames from the network thread to the streamer's loop (never blocks the loop)."""
+
+    def __init__(self) -> None:
+        self.frames: list[np.ndarray] = []
+        self.lock = threading.Lock()
+        self.done = False
+        self.error: BaseException | None = None
+        self.first = threading.Event()  # first frames, the end, or an error
+        self.last_arrival = time.monotonic()
+
+    def push(self, block: np.ndarray) -> None:
+        with self.lock:
+            self.frames.extend(block)
+            self.last_arrival = time.monotonic()
+        self.first.set()
+
+    def finish(self, error: BaseException | None = None) -> None:
+        with self.lock:
+            self.error = error
+            self.done = True
+        self.first.set()
+
+    def get(self, i: int):
+        with self.lock:
+            return self.frames[i] if i < len(self.frames) else None
+
+    def count(self) -> int:
+        with self.lock:
+            return len(self.frames)
+
+
+def _live_streamer_class():
+    from embody.stream import Streamer
+    from embody.stream.schedule import Schedule, now, sleep_until
+    from embody.stream.streamer import _Abort, ramp
+
+    class LiveStreamer(Streamer):
+        """The streamer playing frames as they arrive: frame i is due at t0 + i dt on the audio's clock;
+        a frame not there in time holds the last goal (the frame is dropped when it comes late), so
+        speech and motion stay together; an error from the feed, or a stall, aborts with the ramp."""
+
+        feed: _Feed
+        stall_timeout_s: float = 10.0
+        first_timeout_s: float = 120.0
+        on_open: Callable[[], None] | None = None
+        t_first_command: float | None = None
+        t_frame0: float | None = None
+        held_ticks: int = 0
+
+        def _send_hook(self):
+            orig = self.sink.send
+
+            def send(goal):
+                t = orig(goal)
+                if self.t_first_command is None:
+                    self.t_first_command = t
+                return t
+
+            return send
+
+        def _run(self, frames):  # frames unused: they come from the feed
+            try:
+                present = self.sink.open()
+            except BaseException as exc:
+                from embody.servo.bus import PortLost, ServoError
+
+                if isinstance(exc, PortLost):
+                    raise _Abort(str(exc), port_lost=True) from None
+                if isinstance(exc, ServoError):
+                    raise _Abort(str(exc)) from None
+                self.sink.close(torque_off=False)
+                raise
+            self.last_reading = present
+            bad = self.gate.outside_limits(present.position)
+            if bad:
+                raise _Abort(f"present pose outside the joint limits or unknown for {', '.join(bad)}: "
+                             "not moving (move them inside with torque off)")  # fmt: skip
+            self.gate.reset(present.position)
+            self.monitor.sent(present.position)
+            if self.on_open is not None:
+                self.on_open()  # the request goes out now: the bus is ready
+            feed = self.feed
+            if not feed.first.wait(self.first_timeout_s):
+                raise _Abort(f"no motion from the server within {self.first_timeout_s:g} s")
+            self._check_feed(0)
+            first = feed.get(0)
+            self.sink.send = self._send_hook()
+            speed = self.max_velocity * self.opt.ramp_speed
+            self._play(ramp(present.position, first, speed, self.dt), Schedule(now() + self.dt, self.dt))
+            t0 = now() + self.dt
+            self.t_frame0 = t0
+            sched = Schedule(t0, self.dt)
+            hook = self.opt.on_start
+            i = 0
+            while True:
+                self._check_feed(i)
+                if feed.done and i >= feed.count():
+                    break
+                target = feed.get(i)
+                if target is None:  # not here yet: hold, unless the stream stalled
+                    if time.monotonic() - feed.last_arrival > self.stall_timeout_s:
+                        raise _Abort(f"no motion from the server for {self.stall_timeout_s:g} s")
+                    target = self.gate.last
+                    self.held_ticks += 1
+                if hook is not None:
+                    sleep_until(t0)
+                    hook()
+                    hook = None
+                self._tick(target, sched.at(i), frame=i if feed.get(i) is not None else None)
+                i += 1
+            if self.opt.end_ramp:
+                back = ramp(self.gate.last, self.rest, speed, self.dt)
+                self._play(back, Schedule(now() + self.dt, self.dt))
+
+        def _check_feed(self, i: int) -> None:
+            err = self.feed.error
+            if err is not None and i >= self.feed.count():  # frames already validated still play
+                raise _Abort(str(err).splitlines()[0])
+
+    return LiveStreamer
+
+
+def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> PerformResult:
+    from embody.client import GestureClient
+    from embody.robot import load_robot
+    from embody.trajectory import Trajectory
+    from retarget.online import OnlineRetargeter
+    from sim.model import build
+    from sim.validate import format_table, validate
+
+    spec = load_robot(opts.robot)
+    client = GestureClient(opts.server, token=opts.token)
+    res = PerformResult()
+    feed = _Feed()
+    marks: dict[str, float] = {}
+    failed: dict[str, Any] = {}
+    context = 3  # frames before a chunk replayed with it: velocity/acceleration across the seam
+    names = list(spec.joint_names)
+    sim_model = build(spec)
+    chunks: list[np.ndarray] = []
+
+    def produce() -> None:
+        stream = None
+        try:
+            marks["request"] = time.monotonic()
+            stream = client.stream(speech, transcript, interlocutor_audio=opts.interlocutor_audio,
+                                   interlocutor_transcript=opts.interlocutor_transcript, **opts.sample)
+            header = stream.header(timeout=client.timeout_s)
+            marks["header"] = time.monotonic()
+            rt = OnlineRetargeter(spec, header.skeleton, source="stream")
+            done = 0
+            for chunk in stream:
+                marks.setdefault("first_chunk", time.monotonic())
+                q = rt.push(chunk)
+                prev = chunks[-1][-context:] if chunks else q[:0]
+                block = np.concatenate([prev, q])
+                rep = validate(spec, Trajectory(tuple(names), block, float(spec.rate_hz)),
+                               source=f"stream frames {done}..{done + len(q) - 1}", sim=sim_model)
+                if not rep.passed:
+                    failed["report"] = rep.to_dict()
+                    failed["table"] = format_table(rep)
+                    raise ValidationRejected(f"frames {done}..{done + len(q) - 1} failed validation in "
+                                             f"MuJoCo; they were not streamed", rep.to_dict())  # fmt: skip
+                chunks.append(q)
+                done += len(q)
+                feed.push(q)
+                marks.setdefault("first_frames", time.monotonic())
+            feed.finish()
+        except BaseException as exc:  # noqa: BLE001 - the streamer turns it into a safe stop
+            feed.finish(exc)
+        finally:
+            if stream is not None:
+                stream.close()
+
+    worker = threading.Thread(target=produce, name="embody-live-feed", daemon=True)
+    rig = _Rig(spec, opts)
+    try:
+        options = rig.StreamOptions(rate_hz=rig.rate, ramp_speed=opts.ramp_speed,
+                                    on_start=_audio_hook(speech, opts), thresholds=rig.thresholds)
+        streamer = rig.streamer(_live_streamer_class(), options, opts.telemetry)
+        streamer.feed = feed
+        streamer.stall_timeout_s = opts.stall_timeout_s
+        streamer.on_open = worker.start
+        _say(opts, f"live: streaming from {opts.server} to {rig.port} at {rig.rate:g} Hz ...")
+        try:
+            res.summary = streamer.run(np.zeros((1, len(names))))
+        except SafeAbort as exc:
+            _say(opts, streamer.tel.summary.human(rig.rate))
+            res.latency = _latency(marks, streamer)
+            if isinstance(feed.error, ValidationRejected):
+                _write_json(opts.report_out, failed.get("report") or {})
+                raise ValidationRejected(f"{feed.error}; the robot ramped to rest\n{failed.get('table', '')}",
+                                         failed.get("report")) from None  # fmt: skip
+            if isinstance(feed.error, EmbodyError) and not isinstance(feed.error, SafeAbort):
+                if feed.count() == 0:  # refused before any motion: bad input, say so as such
+                    raise feed.error from None
+            raise SafeAbort(f"{exc}; the robot ramped to rest") from None
+        res.latency = _latency(marks, streamer)
+        res.frames_streamed = feed.count()
+        traj = Trajectory(tuple(names), np.concatenate(chunks), float(spec.rate_hz)) if chunks else None
+        res.trajectory = traj
+        if traj is not None and opts.trajectory_out:
+            from embody.trajectory import save_trajectory
+
+            save_trajectory(traj, opts.trajectory_out)
+        _say(opts, res.summary.human(rig.rate))
+        _say(opts, format_latency(res.latency))
+        return res
+    finally:
+        rig.close()
+        worker.join(timeout=5)
+
+
+def format_latency(lat: dict) -> str:
+    def ms(key: str) -> str:
+        v = lat.get(key)
+        return "-" if v is None else f"{v * 1000:.0f} ms"
+
+    return (f"latency: first servo command {ms('first_command_s')} after the first audio frame was sent "
+            f"(stream header {ms('header_s')}, first chunk {ms('first_chunk_s')}, validated "
+            f"{ms('first_frames_s')}); speech and motion frame 0 at {ms('frame0_s')}; "
+            f"{lat.get('held_ticks', 0)} ticks held waiting for motion")
+
+
+def _latency(marks: dict[str, float], streamer) -> dict[str, float | None]:
+    t0 = marks.get("request")
+
+    def rel(t: float | None) -> float | None:
+        return None if t is None or t0 is None else round(t - t0, 4)
+
+    return {
+        "header_s": rel(marks.get("header")),
+        "first_chunk_s": rel(marks.get("first_chunk")),
+        "first_frames_s": rel(marks.get("first_frames")),
+        "first_command_s": rel(streamer.t_first_command),
+        "frame0_s": rel(streamer.t_frame0),
+        "held_ticks": streamer.held_ticks,
+    }
