@@ -148,3 +148,64 @@ def test_missing_joint_named():
     p, names, fps = _gesturing()
     with pytest.raises(C.MocapCleaningError, match="b_l_wrist"):
         C.flag_pops(p[:, [0, 2, 3]], ["b_root", "b_r_wrist", "b_head"], fps)
+
+
+def test_stereo_wav_is_cleaned_per_channel(tmp_path, shared_file):
+    src = shared_file("speech", "trinity_stereo_44k.wav")
+    dst = tmp_path / "o.wav"
+    summary = A.clean_wav_file(src, dst, [(1.0, 3.0)])
+    raw, sr = sf.read(src, dtype="int16")
+    out, _ = sf.read(dst, dtype="int16")
+    assert out.shape == raw.shape and out.shape[1] == 2 and summary["channels"] == 2
+    assert not out[: sr // 2].any() and not out[4 * sr :].any()
+    for c in range(2):
+        keep = raw[sr + 100 : 3 * sr - 100, c] != 0
+        dc = raw[raw[:, c] != 0, c].astype(float).mean()
+        seg = out[sr + 100 : 3 * sr - 100, c][keep] - (raw[sr + 100 : 3 * sr - 100, c][keep] - dc)
+        assert np.max(np.abs(seg)) <= 0.5 + 1e-9
+
+
+def test_mp3_behind_a_wav_name_is_written_as_pcm_wav(tmp_path, shared_file):
+    src = shared_file("speech", "beat_mp3_named_as.wav")
+    dst = tmp_path / "o.wav"
+    summary = A.clean_wav_file(src, dst, [(0.5, 2.0)])
+    info = sf.info(str(dst))
+    assert info.format == "WAV" and info.subtype == "PCM_16" and summary["written_as"] == "PCM_16"
+    out, sr = sf.read(dst)
+    assert not out[: int(0.25 * sr)].any() and np.abs(out[int(0.6 * sr) : int(1.9 * sr)]).max() > 0.01
+
+
+_smooth = st.tuples(
+    st.lists(st.floats(0.0, 0.1), min_size=3, max_size=3),  # amplitudes (m) per axis
+    st.lists(st.floats(0.1, 1.2), min_size=3, max_size=3),  # frequencies (Hz)
+    st.lists(st.floats(0.0, 6.3), min_size=3, max_size=3),  # phases
+)
+
+
+def _wrist_path(params, frames=120):
+    amps, freqs, phases = params
+    scale = min(1.0, 1.0 / max(sum(2 * np.pi * f * a for a, f in zip(amps, freqs, strict=True)), 1e-9))
+    t = np.arange(frames) / 30.0
+    p = np.zeros((frames, 3, 3))
+    p[:, 0] = [0.0, 0.92, 0.0]
+    p[:, 2] = [-0.3, 1.0, 0.2]
+    for ax in range(3):  # speed at most 1 m/s: a brisk but smooth gesture
+        p[:, 1, ax] = scale * amps[ax] * np.sin(2 * np.pi * freqs[ax] * t + phases[ax])
+    return p, ["b_root", "b_l_wrist", "b_r_wrist"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(_smooth)
+def test_smooth_motion_is_never_flagged(params):
+    p, names = _wrist_path(params)
+    assert C.flag_pops(p, names, 30.0) == {}
+
+
+@settings(max_examples=40, deadline=None)
+@given(_smooth, st.integers(4, 115), st.floats(0.2, 0.4), st.floats(0.0, 6.3))
+def test_any_one_frame_pop_is_flagged_at_its_frame(params, k, size, angle):
+    p, names = _wrist_path(params)
+    p[k, 1] += size * np.array([np.cos(angle), np.sin(angle), 0.3])
+    flags = C.flag_pops(p, names, 30.0)
+    assert list(flags) == ["b_l_wrist"] and flags["b_l_wrist"][0] == k
+    assert set(flags["b_l_wrist"]) <= {k, k + 1}

@@ -19,6 +19,7 @@ import numpy as np
 from embody.errors import EmbodyError
 
 RAMP_S = 0.2
+_WAV_SUBTYPES = ("PCM_16", "PCM_24", "PCM_32", "PCM_U8", "FLOAT", "DOUBLE")
 
 
 class AudioCleaningError(EmbodyError, ValueError):
@@ -109,9 +110,12 @@ def clean_wav_file(
         out = np.clip(np.rint(y), info_i.min, info_i.max).astype(data.dtype)
     else:
         out = y
+    # Keep the sample format; anything that is not plain PCM/float WAV (e.g. MP3 data behind a .wav
+    # name) is written as 16-bit PCM WAV, so every cleaned file is a WAV its name promises.
+    subtype = info.subtype if info.format == "WAV" and info.subtype in _WAV_SUBTYPES else "PCM_16"
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(dst.name + ".part")
-    sf.write(str(tmp), out, sr, subtype=info.subtype, format="WAV")
+    sf.write(str(tmp), out, sr, subtype=subtype, format="WAV")
     tmp.replace(dst)
     g = speech_gain(x.shape[0], sr, intervals, ramp_s)
     return {
@@ -120,4 +124,6 @@ def clean_wav_file(
         "dc_removed": dc,
         "muted_fraction": round(float(np.mean(g == 0.0)), 4),
         "zero_fraction": round(float(np.mean(~nz)), 4),
+        "channels": int(info.channels),
+        "written_as": subtype,
     }
