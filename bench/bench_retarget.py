@@ -135,6 +135,11 @@ def main() -> None:
     # CPU time of this process too: on a shared machine wall time also counts other processes' turns.
     t_core_cpu = _median(lambda: retarget_targets(prep, targets, spec.rate_hz), clock=time.process_time)
     t_targets = _median(lambda: motion_targets(prep, motion))
+    # the same core without the self-collision penalties (keep_out / apart), for their cost
+    plain_core = prepare(spec, motion.skeleton)
+    plain_core.solver.contacts = None
+    t_plain_cpu = _median(lambda: retarget_targets(plain_core, targets, spec.rate_hz),
+                          clock=time.process_time)
     t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
     core_fps = T / t_core
     frames_with_targets = T / (t_core + t_targets)
@@ -159,6 +164,8 @@ def main() -> None:
         f"{core_fps:,.0f} | {per_frame_us:.0f} us |",
         f"| same, process CPU time instead of wall time | {T / t_core_cpu:,.0f} | "
         f"{1e6 * t_core_cpu / T:.0f} us |",
+        f"| same without the self-collision penalties, CPU time | {T / t_plain_cpu:,.0f} | "
+        f"{1e6 * t_plain_cpu / T:.0f} us |",
         f"| core + human FK and targets | {frames_with_targets:,.0f} | "
         f"{1e6 * (t_core + t_targets) / T:.0f} us |",
         f"| `retarget_motion` end to end (incl. quality report) | {T / t_full:,.0f} | "
@@ -177,7 +184,8 @@ def main() -> None:
     body = "\n".join([
         "## Retargeting (OP3)",
         "",
-        f"Machine: {machine()}. Command: `.venv/bin/python -m bench.bench_retarget` (one process, one "
+        f"Machine: {machine()}; load average {os.getloadavg()[0]:.1f} when run. Command: "
+        f"`.venv/bin/python -m bench.bench_retarget` (one process, one "
         f"thread). Motion: {label}, {T} frames at {motion.fps:g} fps; robot `op3`, "
         f"{len(prep.solved)} solved joints, {len(prep.mapping.terms)} terms. Medians of 5 runs.",
         "",
