@@ -159,3 +159,16 @@ def test_output_must_not_be_the_source(tmp_path, capsys):
     lay = build_genea(tmp_path, n_takes=1, seconds=1.0, splits=("val",), pop_frame=None)
     assert main(["prepare", "genea2023", str(lay.root), str(lay.root), "--no-features"]) == 2
     assert "must not be the dataset folder" in capsys.readouterr().err
+
+
+def test_broken_bvh_is_reported_and_its_audio_still_cleaned(tmp_path, capsys):
+    lay = build_genea(tmp_path / "src", n_takes=1, seconds=1.0, splits=("val",), pop_frame=None)
+    bvh = lay.root / "val/interloctr/bvh/val_2023_v0_000_interloctr.bvh"
+    bvh.write_text(bvh.read_text()[:5000])  # truncated in the HIERARCHY
+    out = tmp_path / "out"
+    assert main(["prepare", "genea2023", str(lay.root), str(out), "--no-features", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "skipped: val_2023_v0_000_interloctr (bvh): " in text and "val_2023_v0_000_interloctr.bvh" in text
+    assert (out / "val/interloctr/wav/val_2023_v0_000_interloctr.wav").is_file()
+    report = json.loads((out / "cleaning_report.json").read_text())
+    assert report["checked"] == ["val_2023_v0_000_main-agent"]

@@ -119,18 +119,25 @@ def _clean_one(job: dict) -> dict:
         intervals = [(w.start, w.end) for w in words]
         result["audio"] = clean_wav_file(Path(job["wav"]), Path(job["out_wav"]), intervals, job["ramp_s"])
         result["audio"]["speech_intervals"] = len(intervals)
-        if job["bvh"] is not None:
-            from embody.data.mocap_cleaning import check_motion
-            from embody.motion import read_bvh
-
-            motion = read_bvh(job["bvh"])
-            per_joint = check_motion(motion, settings=HampelSettings(**job["hampel"]))
-            result["mocap"] = {"frames": motion.n_frames, "fps": motion.fps, "flagged": per_joint}
         result["status"] = "processed"
     except EmbodyError as exc:
-        result.update(status="skipped", reason=str(exc))
+        return {**result, "status": "skipped", "reason": str(exc)}
     except (OSError, ValueError) as exc:  # unreadable file, truncated data
-        result.update(status="skipped", reason=f"{type(exc).__name__}: {exc}")
+        return {**result, "status": "skipped", "reason": f"{type(exc).__name__}: {exc}"}
+    if job["bvh"] is None:
+        return result
+    # The audio is usable even when the BVH is not: the mocap problem is recorded on its own.
+    try:
+        from embody.data.mocap_cleaning import check_motion
+        from embody.motion import read_bvh
+
+        motion = read_bvh(job["bvh"])
+        per_joint = check_motion(motion, settings=HampelSettings(**job["hampel"]))
+        result["mocap"] = {"frames": motion.n_frames, "fps": motion.fps, "flagged": per_joint}
+    except EmbodyError as exc:
+        result["mocap_error"] = str(exc)
+    except (OSError, ValueError) as exc:
+        result["mocap_error"] = f"{type(exc).__name__}: {exc}"
     return result
 
 
@@ -260,6 +267,8 @@ def prepare_genea2023(src: Path, out: Path, opts: PrepareOptions | None = None) 
             entry["audio"] = res["audio"]
             if "mocap" in res:
                 entry["mocap"] = res["mocap"]
+            if "mocap_error" in res:
+                entry["mocap_error"] = res["mocap_error"]
             processed.append(job["stem"])
         else:
             entry["reason"] = res["reason"]
@@ -299,6 +308,11 @@ def prepare_genea2023(src: Path, out: Path, opts: PrepareOptions | None = None) 
     skipped = [{"item": p, "reason": "dataset layout"} for p in manifest["problems"]]
     skipped += [
         {"item": s, "reason": files[s]["reason"]} for s in sorted(current) if files[s]["status"] == "skipped"
+    ]
+    skipped += [
+        {"item": f"{s} (bvh)", "reason": files[s]["mocap_error"]}
+        for s in sorted(current)
+        if "mocap_error" in files[s]
     ]
     skipped += [
         {"item": t, "reason": e["reason"]}
