@@ -11,6 +11,8 @@ With ``h = a_max dt^2`` the per-frame change of step, a joint moving by step ``s
 that exactly, so the admissible interval is never empty when the previous frame was admissible.
 Finite differences then satisfy ``|diff(y)| <= v_max dt``, ``|diff(y, 2)| <= a_max dt^2`` and
 ``lower <= y <= upper`` for every frame (the first frame is taken from rest: zero velocity before it).
+Angle continuity needs no unwrapping here: the solver works on joint angles directly (no modulo
+anywhere), warm-started and pulled towards the previous frame, and this limiter bounds every change.
 """
 
 from __future__ import annotations
@@ -110,7 +112,3 @@ def apply_limits(positions: np.ndarray, lower: np.ndarray, upper: np.ndarray, ma
         active[t] = lim.active
     return out, active
 
-
-def unwrap(positions: np.ndarray) -> np.ndarray:
-    """Angle continuity: remove 2 pi jumps along time (a no-op for bounded joints solved continuously)."""
-    return np.unwrap(np.asarray(positions, dtype=np.float64), axis=0)
