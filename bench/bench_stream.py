@@ -164,12 +164,13 @@ def main() -> None:
         "",
         f"Rate sweep (each rate for {args.rate_seconds:g} s):",
         "",
-        "| rate Hz | ticks | missed deadlines | incomplete reads | lateness p99 ms | CPU % | sustained |",
-        "|---|---|---|---|---|---|---|",
+        "| rate Hz | frames | ticks sent | missed (late or skipped) | incomplete reads | lateness p99 ms "
+        "| CPU % | sustained |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r, n, s, c, st, ok in sweep:
         lines.append(
-            f"| {r} | {n} | {s['missed_deadlines']} | {st['failed_reads']} | "
+            f"| {r} | {n} | {s['ticks']} | {s['missed_deadlines']} | {st['incomplete']} | "
             f"{s['jitter_ms']['p99']:.2f} | {c:.1f} | {'yes' if ok else 'no'} |"
         )
     lines += [

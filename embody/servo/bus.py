@@ -462,13 +462,13 @@ class DynamixelBus:
         streamer passes a moment just before its next deadline, so retries never delay a goal.
         """
         if reply_by is not None:
-            # Wait for the first answer up to half the time left (at least the SDK's own timeout): a
-            # reply that is merely late (a busy host, an emulator descheduled) still counts, and there is
-            # time left for one more request if it never comes.
+            # Wait for the first answer for the SDK's own timeout or half the time left, whichever is
+            # longer (a reply that is merely late - a busy host, a descheduled emulator - still counts
+            # and there is time for one more request if it never comes), but never past ``reply_by``.
             port = self._require_port()
-            half_ms = (reply_by - time.monotonic()) * 500.0
-            if half_ms > port.remaining_s() * 1000.0:
-                port.setPacketTimeoutMillis(half_ms)
+            left = reply_by - time.monotonic()
+            wait = min(left, max(port.remaining_s(), 0.5 * left))
+            port.setPacketTimeoutMillis(max(0.0, wait) * 1000.0)
         state = self._collect_once()
         tries = 0
         while state.missing and reply_by is not None and tries < self.retries:

@@ -199,6 +199,18 @@ class Streamer:
         for i in range(start_k, len(targets)):
             self._tick(targets[i], schedule.at(i))
 
+    def _ramp_to(self, end: np.ndarray) -> None:
+        """Soft start / ramp to ``end``, then hold ``end`` until the gate reaches it: a tick skipped on a
+        busy host must not leave the robot short of the pose (the gate bounds every step anyway)."""
+        speed = self.max_velocity * self.opt.ramp_speed
+        targets = ramp(self.gate.last, end, speed, self.dt)
+        sched = Schedule(now() + self.dt, self.dt)
+        self._play(targets, sched)
+        extra = len(targets)
+        while not np.allclose(self.gate.last, end, atol=1e-9) and extra < 2 * len(targets) + 30:
+            self._tick(end, sched.at(extra))
+            extra += 1
+
     # ---- a run -------------------------------------------------------------------------------
     def run(self, frames: np.ndarray) -> Summary:
         """Play ``frames`` (K, n). Returns the summary; raises SafeAbort (exit 1) after a safe abort."""
@@ -243,11 +255,8 @@ class Streamer:
             )
         self.gate.reset(present.position)
         self.monitor.sent(present.position)
-        speed = self.max_velocity * self.opt.ramp_speed
         if self.opt.soft_start:
-            first = np.where(np.isfinite(frames[0]), frames[0], present.position)
-            targets = ramp(present.position, first, speed, self.dt)
-            self._play(targets, Schedule(now() + self.dt, self.dt))
+            self._ramp_to(np.where(np.isfinite(frames[0]), frames[0], present.position))
         # The trajectory on the shared clock: frame i is due at t0 + i*dt - latency_offset.
         if self.opt.start_at is not None:
             t0 = wall_to_monotonic(self.opt.start_at)
@@ -269,9 +278,7 @@ class Streamer:
             sleep_until(t0)
             hook()
         if self.opt.end_ramp:
-            last = self.gate.last
-            targets = ramp(last, self.rest, speed, self.dt)
-            self._play(targets, Schedule(now() + self.dt, self.dt))
+            self._ramp_to(self.rest)
 
     def _abort(self, abort: _Abort) -> None:
         summary = self.tel.summary
@@ -284,10 +291,7 @@ class Streamer:
                 # Servos hold the last gated goal by themselves; ramp to rest only if the bus answers.
                 reading = self._read()
                 if reading is not None and len(reading.missing) < len(self.names):
-                    targets = ramp(
-                        self.gate.last, self.rest, self.max_velocity * self.opt.ramp_speed, self.dt
-                    )
-                    self._play(targets, Schedule(now() + self.dt, self.dt))
+                    self._ramp_to(self.rest)
             except _Abort as again:
                 port_ok = not again.port_lost
                 log.error("abort ramp stopped: %s", again.reason)
