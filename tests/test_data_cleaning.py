@@ -209,3 +209,11 @@ def test_any_one_frame_pop_is_flagged_at_its_frame(params, k, size, angle):
     flags = C.flag_pops(p, names, 30.0)
     assert list(flags) == ["b_l_wrist"] and flags["b_l_wrist"][0] == k
     assert set(flags["b_l_wrist"]) <= {k, k + 1}
+
+
+def test_fast_smooth_beat_stroke_is_not_a_pop():
+    # a minimum-jerk stroke of 0.6 m in 8 frames (peak ~4.5 m/s), like the corpus's beat flicks
+    p, names, fps = _gesturing()
+    s = np.clip((np.arange(len(p)) - 100) / 8.0, 0, 1)
+    p[:, 1, 0] += 0.6 * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    assert C.flag_pops(p, names, fps) == {}

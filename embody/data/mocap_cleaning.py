@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import median_filter
+from numpy.lib.stride_tricks import sliding_window_view
 
 from embody.errors import EmbodyError
 
@@ -34,8 +34,9 @@ class MocapCleaningError(EmbodyError, ValueError):
 @dataclass(frozen=True)
 class HampelSettings:
     # 3 frames each side: a 0.23 s window at 30 fps. A gesture stroke fills most of such a window (so
-    # the median follows it); a one- or two-frame pop does not. Tuned on TWH samples: smooth strokes
-    # of 1-1.5 m/s are not flagged, one-frame spikes of 2 m/s above their neighbours are.
+    # the median and the MAD follow it); a one- or two-frame pop does not. Checked on TWH samples and on
+    # the synthetic corpus: smooth strokes, even fast 5 m/s beat flicks, are not flagged; a one-frame
+    # wrist jump of 10-15 cm (3-5 m/s off its neighbours) is.
     half_window: int = 3
     n_sigmas: float = 3.0  # the classic Hampel choice
     min_deviation: float = 1.0  # m/s: below this a speed change is never a pop
@@ -59,9 +60,10 @@ def hampel_outliers(x: np.ndarray, settings: HampelSettings = HampelSettings()) 
         raise MocapCleaningError(f"series of shape {x.shape}: expected 1-D")
     if x.size == 0:
         return np.zeros(0, dtype=bool)
-    size = 2 * settings.half_window + 1
-    med = median_filter(x, size=size, mode="reflect")
-    mad = median_filter(np.abs(x - med), size=size, mode="reflect")
+    k = settings.half_window
+    windows = sliding_window_view(np.pad(x, k, mode="reflect" if x.size > k else "edge"), 2 * k + 1)
+    med = np.median(windows, axis=1)
+    mad = np.median(np.abs(windows - med[:, None]), axis=1)  # each window's own MAD, as Hampel defines it
     threshold = np.maximum(settings.n_sigmas * 1.4826 * mad, settings.min_deviation)
     return np.abs(x - med) > threshold
 
