@@ -1,0 +1,84 @@
+"""The dependency rules of README's layout, checked on the source so they cannot silently rot.
+
+- ``embody.motion`` and ``embody.robot`` import nothing of the project but the leaf ``embody.errors``
+  (``embody.robot`` may also use the pure-data ``embody.servo.tables``);
+- torch is imported only under ``embody.gesture`` and by ``embody.serve``/``embody.perform`` paths that
+  generate; the robot side (retarget, validate, stream, servo, emulator) starts without it.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _project_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found |= {f"{node.module}.{a.name}" for a in node.names}  # a name may be a submodule
+    return {m for m in found if m.split(".")[0] in ("embody", "retarget", "sim")}
+
+
+def _outside(imports: set[str], allowed: set[str]) -> set[str]:
+    return {m for m in imports if not any(m == a or m.startswith(a + ".") for a in allowed)}
+
+
+def _files(*parts: str) -> list[Path]:
+    base = REPO.joinpath(*parts)
+    return [base] if base.suffix == ".py" else sorted(base.rglob("*.py"))
+
+
+def test_motion_imports_only_itself_and_errors():
+    for f in _files("embody", "motion"):
+        bad = _outside(_project_imports(f), {"embody.motion", "embody.errors"})
+        assert not bad, f"{f.relative_to(REPO)} imports {sorted(bad)}"
+
+
+def test_robot_imports_only_errors_and_servo_tables():
+    allowed = {"embody.errors", "embody.servo.tables"}
+    bad = _outside(_project_imports(REPO / "embody" / "robot.py"), allowed)
+    assert not bad, f"embody/robot.py imports {sorted(bad)}"
+
+
+def test_servo_tables_are_a_leaf():
+    assert _project_imports(REPO / "embody" / "servo" / "tables.py") == set()
+
+
+def test_torch_is_imported_only_by_the_model_side():
+    model_side = ("embody/gesture/", "embody/serve", "embody/perform.py", "embody/demo", "embody/commands/")
+    for f in _files("embody") + _files("retarget") + _files("sim"):
+        rel = f.relative_to(REPO).as_posix()
+        if rel.startswith(model_side):
+            continue
+        tree = ast.parse(f.read_text())
+        for node in ast.walk(tree):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            assert not any(n.split(".")[0] == "torch" for n in names), f"{rel} imports torch"
+
+
+def test_robot_side_starts_without_torch():
+    code = (
+        "import sys\n"
+        "import embody.cli, embody.motion, embody.robot, embody.trajectory\n"
+        "import retarget, sim.validate, sim.render, embody.stream, embody.servo.bus, sim.servos\n"
+        "import embody.avatar.vmc\n"
+        "embody.cli.build_parser()\n"
+        "bad = [m for m in ('torch', 'transformers') if m in sys.modules]\n"
+        "print(bad); raise SystemExit(1 if bad else 0)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
