@@ -22,6 +22,11 @@ import numpy as np
 #: Relative safety margin so rounding never lands a finite difference a hair above a limit.
 MARGIN = 1e-9
 
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``np.clip`` without its dispatch overhead (hot path, a few microseconds per call)."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 
 def max_step(room: np.ndarray, h: np.ndarray) -> np.ndarray:
     """Largest step s >= 0 with s + sum_{i>=1} max(s - i h, 0) <= room (exact, elementwise).
@@ -61,7 +66,7 @@ class Limiter:
     def plan(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For the next frame: (want, lower, upper) positions. ``[lower, upper]`` is everything the hard
         constraints admit; ``want`` (inside it) is the braking-aware step towards ``target``."""
-        x = np.clip(np.asarray(target, dtype=np.float64), self.lower, self.upper)
+        x = _clip(np.asarray(target, dtype=np.float64), self.lower, self.upper)
         self._x = x
         if self.y is None:
             return x, x, x
@@ -79,11 +84,11 @@ class Limiter:
         # Non-empty by construction when the previous frame was admissible; guard against rounding,
         # keeping the position limits.
         lo = np.minimum(lo, hi)
-        return y + np.clip(want, lo, hi), y + lo, y + hi
+        return y + _clip(want, lo, hi), y + lo, y + hi
 
     def commit(self, position: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
         """Accept the next frame's position (which must lie in the last ``plan``'s interval)."""
-        y_new = np.clip(np.asarray(position, dtype=np.float64), self.lower, self.upper)
+        y_new = _clip(np.asarray(position, dtype=np.float64), self.lower, self.upper)
         x = self._x if target is None else np.clip(target, self.lower, self.upper)
         if self.y is None:
             self.y, self.x_prev = y_new.copy(), x.copy()

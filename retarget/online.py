@@ -22,6 +22,7 @@ class OnlineRetargeter:
         self.source = source
         self.prep = prepare(spec, skeleton, skeleton_map, source)
         self.fps = float(spec.rate_hz)
+        self._joint_names = list(skeleton.names)
         if smoothing_hz is None:
             smoothing_hz = self.prep.mapping.smoothing_hz
         self.stepper = FrameStepper(self.prep, self.fps, smoothing_hz)
@@ -46,6 +47,9 @@ class OnlineRetargeter:
             )
         if chunk.n_frames == 0:
             return np.zeros((0, len(self.names)))
+        if list(chunk.skeleton.names) != self._joint_names:
+            raise RetargetError(f"{self.source}: chunk skeleton differs from the one this retargeter was "
+                                f"built for ({len(chunk.skeleton.names)} vs {len(self._joint_names)} joints)")
         check_motion(chunk, f"{self.source} (frames from {self.frames})")
         targets = motion_targets(self.prep, chunk)
         st = self.stepper

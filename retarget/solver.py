@@ -29,6 +29,12 @@ from retarget.errors import RetargetError
 from retarget.mapping import RetargetMapping
 
 
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``np.clip`` without its dispatch overhead (hot path, a few microseconds per call)."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+
 def load_kinematic_model(mjcf: str | Path):
     """Compile ``mjcf`` with every geom and mesh removed: kinematics only, fast, needs no mesh files."""
     import mujoco
@@ -179,11 +185,10 @@ class RobotKinematics:
         """(len(which), 3, n) translational Jacobians (``mj_jac``) of the mapping points ``which``
         at world positions ``P[which]``."""
         mj, m, d = self._mj, self.model, self.data
-        out = np.empty((len(which), 3, self.n))
+        buf = np.empty((len(which), 3, m.nv))
         for k, i in enumerate(which):
-            mj.mj_jac(m, d, self._jacp, None, P[i], int(self.point_body[i]))
-            out[k] = self._jacp[:, self.dadr]
-        return out
+            mj.mj_jac(m, d, buf[k], None, P[i], int(self.point_body[i]))
+        return buf[:, :, self.dadr]
 
     def jac_rots(self, bodies: np.ndarray) -> np.ndarray:
         """(k, 3, n) rotational Jacobians (world angular velocity) of ``bodies``."""
@@ -438,7 +443,7 @@ class Solver:
         wp, wc = mp.posture_weight, (mp.continuity_weight if continuity else 0.0)
         lo = self.lower if lower is None else lower
         hi = self.upper if upper is None else upper
-        q = np.clip(q_start, lo, hi)
+        q = _clip(q_start, lo, hi)
         ref = q if q_ref is None else q_ref
         reg = wp + wc + mp.damping
         diag = self._diag
@@ -456,7 +461,7 @@ class Solver:
                 step = np.zeros_like(step)
                 if free.any():
                     step[free] = -_spd_solve(H[np.ix_(free, free)], g[free])
-            q_new = np.clip(q + step, lo, hi)
+            q_new = _clip(q + step, lo, hi)
             if len(r) > 3 * self.n_terms:
                 # Self-collision rows are active: they switch on and off along the step, so accept it
                 # only if it lowers the objective, else halve it (a few times at most).
@@ -469,7 +474,7 @@ class Solver:
                     if cost(q_new, r_new) <= c0:
                         break
                     step = 0.5 * step
-                    q_new = np.clip(q + step, lo, hi)
+                    q_new = _clip(q + step, lo, hi)
                 else:
                     q_new = q  # no descent along this step: stay
             moved = float(np.max(np.abs(q_new - q)))
