@@ -11,7 +11,8 @@ The MJCF is the single source of truth for the kinematics: it is compiled withou
 
 Objective per frame (all residuals expressed in the robot's frame body, see ``calibration``)::
 
-    sum_terms w_k |r_k(q)|^2 + w_posture |q - q_rest|^2 + w_continuity |q - q_prev|^2,
+    sum_terms w_k |r_k(q)|^2 + w_posture |q - q_rest|^2 + w_continuity |q - q_prev|^2
+        + w_keep_out sum max(0, margin - sdf_box(p))^2 + w_apart sum max(0, d_min - |p_a - p_b|)^2,
     lower <= q <= upper
 """
 
