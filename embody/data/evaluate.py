@@ -140,6 +140,7 @@ def evaluate_dirs(
     audio = [Path(audio_dir)] if audio_dir else []
     if audio_dir and not Path(audio_dir).is_dir():
         raise EvaluationError(f"{audio_dir}: --audio-dir folder not found")
+    _bvh_files(Path(generated))  # report a missing or empty generated folder before reading anything
     ref = load_set(reference, audio)
     # Generated takes are usually named after the reference takes whose speech drove them.
     gen = load_set(generated, audio + [ref.root / "main-agent" / "wav", ref.root])
