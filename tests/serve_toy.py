@@ -129,3 +129,18 @@ def strict_robot(tmp: Path) -> Path:
     p = tmp / "op3_strict.yaml"
     p.write_text(text)
     return p
+
+
+def cached_checkpoint(tmp_path_factory) -> dict:
+    """One tiny checkpoint per test session (the serve and perform modules share it)."""
+    import json
+
+    root = tmp_path_factory.getbasetemp() / "serve_toy"
+    done = root / "paths.json"
+    if done.exists():
+        return {k: Path(v) for k, v in json.loads(done.read_text()).items()}
+    root.mkdir(parents=True, exist_ok=True)
+    info = tiny_twh_checkpoint(root)
+    info["calm"] = calm_checkpoint(info["checkpoint"], root / "calm.pt")
+    done.write_text(json.dumps({k: str(v) for k, v in info.items()}))
+    return info

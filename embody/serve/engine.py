@@ -178,7 +178,8 @@ class Engine:
             try:
                 words = read_word_timings(p)
             except FeatureError as exc:
-                raise RequestError(f"{name}: {_clean(str(exc), up)}") from None
+                msg = _clean(str(exc), up)
+                raise RequestError(msg if msg.startswith(name) else f"{name}: {msg}") from None
             if name == "transcript" and words and words[-1].end > up.duration_s + 1.0:
                 raise RequestError(f"transcript: word {words[-1].text!r} ends at {words[-1].end:g} s, after "
                                    f"the {up.duration_s:.2f} s of audio (timings of another clip?)")

@@ -1,0 +1,207 @@
+"""``embody perform`` end to end against the emulator (``--port sim``) with a tiny checkpoint: local and
+server generation, a failed validation never streamed, live mode, and a connection dropped mid-stream
+stopping with a ramp (checked from the emulator's own record of what the servos received)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+pytest.importorskip("aiohttp")
+pytest.importorskip("sim.servos.runner")
+
+from serve_toy import cached_checkpoint, speech_clip, strict_robot  # noqa: E402
+
+from embody.cli import main  # noqa: E402
+from embody.robot import load_robot  # noqa: E402
+from embody.serve.app import BackgroundServer, make_app  # noqa: E402
+from embody.serve.engine import Engine  # noqa: E402
+
+FAST = ["--sampler", "ddim", "--steps", "3", "--no-audio"]
+ROBOT = load_robot("op3")
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    paths = cached_checkpoint(tmp_path_factory)
+    root = tmp_path_factory.mktemp("perform")
+    wav, tsv = speech_clip(root, 2.0)
+    engine = Engine(paths["calm"], "cpu", str(paths["audio_model"]), str(paths["text_model"]),
+                    stream_chunk_frames=24, stream_overlap=6)
+    engine.warm()
+    with BackgroundServer(make_app(engine)) as srv:
+        models = ["--audio-model", str(paths["audio_model"]), "--text-model", str(paths["text_model"])]
+        yield {"paths": paths, "wav": wav, "tsv": tsv, "server": srv, "engine": engine, "root": root,
+               "models": models}
+
+
+def _telemetry(path):
+    lines = [json.loads(x) for x in path.read_text().splitlines()]
+    return [x for x in lines if "tick" in x], lines[-1]["summary"]
+
+
+def test_perform_with_a_local_checkpoint_streams_to_the_emulator(setup, tmp_path, capsys):
+    s = setup
+    tel, traj, report = tmp_path / "t.jsonl", tmp_path / "traj.npz", tmp_path / "report.json"
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
+                 "--checkpoint", str(s["paths"]["calm"]), "--port", "sim", "--telemetry", str(tel),
+                 "--trajectory-out", str(traj), "--report", str(report), "--device", "cpu", *s["models"],
+                 *FAST])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "PASSED: op3, 60 frames" in err and "stream completed" in err
+    ticks, summary = _telemetry(tel)
+    assert not summary["aborted"] and len(ticks) >= 60
+    assert json.loads(report.read_text())["passed"] is True
+    with np.load(traj) as z:
+        assert z["positions"].shape == (60, len(ROBOT.joints))
+
+
+def test_perform_through_the_server(setup, tmp_path, capsys):
+    s = setup
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
+                 "--server", s["server"].url, "--telemetry", str(tmp_path / "t.jsonl"), *FAST])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert f"generating motion (server {s['server'].url})" in err and "stream completed" in err
+
+
+def test_a_trajectory_that_fails_validation_is_never_streamed(setup, tmp_path, capsys):
+    s = setup
+    tel = tmp_path / "t.jsonl"
+    strict = str(strict_robot(tmp_path))
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", strict,
+                 "--server", s["server"].url, "--telemetry", str(tel), "--report", str(tmp_path / "r.json"),
+                 *FAST])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "error: the trajectory failed validation in MuJoCo; nothing was streamed" in err
+    assert "tracking_max" in err and "FAIL" in err and "Traceback" not in err
+    assert not tel.exists()  # the streamer never started
+    assert json.loads((tmp_path / "r.json").read_text())["passed"] is False
+
+
+def test_bad_usage_is_exit_2(setup, tmp_path, capsys):
+    s = setup
+    base = ["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3"]
+    assert main([*base, "--checkpoint", "x.pt", "--live"]) == 2
+    assert "--live streams from a server" in capsys.readouterr().err
+    assert main(["perform", str(tmp_path / "no.wav"), "--transcript", str(s["tsv"]), "--robot", "op3",
+                 "--server", s["server"].url]) == 2
+    assert "no.wav: speech file not found" in capsys.readouterr().err
+    assert main([*base, "--server", "ftp://x"]) == 2
+    assert "expected http://HOST:PORT" in capsys.readouterr().err
+
+
+def test_live_perform_measures_first_command_latency(setup, tmp_path, capsys):
+    s = setup
+    tel = tmp_path / "t.jsonl"
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3", "--live",
+                 "--server", s["server"].url, "--telemetry", str(tel), *FAST])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "latency: first servo command" in err and "after the first audio frame was sent" in err
+    ticks, summary = _telemetry(tel)
+    assert not summary["aborted"] and len(ticks) >= 60
+
+
+class CuttingProxy:
+    """A TCP proxy to the server that, when ``cut()`` is called, resets both connections (a dropped
+    network link mid-stream, not a clean close)."""
+
+    def __init__(self, upstream_port: int):
+        self.upstream = upstream_port
+        self.listener = socket.create_server(("127.0.0.1", 0))
+        self.port = self.listener.getsockname()[1]
+        self.socks: list[socket.socket] = []
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self):
+        while True:
+            try:
+                a, _ = self.listener.accept()
+            except OSError:
+                return
+            b = socket.create_connection(("127.0.0.1", self.upstream))
+            self.socks += [a, b]
+            for x, y in ((a, b), (b, a)):
+                threading.Thread(target=self._pipe, args=(x, y), daemon=True).start()
+
+    @staticmethod
+    def _pipe(src, dst):
+        try:
+            while data := src.recv(65536):
+                dst.sendall(data)
+        except OSError:
+            pass
+
+    def cut(self):
+        for s in self.socks:  # shutdown wakes the pipe threads' recv; close with linger 0 then resets
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\x01\x00\x00\x00\x00\x00\x00\x00")
+            with contextlib.suppress(OSError):
+                s.shutdown(socket.SHUT_RDWR)
+            s.close()
+        self.listener.close()
+
+
+def test_dropped_connection_mid_live_stream_ramps_to_rest(setup, tmp_path, capsys, monkeypatch):
+    from embody.servo.tables import table_for
+    from embody.servo.units import JointCodec
+
+    s = setup
+    engine = s["engine"]
+    proxy = CuttingProxy(s["server"].port)
+    original = engine.stream
+
+    def stream_then_drop(up, opts):
+        for k, item in enumerate(original(up, opts)):
+            yield item
+            if k == 1:  # two chunks are out: let them reach the client, then the link dies
+                time.sleep(0.5)
+                proxy.cut()
+                time.sleep(2.0)
+
+    monkeypatch.setattr(engine, "stream", stream_then_drop)
+    import embody.perform as perform_mod
+
+    record = tmp_path / "record.jsonl"
+    real_rig = perform_mod._Rig
+
+    class RecordingRig(real_rig):
+        def __init__(self, spec, opts):
+            opts.sim_record = record
+            super().__init__(spec, opts)
+
+    monkeypatch.setattr(perform_mod, "_Rig", RecordingRig)
+    tel = tmp_path / "t.jsonl"
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3", "--live",
+                 "--server", f"http://127.0.0.1:{proxy.port}", "--telemetry", str(tel), *FAST])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "error: gesture stream from" in err and "lost after" in err and "the robot ramped to rest" in err
+    ticks, summary = _telemetry(tel)
+    assert summary["aborted"] is True
+    # from the emulator's side: every servo's last goals move to rest in small steps, never a jump
+    goals: dict[int, list[int]] = {}
+    for c in (json.loads(x) for x in record.read_text().splitlines() if x.strip()):
+        if c.get("item") == "Goal_Position":
+            goals.setdefault(c["id"], []).append(c["value"])
+    moved = 0
+    for j in ROBOT.joints:
+        codec = JointCodec(j.name, j.servo_id, table_for(j.model, 2.0), j.direction, j.zero_offset, j.lower,
+                           j.upper)
+        ticks_j = np.array(goals[j.servo_id])
+        rest = codec.unclipped_ticks(j.rest)
+        assert abs(ticks_j[-1] - rest) <= 1, f"{j.name}: last goal {ticks_j[-1]} is not rest {rest}"
+        max_step = j.max_velocity / ROBOT.rate_hz / codec.table.rad_per_tick + 1
+        assert np.abs(np.diff(ticks_j)).max(initial=0) <= max_step, f"{j.name}: a goal jumped"
+        moved += int(np.abs(ticks_j[-1] - ticks_j[:-1]).max(initial=0) > 2)
+    assert moved > 0  # some joint did move away from rest and came back

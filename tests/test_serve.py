@@ -1,0 +1,180 @@
+"""``embody serve`` on loopback with a tiny checkpoint: motion of the right length, 401/413/400/503 with
+clear messages, the server still serving afterwards, WebSocket chunks that join, the client's retries."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+pytest.importorskip("aiohttp")
+
+from conftest import SHARED_DATA  # noqa: E402
+from serve_toy import cached_checkpoint, speech_clip  # noqa: E402
+
+from embody.cli import main  # noqa: E402
+from embody.client import GestureClient, ServerError, ServerUnavailable  # noqa: E402
+from embody.serve.app import WORKER, BackgroundServer, make_app  # noqa: E402
+from embody.serve.engine import Engine  # noqa: E402
+from embody.serve.limits import Limits  # noqa: E402
+
+TOKEN = "test-token-0123456789abcdef"
+FAST = {"sampler": "ddim", "steps": 3}
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    paths = cached_checkpoint(tmp_path_factory)
+    limits = Limits(max_upload_bytes=2_000_000, max_speech_s=20.0, queue_size=1)
+    engine = Engine(paths["calm"], "cpu", str(paths["audio_model"]), str(paths["text_model"]), limits,
+                    stream_chunk_frames=40, stream_overlap=10)
+    engine.warm()
+    app = make_app(engine, limits, token=TOKEN)
+    with BackgroundServer(app) as srv:
+        srv.root = tmp_path_factory.mktemp("serve")
+        yield srv
+
+
+@pytest.fixture(scope="module")
+def speech(server):
+    wav = SHARED_DATA / "speech" / "tts_24k.wav"
+    tsv = SHARED_DATA / "speech" / "tts_24k_words_space_separated.tsv"
+    if wav.is_file() and tsv.is_file():
+        return wav, tsv, 9.264
+    wav, tsv = speech_clip(server.root, 3.0)
+    return wav, tsv, 3.0
+
+
+def client(server, token=TOKEN, **kw) -> GestureClient:
+    return GestureClient(server.url, token=token, retries=kw.pop("retries", 0), **kw)
+
+
+def test_info_names_model_skeleton_fps_device(server):
+    info = client(server).info()
+    assert info["model"] == "tiny" and info["fps"] == 30.0 and info["device"] == "cpu"
+    assert info["skeleton"]["n_joints"] == 83 and "b_root" in info["skeleton"]["joints"]
+
+
+def test_gestures_returns_motion_as_long_as_the_speech(server, speech):
+    wav, tsv, seconds = speech
+    motion = client(server).generate(wav, tsv, **FAST)
+    assert motion.n_frames == round(seconds * 30) and motion.fps == 30.0
+    assert motion.skeleton.n_joints == 83 and np.isfinite(motion.rotations).all()
+    bvh = client(server).generate_bytes(wav, tsv, fmt="bvh", **FAST)
+    assert bvh.startswith(b"HIERARCHY") and f"Frames: {round(seconds * 30)}".encode() in bvh
+
+
+def test_missing_or_wrong_token_is_401(server, speech):
+    wav, tsv, _ = speech
+    with pytest.raises(ServerError, match="401: missing 'Authorization: Bearer") as e:
+        client(server, token="").info()
+    assert e.value.status == 401
+    with pytest.raises(ServerError, match="401: wrong bearer token"):
+        client(server, token="not-the-token").generate(wav, tsv, **FAST)
+
+
+def test_oversize_upload_and_overlong_speech_are_413(server, speech):
+    import soundfile as sf
+
+    _, tsv, _ = speech
+    big = server.root / "big.wav"
+    sf.write(str(big), np.zeros(1_100_000, dtype=np.float32), 16000, subtype="FLOAT")  # 4.4 MB
+    with pytest.raises(ServerError, match="413: upload of .* bytes; this server takes at most 2000000") as e:
+        client(server).generate(big, tsv)
+    assert e.value.status == 413
+    long = server.root / "long.wav"
+    sf.write(str(long), np.zeros(16000 * 25, dtype=np.int16), 16000)  # 25 s, 0.8 MB
+    with pytest.raises(ServerError, match=r"413: audio: 25.0 s of speech; this server takes at most 20 s"):
+        client(server).generate(long, tsv)
+
+
+def test_garbage_audio_and_bad_timings_are_400_and_the_server_keeps_serving(server, speech):
+    wav, tsv, seconds = speech
+    junk = server.root / "junk.wav"
+    junk.write_bytes(b"RIFF\x00\x00garbage" * 100)
+    with pytest.raises(ServerError, match="400: audio: not readable as audio") as e:
+        client(server).generate(junk, tsv)
+    assert e.value.status == 400
+    bad = server.root / "bad.tsv"
+    bad.write_text("0.1\t0.5\thello\nsoon\tlater\tthere\n")
+    with pytest.raises(ServerError, match=r"400: transcript:2: expected 'start<TAB>end<TAB>text'"):
+        client(server).generate(wav, bad)
+    late = server.root / "late.tsv"
+    late.write_text("0.1\t0.5\thello\n40.0\t41.0\tlater\n")
+    with pytest.raises(ServerError, match="400: transcript: word 'later' ends at 41 s, after the"):
+        client(server).generate(wav, late)
+    with pytest.raises(ServerError, match="400: option sampler='euler': expected ddpm or ddim"):
+        client(server).generate(wav, tsv, sampler="euler")
+    # ... and it still serves
+    assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)
+
+
+def test_full_queue_is_503_then_serves_again(server, speech):
+    wav, tsv, seconds = speech
+    worker = server.app[WORKER]
+    release = threading.Event()
+    held = [worker.submit(release.wait, 30) for _ in range(2)]  # one running + the queue of 1
+    try:
+        with pytest.raises(ServerUnavailable, match="server said 503: server busy"):
+            client(server, retries=1, backoff_s=0.05).generate(wav, tsv, **FAST)
+    finally:
+        release.set()
+        for f in held:
+            f.result(timeout=30)
+    assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)
+
+
+def test_websocket_chunks_concatenate_without_seams(server, speech):
+    wav, tsv, seconds = speech
+    stream = client(server).stream(wav, tsv, **FAST)
+    head = stream.header(timeout=60)
+    chunks = list(stream)
+    total = round(seconds * 30)
+    assert head.n_frames == total and len(chunks) >= 2
+    assert sum(c.n_frames for c in chunks) == total
+    rot = np.concatenate([c.rotations for c in chunks])
+    root = np.concatenate([c.root_translation for c in chunks])
+    step = np.abs(np.diff(rot, axis=0)).max(axis=(1, 2))
+    seams = np.cumsum([c.n_frames for c in chunks])[:-1] - 1  # step from a chunk's last frame to the next's
+    inner = np.delete(step, seams)
+    assert step[seams].max() <= inner.max() + 1e-9, "a seam jumps more than any step inside a chunk"
+    root_step = np.linalg.norm(np.diff(root, axis=0), axis=1)
+    assert root_step[seams].max() <= np.delete(root_step, seams).max() + 1e-9
+
+
+def test_websocket_refuses_without_token_and_reports_bad_audio(server, speech):
+    wav, tsv, _ = speech
+    with pytest.raises(ServerError, match="401"):
+        client(server, token="").stream(wav, tsv).header(timeout=30)
+    junk = server.root / "junk2.wav"
+    junk.write_bytes(b"\x00\x01" * 500)
+    with pytest.raises(ServerError, match="400: audio: not readable as audio"):
+        client(server).stream(junk, tsv).header(timeout=30)
+
+
+def test_client_gives_up_after_bounded_retries():
+    import socket
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nothing listens there now
+    c = GestureClient(f"http://127.0.0.1:{port}", retries=2, backoff_s=0.01, connect_timeout_s=1.0)
+    with pytest.raises(ServerUnavailable, match=r"no answer after 3 tries") as e:
+        c.info()
+    assert e.value.exit_code == 1
+
+
+def test_serve_refuses_to_listen_beyond_loopback_without_a_token(capsys, tmp_path):
+    code = main(["serve", "--checkpoint", str(tmp_path / "none.pt"), "--host", "0.0.0.0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "error: --host 0.0.0.0 listens beyond loopback: a bearer token is required" in err
+    short = tmp_path / "token"
+    short.write_text("abc\n")
+    code = main(["serve", "--checkpoint", "x.pt", "--host", "0.0.0.0", "--token-file", str(short)])
+    assert code == 2 and "at least 16 characters" in capsys.readouterr().err
+    code = main(["serve", "--checkpoint", str(tmp_path / "none.pt")])  # loopback: gets as far as loading
+    assert code == 2 and "checkpoint not found" in capsys.readouterr().err
