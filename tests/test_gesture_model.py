@@ -380,3 +380,24 @@ def test_time_stretch_resamples_and_scales_root_deltas():
     x, c = stretched_window(motion, cond, 100, 1.1, np.random.default_rng(1), np.array([4]), norm)
     np.testing.assert_allclose(np.diff(c[:, 0]), 109 / 99, rtol=1e-4)  # 110 source frames into 100
     np.testing.assert_allclose(norm.decode(x)[:, 4], 0.1 * 109 / 99, rtol=1e-4)  # faster: bigger steps
+
+
+def test_clip_x0_keeps_an_untrained_model_bounded_and_is_neutral_otherwise():
+    from embody.gesture.diffusion import clip_denoised
+
+    d = GaussianDiffusion(100, 0.0074, 0.78)  # LDA's gesture schedule: abar_N ~ 1e-22
+    zero = lambda x, t: torch.zeros_like(x)  # noqa: E731  (a freshly initialised denoiser)
+    shape = (1, 50, 4)
+    wild = d.sample(zero, shape, torch.Generator().manual_seed(0))
+    tame = d.sample(clip_denoised(d, zero, 5.0), shape, torch.Generator().manual_seed(0))
+    assert float(wild.abs().max()) > 1e6 and float(tame.abs().max()) < 10
+    sigma = 0.5
+    d2 = GaussianDiffusion(1000, 1e-4, 0.02)
+
+    def exact(x, t):
+        ab = d2.alpha_bar[t].float().view(-1, 1, 1)
+        return (1 - ab).sqrt() * x / (ab * sigma**2 + 1 - ab)
+
+    x, t = torch.randn(2, 30, 3), torch.tensor([10, 900])
+    assert torch.allclose(clip_denoised(d2, exact, 1e6)(x, t), exact(x, t), atol=1e-4)
+    assert clip_denoised(d2, exact, 0.0) is exact

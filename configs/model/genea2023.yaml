@@ -47,6 +47,7 @@ diffusion:
   guidance_scale: 1.0     # assumed; 0 = the conditional model
   sampler: ddpm
   ddim_steps: 20
+  clip_x0: 0.0            # LDA/paper: no clipping of the predicted clean motion
 train:
   window: 150
   batch_size: 80

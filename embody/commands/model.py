@@ -55,6 +55,9 @@ def register(subparsers) -> None:
     p.add_argument("--guidance-scale", type=float, help="classifier-free guidance; 0 = conditional model")
     p.add_argument("--sampler", choices=["ddpm", "ddim"], help="ddpm (all steps, paper) or ddim (k steps)")
     p.add_argument("--steps", type=int, help="ddim: number of steps")
+    p.add_argument(
+        "--clip-x0", type=float, help="clip predicted clean motion to +-LIMIT std (0 = off, the paper)"
+    )
     p.add_argument("--device", help="cpu, cuda ... (default: cuda when available)")
     p.add_argument(
         "--audio-model", help="data2vec audio: a local folder or HF id (default: the checkpoint's)"
@@ -186,6 +189,8 @@ def run_generate(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.output}: the output must be a .bvh file")
     if args.steps is not None and args.steps < 1:
         raise UsageError(f"--steps must be >= 1, got {args.steps}")
+    if args.clip_x0 is not None and args.clip_x0 < 0:
+        raise UsageError(f"--clip-x0 must be >= 0 (0 = off), got {args.clip_x0}")
     opts = dict(seed=args.seed, guidance_scale=args.guidance_scale, sampler=args.sampler, steps=args.steps)
     if args.server:
         try:
@@ -203,6 +208,8 @@ def run_generate(args: argparse.Namespace) -> int:
 
         checkpoint = resolve_checkpoint(args.checkpoint)
         gen = GestureGenerator(checkpoint, args.device, args.audio_model, args.text_model)
+        if args.clip_x0 is not None:
+            gen.clip_x0 = args.clip_x0
         if args.unconditional_checkpoint is not None:
             gen.set_unconditional(GestureGenerator(args.unconditional_checkpoint, args.device))
         path = gen.generate_bvh(

@@ -81,6 +81,9 @@ class DiffusionConfig:
     # eps = eps_c + scale * (eps_c - eps_u): scale 0 is the conditional model, 1 doubles the push
     guidance_scale: float = 1.0
     sampler: str = "ddpm"  # "ddpm" (all steps, the paper) or "ddim" (k steps, faster)
+    # clip each step's predicted clean sample to +-clip_x0 (standardised units); 0 = off (LDA/paper).
+    # A guard for briefly trained models, whose samples otherwise blow up under large betas.
+    clip_x0: float = 0.0
     ddim_steps: int = 20
 
 
@@ -154,6 +157,7 @@ class ModelConfig:
             (0 <= c.diffusion.p_uncond < 1, "diffusion.p_uncond must be in [0, 1)"),
             (0 < c.diffusion.beta_start <= c.diffusion.beta_end < 1, "need 0 < beta_start <= beta_end < 1"),
             (c.diffusion.steps >= 1, "diffusion.steps must be >= 1"),
+            (c.diffusion.clip_x0 >= 0, "diffusion.clip_x0 must be >= 0 (0 = off)"),
             (1 <= c.diffusion.ddim_steps <= c.diffusion.steps, "need 1 <= diffusion.ddim_steps <= steps"),
             (c.motion_dim >= 1, "motion_dim must be >= 1"),
             (0 < c.csmp.train_hop <= c.csmp.context, "csmp.train_hop must be in (0, context]"),

@@ -132,6 +132,29 @@ def _pin(diffusion: GaussianDiffusion, eps_fn: EpsFn, known, generator: torch.Ge
     return fn
 
 
+def clip_denoised(diffusion: GaussianDiffusion, eps_fn: EpsFn, limit: float) -> EpsFn:
+    """eps_fn whose implied clean sample ``x0_hat = (x_t - sqrt(1 - abar) eps) / sqrt(abar)`` is clipped
+    to [-limit, limit] (standardised units), the eps recomputed from it.
+
+    Why: with large betas (LDA's 0.0074 -> 0.78 over 100 steps, abar_N ~ 1e-22) every DDPM step divides
+    by sqrt(alpha) ~ 0.47, so a model that under-predicts the noise (any model early in training)
+    makes samples grow without bound. Clipping x0_hat is the usual DDPM guard; it changes nothing for a
+    model whose predictions stay inside the data's range. Works for both samplers, since both are
+    functions of (x_t, eps). ``limit <= 0`` returns ``eps_fn`` unchanged (the paper's sampler).
+    """
+    if limit <= 0:
+        return eps_fn
+
+    def fn(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        eps = eps_fn(x, t)
+        ab = diffusion._at(diffusion.alpha_bar, t, x).float()
+        xf = x.float()
+        x0 = ((xf - (1 - ab).sqrt() * eps.float()) / ab.sqrt()).clamp(-limit, limit)
+        return ((xf - ab.sqrt() * x0) / (1 - ab).sqrt()).to(eps.dtype)
+
+    return fn
+
+
 def guided(model: Callable[..., torch.Tensor], cond: torch.Tensor | None, scale: float) -> EpsFn:
     """eps_fn for ``model(x, t, cond, drop)`` with classifier-free guidance of the given scale.
 

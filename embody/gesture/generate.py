@@ -22,7 +22,7 @@ import torch
 from embody.gesture.checkpoint import Normaliser, checkpoint_config, load_checkpoint
 from embody.gesture.csmp import combine_speech
 from embody.gesture.denoiser import Denoiser
-from embody.gesture.diffusion import GaussianDiffusion, chunked, guided, mix_experts
+from embody.gesture.diffusion import GaussianDiffusion, chunked, clip_denoised, guided, mix_experts
 from embody.gesture.errors import CheckpointError, GestureError
 from embody.gesture.features import (
     AudioFeatures,
@@ -77,6 +77,7 @@ class GestureGenerator:
         self._text_fx: TextFeatures | None = None
         self.fps = float(feats.get("fps", cfg.features.fps))
         self.partner: GestureGenerator | None = None
+        self.clip_x0 = float(cfg.diffusion.clip_x0)  # 0 = the paper's unclipped sampler
 
     def set_unconditional(self, other: GestureGenerator) -> None:
         """The unconditional model that "separate" guidance mixes with this one (public LDA form)."""
@@ -167,10 +168,12 @@ class GestureGenerator:
             assert self.partner is not None
             base = chunked(self.partner.model, g.chunk_frames, g.chunk_overlap)
             # eps_u + (1 + s)(eps_c - eps_u) = eps_c + s (eps_c - eps_u): the same scale convention
-            return mix_experts(
+            fn = mix_experts(
                 lambda x, t: base(x, t, None, None), [lambda x, t: net(x, t, cond, None)], [1 + scale]
             )
-        return guided(net, cond, scale)
+        else:
+            fn = guided(net, cond, scale)
+        return clip_denoised(self.diffusion, fn, self.clip_x0)
 
     def _autocast(self):
         if self.device.type == "cuda":
