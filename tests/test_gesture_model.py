@@ -103,6 +103,8 @@ def test_paper_config_parameter_counts():
     from embody.commands.model import model_info
 
     info = model_info(REPO / "configs" / "model" / "genea2023.yaml")
+    public = model_info(REPO / "configs" / "model" / "genea2023_public_code.yaml")
+    assert public["csmp_input_dim"] == 768 and 86e6 < public["csmp_parameters"] < 87e6  # summed input: 86.5 M
     assert (info["residual_blocks"], info["tisa_layers_per_block"], info["conditioning_dim"]) == (15, 3, 1024)
     assert 78e6 < info["denoiser_parameters"] < 84e6  # LDA's gesture settings: ~81 M
     assert 84e6 < info["csmp_parameters"] < 90e6  # two 768-wide 6-layer encoders, ~43.5 M each
