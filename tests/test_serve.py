@@ -178,3 +178,28 @@ def test_serve_refuses_to_listen_beyond_loopback_without_a_token(capsys, tmp_pat
     assert code == 2 and "at least 16 characters" in capsys.readouterr().err
     code = main(["serve", "--checkpoint", str(tmp_path / "none.pt")])  # loopback: gets as far as loading
     assert code == 2 and "checkpoint not found" in capsys.readouterr().err
+
+
+def test_generate_command_with_server(server, speech, tmp_path, capsys, monkeypatch):
+    from embody.motion import read_bvh
+
+    wav, tsv, seconds = speech
+    out = tmp_path / "out.bvh"
+    monkeypatch.setenv("EMBODY_SERVER_TOKEN", TOKEN)
+    code = main(["generate", str(wav), "--transcript", str(tsv), "--server", server.url, "-o", str(out),
+                 "--sampler", "ddim", "--steps", "3"])
+    assert code == 0, capsys.readouterr().err
+    assert read_bvh(out).n_frames == round(seconds * 30)
+    monkeypatch.delenv("EMBODY_SERVER_TOKEN")
+    code = main(["generate", str(wav), "--transcript", str(tsv), "--server", server.url, "-o", str(out)])
+    assert code == 2 and "error: server said 401: missing 'Authorization" in capsys.readouterr().err
+
+
+def test_the_robot_side_of_perform_never_imports_torch():
+    import subprocess
+    import sys
+
+    code = ("import sys, embody.perform, embody.client, embody.commands.perform, embody.serve, retarget, "
+            "sim.validate, embody.stream; assert 'torch' not in sys.modules, 'torch imported'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
