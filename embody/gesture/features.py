@@ -249,6 +249,12 @@ def _load_pretrained(model: Any, kind: str) -> tuple[Any, Any]:
     transformers.utils.logging.disable_progress_bar()
     name = str(model)
     local = Path(name).expanduser()
+    if not local.is_absolute() and not local.is_dir():
+        # a path relative to the folder holding the package (e.g. embody/assets/demo_model/...): what a
+        # bundled checkpoint stores, so it is found from any working directory
+        bundled = Path(__file__).resolve().parents[2] / local
+        if bundled.is_dir():
+            local = bundled
     source = str(local) if local.is_dir() else name
     if not local.is_dir() and name.startswith((".", "/", "~")):
         raise ModelNotAvailable(f"{name}: model folder not found")

@@ -1,0 +1,211 @@
+"""``embody demo``: the whole product on this computer, with nothing else: no robot, no GPU, no network.
+
+The bundled speech (espeak-ng, synthesised by the project) and its word timings -> the bundled demo
+checkpoint -> gesture motion (BVH) -> retargeted to the OP3 -> validated in MuJoCo -> streamed at
+30 Hz to the emulated Dynamixel bus with MuJoCo physics behind the servos -> an mp4 of the robot
+beside the source skeleton, with the speech. It composes ``embody.perform.perform`` (the same code
+path as ``embody perform --checkpoint demo --port sim --physics --render``), so the demo exercises
+the real chain, including "never stream a trajectory that failed validation" (exit 1).
+
+Outputs in OUT (default ``demo/``):
+
+- ``speech.wav``, ``speech.tsv``: the input (cropped with ``--seconds``)
+- ``motion.bvh``: the generated motion on the TWH-layout skeleton
+- ``trajectory.npz``: the OP3 joint trajectory (``names``, ``positions`` rad, ``fps``)
+- ``validation.json``: the MuJoCo validation report
+- ``demo.mp4``: the validation replay, robot beside the source skeleton, speech muxed
+- ``telemetry.jsonl``: the streamer's per-tick record (goal, present position read back, lateness)
+- ``summary.json``: what the terminal summary says, machine-readable
+
+The demo model is trained on a synthetic corpus with random-feature speech encoders: it shows the
+machinery, not human-likeness (said in the terminal output too).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from embody.demo_assets import DEMO_LABEL, DEMO_SPEECH, DEMO_TRANSCRIPT
+from embody.errors import UsageError
+
+OUTPUTS = {
+    "speech": "speech.wav",
+    "transcript": "speech.tsv",
+    "motion": "motion.bvh",
+    "trajectory": "trajectory.npz",
+    "validation": "validation.json",
+    "video": "demo.mp4",
+    "telemetry": "telemetry.jsonl",
+    "summary": "summary.json",
+}
+
+
+@dataclass
+class DemoResult:
+    out: Path
+    files: dict[str, Path]
+    passed: bool
+    stream: dict[str, Any] | None = None
+    tracking: dict[str, Any] | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def prepare_speech(out: Path, seconds: float | None = None) -> tuple[Path, Path]:
+    """Copy the bundled speech into OUT; with ``seconds``, only its first seconds (words that end by then)."""
+    import soundfile as sf
+
+    wav, tsv = out / OUTPUTS["speech"], out / OUTPUTS["transcript"]
+    if seconds is None:
+        shutil.copyfile(DEMO_SPEECH, wav)
+        shutil.copyfile(DEMO_TRANSCRIPT, tsv)
+        return wav, tsv
+    if not (math.isfinite(seconds) and seconds >= 1.0):
+        raise UsageError(f"--seconds must be at least 1, got {seconds}")
+    audio, rate = sf.read(str(DEMO_SPEECH), dtype="float32")
+    sf.write(str(wav), audio[: int(round(seconds * rate))], rate, "PCM_16")
+    lines = []
+    for line in DEMO_TRANSCRIPT.read_text().splitlines():
+        fields = line.split("\t")
+        if len(fields) >= 3 and float(fields[1]) <= seconds:
+            lines.append(line)
+    tsv.write_text("".join(line + "\n" for line in lines))
+    return wav, tsv
+
+
+def tracking_error(telemetry: Path, window: int = 4) -> dict[str, Any] | None:
+    """Final and worst tracking error from the telemetry: each joint's present position (read back from
+    the emulated servos, moved by MuJoCo physics) against the nearest of the last ``window`` goals, as
+    the streamer's monitor measures it."""
+    header, ticks = None, []
+    with open(telemetry) as fh:
+        for line in fh:
+            rec = json.loads(line)
+            if "header" in rec:
+                header = rec["header"]
+            elif "tick" in rec:
+                ticks.append(rec)
+    if header is None or not ticks:
+        return None
+    names = header["names"]
+    errs = []
+    for i, rec in enumerate(ticks):
+        if rec.get("present") is None:
+            continue
+        present = np.asarray(rec["present"], dtype=float)
+        goals = np.asarray([t["goal"] for t in ticks[max(0, i - window + 1) : i + 1]], dtype=float)
+        errs.append(np.abs(goals - present).min(axis=0))
+    if not errs:
+        return None
+    e = np.degrees(np.asarray(errs))
+    final = e[-1]
+    worst = int(np.argmax(final))
+    return {
+        "final_max_deg": round(float(final.max()), 3),
+        "final_max_joint": names[worst],
+        "final_mean_deg": round(float(final.mean()), 3),
+        "stream_p95_deg": round(float(np.percentile(e, 95)), 3),
+        "stream_max_deg": round(float(e.max()), 3),
+    }
+
+
+def run_demo(
+    out: str | Path = "demo",
+    seconds: float | None = None,
+    say: Callable[[str], None] = print,
+    seed: int = 0,
+) -> DemoResult:
+    """The demo chain into ``out``; raises ``ValidationRejected`` (exit 1) without streaming on a failed
+    validation, after writing the motion, trajectory and report."""
+    from embody.perform import PerformOptions, ValidationRejected, perform
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in OUTPUTS.values():  # never leave a previous run's file looking like this run's
+        (out / name).unlink(missing_ok=True)
+    files = {k: out / v for k, v in OUTPUTS.items()}
+    t0 = time.perf_counter()
+    say(f"embody demo -> {out}/")
+    say(f"note: {DEMO_LABEL}")
+    speech, transcript = prepare_speech(out, seconds)
+    _threads()
+    opts = PerformOptions(
+        robot="op3", checkpoint="demo", port="sim", physics=True, render=files["video"],
+        motion_out=files["motion"], trajectory_out=files["trajectory"], report_out=files["validation"],
+        telemetry=files["telemetry"], play_audio=False, sample={"seed": seed}, device="cpu",
+        progress=lambda s: say(f"[{time.perf_counter() - t0:5.1f} s] {s}"),
+    )  # fmt: skip
+    try:
+        res = perform(speech, transcript, opts)
+    except ValidationRejected:
+        say(f"validation FAILED: nothing was streamed; report in {files['validation']}")
+        raise
+    result = DemoResult(out, files, passed=True)
+    result.stream = res.summary.as_dict() if res.summary is not None else None
+    result.tracking = tracking_error(files["telemetry"])
+    result.timings["total_s"] = round(time.perf_counter() - t0, 1)
+    _write_summary(result, res)
+    for line in summary_lines(result, res):
+        say(line)
+    return result
+
+
+def _threads() -> None:
+    """One torch thread: the demo model is small, and on a busy 2-core machine two threads were 3-4x
+    slower than one (measured while training it)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _write_summary(result: DemoResult, res) -> None:
+    v = res.validation or {}
+    data = {
+        "model": DEMO_LABEL,
+        "files": {k: str(p) for k, p in result.files.items()},
+        "motion_frames": res.motion.n_frames,
+        "fps": res.motion.fps,
+        "validation_passed": bool(v.get("passed", result.passed)),
+        "stream": result.stream,
+        "tracking_error": result.tracking,
+        "timings": result.timings,
+    }
+    result.files["summary"].write_text(json.dumps(data, indent=2) + "\n")
+
+
+def summary_lines(result: DemoResult, res) -> list[str]:
+    lines = ["", "embody demo: summary"]
+    for key, path in result.files.items():
+        size = path.stat().st_size if path.is_file() else 0
+        lines.append(f"  {key:<11} {path}  ({size / 1024:.0f} KiB)")
+    lines.append(
+        f"  motion      {res.motion.n_frames} frames at {res.motion.fps:g} fps "
+        f"({res.motion.n_frames / res.motion.fps:.1f} s) on the TWH-layout skeleton -> OP3"
+    )
+    lines.append("  validation  PASSED in MuJoCo (report: validation.json)")
+    s = result.stream
+    if s is not None:
+        j = s["jitter_ms"]
+        lines.append(
+            f"  stream      {'ABORTED: ' + str(s['reason']) if s['aborted'] else 'completed'}: {s['ticks']} "
+            f"ticks, missed deadlines {s['missed_deadlines']}, jitter p50 {j['p50']:.2f} ms "
+            f"p99 {j['p99']:.2f} ms max {j['max']:.2f} ms, clamps {s['clamps']}"
+        )
+    t = result.tracking
+    if t is not None:
+        lines.append(
+            f"  tracking    final {t['final_max_deg']:.2f} deg max ({t['final_max_joint']}), "
+            f"{t['final_mean_deg']:.2f} deg mean; during the stream p95 {t['stream_p95_deg']:.2f} deg, "
+            f"max {t['stream_max_deg']:.2f} deg (emulated servos with MuJoCo physics)"
+        )
+    lines.append(f"  time        {result.timings['total_s']:.1f} s")
+    lines.append(f"  note        {DEMO_LABEL}")
+    return lines
