@@ -403,3 +403,22 @@ def test_clip_x0_keeps_an_untrained_model_bounded_and_is_neutral_otherwise():
     x, t = torch.randn(2, 30, 3), torch.tensor([10, 900])
     assert torch.allclose(clip_denoised(d2, exact, 1e6)(x, t), exact(x, t), atol=1e-4)
     assert clip_denoised(d2, exact, 0.0) is exact
+
+
+def test_mirrored_takes_share_speech_and_normaliser_streams(tmp_path):
+    from embody.gesture import dataset
+
+    r = np.random.default_rng(0)
+    dataset.write_meta(tmp_path, motion_dim=3, feature_dim=4)
+    s = {k: r.standard_normal((30, 4)) for k in dataset.STREAMS}
+    dataset.write_take(tmp_path, "a", motion=r.standard_normal((30, 3)), **s)
+    dataset.write_take(tmp_path, "a_mirrored", motion=r.standard_normal((30, 3)), **s)
+    dataset.write_take(tmp_path, "b_mirrored", motion=r.standard_normal((30, 3)), **s)  # no twin
+    _, takes = dataset.load_cache(tmp_path, speech_dtype=np.float16)
+    a, am, bm = takes
+    assert am.speaker_audio is a.speaker_audio and a.speaker_audio.dtype == np.float16
+    assert bm.speaker_audio is not a.speaker_audio
+    x = r.standard_normal((5000, 3)) * [1, 3, 1e-3] + [5, -2, 1e3]
+    n = Normaliser.fit(iter([x[:1234], x[1234:]]))
+    np.testing.assert_allclose(n.mean, x.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(n.std, x.std(0), rtol=1e-4)

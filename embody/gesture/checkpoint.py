@@ -42,11 +42,27 @@ class Normaliser:
     std: np.ndarray
 
     @classmethod
-    def fit(cls, arrays: list[np.ndarray]) -> Normaliser:
-        x = np.concatenate([np.asarray(a, dtype=np.float64) for a in arrays], axis=0)
-        std = x.std(axis=0)
-        std[~(std > 1e-8)] = 1.0
-        return cls(x.mean(axis=0).astype(np.float32), std.astype(np.float32))
+    def fit(cls, arrays) -> Normaliser:
+        """Mean/std over the rows of all arrays (an iterable), in float64, one array at a time: the
+        whole training set is never concatenated (GENEA's trn speech would be tens of GB)."""
+        n, total, shift, sq = 0, None, None, None
+        for a in arrays:
+            a = np.asarray(a)
+            if shift is None:  # shifted sums keep the variance accurate for large means
+                shift = a[0].astype(np.float64)
+                total = np.zeros_like(shift)
+                sq = np.zeros_like(shift)
+            for i in range(0, len(a), 65536):
+                d = a[i : i + 65536].astype(np.float64) - shift
+                total += d.sum(axis=0)
+                sq += (d * d).sum(axis=0)
+            n += len(a)
+        if not n:
+            raise ValueError("Normaliser.fit: no rows")
+        mean = total / n
+        std = np.sqrt(np.maximum(sq / n - mean**2, 0.0))
+        std[~(std > 1e-8 * (1 + np.abs(mean + shift)))] = 1.0
+        return cls((mean + shift).astype(np.float32), std.astype(np.float32))
 
     def encode(self, x):
         if isinstance(x, torch.Tensor):

@@ -205,10 +205,15 @@ def take_files(data_dir: str | os.PathLike, split: str = "trn") -> list[Path]:
     return files
 
 
-def load_take(path: Path, meta: CacheMeta, need_motion: bool = True) -> Take:
+def load_take(path: Path, meta: CacheMeta, need_motion: bool = True, speech_dtype=np.float32) -> Take:
+    """One take; speech streams in ``speech_dtype`` (float16 halves the memory of a large cache)."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: np.asarray(z[k], dtype=np.float32) for k in z.files if k != "fps"}
+            arrays = {
+                k: np.asarray(z[k], dtype=speech_dtype if k in STREAMS else np.float32)
+                for k in z.files
+                if k != "fps"
+            }
             fps = float(z["fps"]) if "fps" in z.files else meta.fps
     except (OSError, ValueError) as exc:
         raise DataCacheError(f"{path}: not a readable .npz take: {exc}") from None
@@ -236,14 +241,40 @@ def load_take(path: Path, meta: CacheMeta, need_motion: bool = True) -> Take:
 
 
 def load_cache(
-    data_dir: str | os.PathLike, split: str = "trn", need_motion: bool = True
+    data_dir: str | os.PathLike, split: str = "trn", need_motion: bool = True, speech_dtype=np.float32
 ) -> tuple[CacheMeta, list[Take]]:
-    """Read ``meta.json`` and every take of ``split``; at least one take is required."""
+    """Read ``meta.json`` and every take of ``split``; at least one take is required.
+
+    A ``<name>_mirrored`` take whose speech equals ``<name>``'s (what ``embody prepare`` writes) shares
+    that take's speech arrays instead of holding a second copy.
+    """
+    meta, files = _files(data_dir, split)
+    takes: list[Take] = []
+    by_name: dict[str, Take] = {}
+    for f in files:
+        tk = load_take(f, meta, need_motion, speech_dtype)
+        twin = by_name.get(tk.name.removesuffix("_mirrored")) if tk.name.endswith("_mirrored") else None
+        if twin is not None and all(np.array_equal(getattr(tk, k), getattr(twin, k)) for k in STREAMS):
+            for k in STREAMS:
+                setattr(tk, k, getattr(twin, k))
+        by_name[tk.name] = tk
+        takes.append(tk)
+    return meta, takes
+
+
+def iter_cache(data_dir: str | os.PathLike, split: str = "trn", need_motion: bool = True):
+    """(meta, iterator over the takes) reading one take at a time: for passes that keep only a
+    summary of each take (gesture training keeps motion + conditioning, not the speech)."""
+    meta, files = _files(data_dir, split)
+    return meta, (load_take(f, meta, need_motion) for f in files)
+
+
+def _files(data_dir: str | os.PathLike, split: str) -> tuple[CacheMeta, list[Path]]:
     meta = read_meta(data_dir)
     files = take_files(data_dir, split)
     if not files:
         raise DataCacheError(f"{Path(data_dir)}: no takes (*.npz) in split '{split}'")
-    return meta, [load_take(f, meta, need_motion) for f in files]
+    return meta, files
 
 
 # ------------------------------------------------------------------------------------------- windows

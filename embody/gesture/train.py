@@ -12,6 +12,7 @@ Outputs in OUT: ``csmp.pt`` / ``gesture.pt`` (see checkpoint.py), ``csmp-loss.js
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import math
 import os
@@ -28,7 +29,7 @@ from torch import nn
 from embody.gesture.checkpoint import Normaliser, for_inference, load_checkpoint, save_checkpoint
 from embody.gesture.config import ModelConfig, config_from_dict, load_config
 from embody.gesture.csmp import CSMP, combine_speech
-from embody.gesture.dataset import CacheMeta, Take, crop, load_cache, sliding_windows
+from embody.gesture.dataset import CacheMeta, Take, crop, iter_cache, load_cache, sliding_windows
 from embody.gesture.denoiser import Denoiser
 from embody.gesture.diffusion import GaussianDiffusion
 from embody.gesture.errors import GestureError
@@ -216,7 +217,9 @@ def train_csmp(
 ) -> Path:
     """Contrastive pre-training on sliding windows of both agents; writes OUT/csmp.pt."""
     rt = setup_runtime(device)
-    meta, takes = load_cache(data_dir, "trn")
+    # speech in float16: the windows are combined and standardised per batch, so the cache is held
+    # once, at half size (mirrored takes share their twin's speech)
+    meta, takes = load_cache(data_dir, "trn", speech_dtype=np.float16)
     cfg = _set_motion_dim(_resolve(config), meta)
     c = cfg.csmp
     out = Path(out_dir)
@@ -229,15 +232,26 @@ def train_csmp(
             pairs.append(("main", i, tk.motion))
         if "interlocutor" in c.agents and tk.interlocutor_motion is not None:
             pairs.append(("interlocutor", i, tk.interlocutor_motion))
-    speech = [_speech(takes[i], agent, c.combine) for agent, i, _ in pairs]
     motion = [m for _, _, m in pairs]
     ckpt = load_checkpoint(path, "csmp") if resume and path.exists() else None
     if ckpt is not None:
         norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
     else:
-        norms = {"speech": Normaliser.fit(speech), "motion": Normaliser.fit(motion)}
-    speech = [norms["speech"].encode(s) for s in speech]
+        speech_rows = (_speech(takes[i], agent, c.combine) for agent, i, _ in pairs)
+        norms = {"speech": Normaliser.fit(speech_rows), "motion": Normaliser.fit(motion)}
     motion = [norms["motion"].encode(m) for m in motion]
+
+    def speech_window(k: int, start: int) -> np.ndarray:
+        """Standardised combined speech of pair k, frames [start, start + context), zero-padded."""
+        agent, i, _ = pairs[k]
+        tk = takes[i]
+        a = tk.speaker_audio if agent == "main" else tk.interlocutor_audio
+        t = tk.speaker_text if agent == "main" else tk.interlocutor_text
+        x = norms["speech"].encode(
+            combine_speech(a[start : start + c.context], t[start : start + c.context], c.combine)
+        )
+        return crop(x, 0, c.context)
+
     windows = [(k, s) for k, m in enumerate(motion) for s in sliding_windows(len(m), c.context, c.train_hop)]
     if len(windows) < 2:
         raise GestureError(
@@ -266,7 +280,7 @@ def train_csmp(
             if not order:
                 order = rng.permutation(len(windows)).tolist()
             idx.append(order.pop())
-        sp = np.stack([crop(speech[windows[i][0]], windows[i][1], c.context) for i in idx])
+        sp = np.stack([speech_window(*windows[i]) for i in idx])
         mo = np.stack([crop(motion[windows[i][0]], windows[i][1], c.context) for i in idx])
         return torch.from_numpy(sp).to(rt.device), torch.from_numpy(mo).to(rt.device)
 
@@ -331,7 +345,7 @@ def train_gesture(
 ) -> Path:
     """Train the denoiser on 150-frame windows conditioned on frozen CSMP embeddings; OUT/gesture.pt."""
     rt = setup_runtime(device)
-    meta, takes = load_cache(data_dir, "trn")
+    meta, takes = iter_cache(data_dir, "trn")  # one take at a time: only motion + conditioning are kept
     cfg = _set_motion_dim(_resolve(config), meta)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -352,21 +366,32 @@ def train_gesture(
         )
     mode = csmp_ckpt["config"]["csmp"]["combine"]
     window = cfg.train.window
-    usable = [tk for tk in takes if tk.n_frames >= window]
-    if not usable:
+    conds, motions = [], []
+    seen: dict[bytes, np.ndarray] = {}  # speech digest -> conditioning (mirrored takes share speech)
+    for tk in takes:
+        if tk.n_frames < window:
+            continue
+        digest = hashlib.sha1()
+        for k in ("speaker_audio", "speaker_text", "interlocutor_audio", "interlocutor_text"):
+            digest.update(np.ascontiguousarray(getattr(tk, k)).tobytes())
+        key = digest.digest()
+        if key not in seen:
+            seen[key] = speech_conditioning(
+                csmp, csmp_norms, _speech(tk, "main", mode), _speech(tk, "interlocutor", mode), rt.device
+            )
+        conds.append(seen[key])
+        motions.append(tk.motion)
+    if not motions:
         raise GestureError(f"{data_dir}: no take has the {window} frames of one training window")
-    conds = [
-        speech_conditioning(
-            csmp, csmp_norms, _speech(tk, "main", mode), _speech(tk, "interlocutor", mode), rt.device
-        )
-        for tk in usable
-    ]
-    motions = [tk.motion for tk in usable]
     if ckpt is not None:
         norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
     else:
         norms = {"cond": Normaliser.fit(conds), "motion": Normaliser.fit(motions)}
-    conds = [norms["cond"].encode(x) for x in conds]
+    encoded: dict[int, np.ndarray] = {}  # standardise each distinct array once, keep sharing it
+    for x in conds:
+        if id(x) not in encoded:
+            encoded[id(x)] = norms["cond"].encode(x)
+    conds = [encoded[id(x)] for x in conds]
     motions = [norms["motion"].encode(x) for x in motions]
     counts = np.array([len(m) - window + 1 for m in motions], dtype=np.float64)
     weights = counts / counts.sum()  # every frame starts a window, as LDA's stride-1 unfolding
