@@ -422,3 +422,19 @@ def test_mirrored_takes_share_speech_and_normaliser_streams(tmp_path):
     n = Normaliser.fit(iter([x[:1234], x[1234:]]))
     np.testing.assert_allclose(n.mean, x.mean(0), rtol=1e-6)
     np.testing.assert_allclose(n.std, x.std(0), rtol=1e-4)
+
+
+def test_validation_loss_is_logged_and_best_checkpoint_kept(tmp_path):
+    from embody.gesture.toy import make_toy_cache
+
+    data = make_toy_cache(tmp_path / "data", n_takes=2, val_takes=2, n_frames=130)
+    cfg = load_config(TINY).to_dict()
+    cfg["train"].update(save_every=10)
+    cfg = config_from_dict(cfg)
+    train_csmp(cfg, data, tmp_path / "out", max_steps=10, progress=False)
+    train_gesture(cfg, data, tmp_path / "out", max_steps=20, progress=False)
+    for kind in ("csmp", "gesture"):
+        log = read_loss_log(tmp_path / "out" / f"{kind}-loss.jsonl")
+        vals = [r["val_loss"] for r in log if "val_loss" in r]
+        assert vals and all(math.isfinite(v) for v in vals)
+        assert load_checkpoint(tmp_path / "out" / f"{kind}-best.pt", kind)["step"] in (10, 20)

@@ -78,8 +78,14 @@ def toy_motion(speaking: np.ndarray, phase: float) -> np.ndarray:
 
 
 def make_toy_cache(
-    root: Path, n_takes: int = 3, n_frames: int = 240, feature_dim: int = 32, seed: int = 0
+    root: Path,
+    n_takes: int = 3,
+    n_frames: int = 240,
+    feature_dim: int = 32,
+    seed: int = 0,
+    val_takes: int = 0,
 ) -> Path:
+    """A training cache of ``n_takes`` trn takes (and ``val_takes`` val takes) in ``root``."""
     from embody.gesture import dataset
 
     rng = np.random.default_rng(seed)
@@ -88,7 +94,7 @@ def make_toy_cache(
         root, motion_dim=dim, feature_dim=feature_dim, skeleton_bvh_text=TOY_BVH,
         motion_features={"joints": TOY_JOINTS, "translation_joints": []},
     )  # fmt: skip
-    for k in range(n_takes):
+    for k in range(n_takes + val_takes):
         speaking = (np.sin(np.arange(n_frames) / 20.0 + k) > 0).astype(np.float32)
         other = 1.0 - speaking
         dataset.write_take(
@@ -99,6 +105,7 @@ def make_toy_cache(
             interlocutor_text=toy_features(n_frames, feature_dim, rng, other),
             motion=toy_motion(speaking, k),
             interlocutor_motion=toy_motion(other, k + 1),
+            split="trn" if k < n_takes else "val",
         )  # fmt: skip
     return root
 

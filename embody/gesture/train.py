@@ -16,6 +16,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -120,6 +121,8 @@ def _fit(
     log_path: Path,
     progress: bool,
     label: str,
+    validate: Callable[[], float] | None = None,
+    on_best: Callable[[], None] | None = None,
 ) -> list[float]:
     from tqdm import tqdm
 
@@ -132,7 +135,7 @@ def _fit(
     model.train()
     losses: list[float] = []
     bar = tqdm(total=max_steps, initial=step0, desc=label, disable=not (progress and rt.main), unit="step")
-    t0, window = time.perf_counter(), []
+    t0, window, best = time.perf_counter(), [], math.inf
     with open(log_path, "a") if rt.main else contextlib.nullcontext() as log:
         for step in range(step0, max_steps):
             batch = batch_fn()
@@ -164,6 +167,17 @@ def _fit(
                     log.flush()
             if rt.main and (done % save_every == 0 or done == max_steps):
                 save(done)
+                if validate is not None:
+                    loss_module.eval()
+                    with torch.no_grad(), rt.autocast():
+                        val = float(validate())
+                    loss_module.train()
+                    if log is not None:
+                        log.write(json.dumps({"step": done, "val_loss": val}) + "\n")
+                        log.flush()
+                    if val < best and on_best is not None:
+                        on_best()
+                    best = min(best, val)
     bar.close()
     return losses
 
@@ -206,6 +220,32 @@ def _generator_state(g: np.random.Generator) -> dict:
 
 
 # --------------------------------------------------------------------------------------------- CSMP
+def _csmp_pairs(takes: list[Take], agents: list[str]) -> list[tuple[str, int, np.ndarray]]:
+    """(agent, take index, motion) with mocap: the main agent, and the interlocutor when cached."""
+    pairs = []
+    for i, tk in enumerate(takes):
+        if "main" in agents and tk.motion is not None:
+            pairs.append(("main", i, tk.motion))
+        if "interlocutor" in agents and tk.interlocutor_motion is not None:
+            pairs.append(("interlocutor", i, tk.interlocutor_motion))
+    return pairs
+
+
+def _csmp_speech_window(takes, pairs, k: int, start: int, norm: Normaliser, c) -> np.ndarray:
+    """Standardised combined speech of pair k, frames [start, start + context), zero-padded."""
+    agent, i, _ = pairs[k]
+    tk = takes[i]
+    a = tk.speaker_audio if agent == "main" else tk.interlocutor_audio
+    t = tk.speaker_text if agent == "main" else tk.interlocutor_text
+    x = norm.encode(combine_speech(a[start : start + c.context], t[start : start + c.context], c.combine))
+    return crop(x, 0, c.context)
+
+
+def _has_split(data_dir: str | os.PathLike, split: str) -> bool:
+    folder = Path(data_dir) / split
+    return folder.is_dir() and any(folder.glob("*.npz"))
+
+
 def train_csmp(
     config: ModelConfig | str | os.PathLike,
     data_dir: str | os.PathLike,
@@ -225,32 +265,17 @@ def train_csmp(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "csmp.pt"
-    # (agent, take) pairs with motion: the main agent always, the interlocutor when its mocap is cached
-    pairs = []
-    for i, tk in enumerate(takes):
-        if "main" in c.agents and tk.motion is not None:
-            pairs.append(("main", i, tk.motion))
-        if "interlocutor" in c.agents and tk.interlocutor_motion is not None:
-            pairs.append(("interlocutor", i, tk.interlocutor_motion))
-    motion = [m for _, _, m in pairs]
+    pairs = _csmp_pairs(takes, c.agents)
     ckpt = load_checkpoint(path, "csmp") if resume and path.exists() else None
     if ckpt is not None:
         norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
     else:
         speech_rows = (_speech(takes[i], agent, c.combine) for agent, i, _ in pairs)
-        norms = {"speech": Normaliser.fit(speech_rows), "motion": Normaliser.fit(motion)}
-    motion = [norms["motion"].encode(m) for m in motion]
+        norms = {"speech": Normaliser.fit(speech_rows), "motion": Normaliser.fit(m for _, _, m in pairs)}
+    motion = [norms["motion"].encode(m) for _, _, m in pairs]
 
     def speech_window(k: int, start: int) -> np.ndarray:
-        """Standardised combined speech of pair k, frames [start, start + context), zero-padded."""
-        agent, i, _ = pairs[k]
-        tk = takes[i]
-        a = tk.speaker_audio if agent == "main" else tk.interlocutor_audio
-        t = tk.speaker_text if agent == "main" else tk.interlocutor_text
-        x = norms["speech"].encode(
-            combine_speech(a[start : start + c.context], t[start : start + c.context], c.combine)
-        )
-        return crop(x, 0, c.context)
+        return _csmp_speech_window(takes, pairs, k, start, norms["speech"], c)
 
     windows = [(k, s) for k, m in enumerate(motion) for s in sliding_windows(len(m), c.context, c.train_hop)]
     if len(windows) < 2:
@@ -302,6 +327,28 @@ def train_csmp(
             path,
         )
 
+    validate = None
+    if _has_split(data_dir, "val"):
+        _, vtakes = load_cache(data_dir, "val", need_motion=False, speech_dtype=np.float16)
+        vpairs = _csmp_pairs(vtakes, c.agents)
+        vmotion = [norms["motion"].encode(m) for _, _, m in vpairs]
+        vwin = [(k, s) for k, m in enumerate(vmotion) for s in sliding_windows(len(m), c.context, c.context)]
+        groups = [vwin[i : i + batch_size] for i in range(0, len(vwin), batch_size)]
+        groups = [g for g in groups if len(g) >= 2]  # the contrastive loss needs two windows
+
+        if groups:
+
+            def validate() -> float:
+                losses = []
+                for g in groups:
+                    sp = np.stack(
+                        [_csmp_speech_window(vtakes, vpairs, k, s, norms["speech"], c) for k, s in g]
+                    )
+                    mo = np.stack([crop(vmotion[k], s, c.context) for k, s in g])
+                    losses.append(float(model.loss(torch.from_numpy(sp).to(rt.device),
+                                                   torch.from_numpy(mo).to(rt.device))))  # fmt: skip
+                return float(np.mean(losses))
+
     total = max_steps if max_steps is not None else c.max_steps
     if step0 >= total:
         return path
@@ -309,6 +356,7 @@ def train_csmp(
         CSMPLoss(model), opt, sched, batch_fn, rt=rt, step0=step0, max_steps=total, grad_clip=c.grad_clip,
         log_every=cfg.train.log_every, save_every=cfg.train.save_every, save=save,
         log_path=out / "csmp-loss.jsonl", progress=progress, label="csmp",
+        validate=validate, on_best=lambda: shutil.copyfile(path, out / "csmp-best.pt"),
     )  # fmt: skip
     return path
 
@@ -457,13 +505,50 @@ def train_gesture(
             path,
         )
 
+    loss_module = DenoiserLoss(model, diffusion)
+    validate = None
+    if _has_split(data_dir, "val"):
+        # a fixed set of windows, steps and noise, so val_loss is comparable across saves
+        vrng = np.random.default_rng(12345)
+        vx, vc = [], []
+        _, vtakes = iter_cache(data_dir, "val", need_motion=False)
+        for tk in vtakes:
+            if tk.motion is None or tk.n_frames < window:
+                continue
+            cond = norms["cond"].encode(
+                speech_conditioning(
+                    csmp, csmp_norms, _speech(tk, "main", mode), _speech(tk, "interlocutor", mode), rt.device
+                )
+            )
+            mot = norms["motion"].encode(tk.motion)
+            for s0 in range(0, tk.n_frames - window + 1, window):
+                vx.append(mot[s0 : s0 + window])
+                vc.append(cond[s0 : s0 + window])
+        if vx:
+            pick = np.linspace(0, len(vx) - 1, min(len(vx), 256)).round().astype(int)
+            vx, vc = np.stack([vx[i] for i in pick]), np.stack([vc[i] for i in pick])
+            vt = (np.arange(len(vx)) * diffusion.steps // len(vx)).astype(np.int64)  # all noise levels
+            vn = vrng.standard_normal(vx.shape).astype(np.float32)
+
+            def validate() -> float:
+                total, n = 0.0, 0
+                for i in range(0, len(vx), t.batch_size):
+                    sl = slice(i, i + t.batch_size)
+                    b = len(vx[sl])
+                    args = [torch.from_numpy(a[sl]).to(rt.device) for a in (vx, vc, vt, vn)]
+                    drop = torch.zeros(b, dtype=torch.bool, device=rt.device)
+                    total += float(loss_module(*args, drop)) * b
+                    n += b
+                return total / n
+
     total = max_steps if max_steps is not None else t.max_steps
     if step0 >= total:
         return path
     _fit(
-        DenoiserLoss(model, diffusion), opt, sched, batch_fn, rt=rt, step0=step0, max_steps=total,
+        loss_module, opt, sched, batch_fn, rt=rt, step0=step0, max_steps=total,
         grad_clip=t.grad_clip, log_every=t.log_every, save_every=t.save_every, save=save,
         log_path=out / "gesture-loss.jsonl", progress=progress, label="gesture",
+        validate=validate, on_best=lambda: shutil.copyfile(path, out / "gesture-best.pt"),
     )  # fmt: skip
     return path
 
