@@ -438,3 +438,18 @@ def test_validation_loss_is_logged_and_best_checkpoint_kept(tmp_path):
         vals = [r["val_loss"] for r in log if "val_loss" in r]
         assert vals and all(math.isfinite(v) for v in vals)
         assert load_checkpoint(tmp_path / "out" / f"{kind}-best.pt", kind)["step"] in (10, 20)
+
+
+class _Payload:
+    def __reduce__(self):
+        return (print, ("code ran",))
+
+
+def test_checkpoint_with_pickled_code_is_refused(tmp_path):
+    from embody.gesture.checkpoint import CHECKPOINT_FORMAT
+
+    bad = tmp_path / "evil.pt"
+    payload = {"format": CHECKPOINT_FORMAT, "config": {}, "model": {}, "normalisers": {}, "x": _Payload()}
+    torch.save(payload, bad)
+    with pytest.raises(CheckpointError, match="evil.pt: not a readable checkpoint"):
+        load_checkpoint(bad)

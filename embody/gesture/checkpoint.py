@@ -101,7 +101,9 @@ def load_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict[st
     if not path.is_file():
         raise CheckpointError(f"{path}: checkpoint not found")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        # weights_only: a checkpoint is plain data (tensors, numbers, strings), so no pickled code runs
+        # when a checkpoint from elsewhere is loaded (embody serve loads what it is given)
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a truncated or foreign file
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
