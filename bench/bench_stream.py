@@ -12,6 +12,7 @@ write + fast sync read of all 20 servos); and the highest loop rate that sustain
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import statistics
@@ -51,6 +52,14 @@ def gesture_frames(robot, n: int, rate: float) -> np.ndarray:
     return np.clip(pos, robot.lower, robot.upper)
 
 
+def cpu_pressure() -> str:
+    try:
+        line = open("/proc/pressure/cpu").read().splitlines()[0]
+        return line.split("avg300=")[1].split()[0] + " %"
+    except (OSError, IndexError):
+        return "n/a"
+
+
 def sleep_baseline(ticks: int, rate: float) -> dict:
     dt = 1.0 / rate
     t0 = time.monotonic() + dt
@@ -67,7 +76,12 @@ def stream_once(robot, port: str, frames: np.ndarray, rate: float) -> tuple[dict
     sink = DynamixelSink(robot, port)
     tel = Telemetry(None, {})
     opts = StreamOptions(
-        rate_hz=rate, soft_start=True, end_ramp=False, thresholds=Thresholds.from_mapping(robot.monitoring)
+        rate_hz=rate,
+        soft_start=True,
+        end_ramp=False,
+        # The benchmark measures timing: a starved emulator on a busy host must not end the run, so
+        # the missed-reply abort is off here; incomplete reads are counted and reported instead.
+        thresholds=dataclasses.replace(Thresholds.from_mapping(robot.monitoring), max_missed_replies=10**9),
     )
     s = Streamer(
         sink,
@@ -175,7 +189,10 @@ def main() -> None:
         )
     lines += [
         "",
-        f"Load average while it ran: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores.",
+        f"Load average while it ran: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; CPU pressure "
+        f"(PSI, share of time some task waited for a CPU, last 5 min): {cpu_pressure()}. The missed-reply "
+        "abort is disabled in this benchmark (incomplete reads are counted instead); everything else "
+        "is the `embody stream` configuration.",
         "",
         "Lateness is `t_sent - t_sched` of each tick (the goal handed to the OS after its absolute "
         "deadline); a missed deadline is a goal sent after the next tick was due, or a skipped tick. The "

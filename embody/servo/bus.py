@@ -462,12 +462,13 @@ class DynamixelBus:
         streamer passes a moment just before its next deadline, so retries never delay a goal.
         """
         if reply_by is not None:
-            # Wait for the first answer for the SDK's own timeout or half the time left, whichever is
-            # longer (a reply that is merely late - a busy host, a descheduled emulator - still counts
-            # and there is time for one more request if it never comes), but never past ``reply_by``.
+            # A reply that is merely late (a busy host, a descheduled emulator) still counts: wait for it
+            # up to half the time left when that leaves room for one more request, else all of it; never
+            # past ``reply_by``, never less than the SDK's own timeout allows within it.
             port = self._require_port()
             left = reply_by - time.monotonic()
-            wait = min(left, max(port.remaining_s(), 0.5 * left))
+            wait = 0.5 * left if left >= 2.0 * self._read_time_s() else left
+            wait = min(left, max(wait, port.remaining_s()))
             port.setPacketTimeoutMillis(max(0.0, wait) * 1000.0)
         state = self._collect_once()
         tries = 0
