@@ -100,6 +100,31 @@ class Limiter:
         self.active = np.abs(y_new - x) > 1e-9
         return y_new.copy()
 
+    def braking_position(self) -> np.ndarray:
+        """The next position if every joint brakes as hard as it may from the last step (the first
+        frame of the stopping path the last commit was admissible for, so always admissible)."""
+        if self.y is None:
+            return self._x.copy()
+        b = np.sign(self.s) * np.maximum(np.abs(self.s) - self.h, 0.0)
+        return _clip(self.y + b, self.lower, self.upper)
+
+    def stopping_path(self, position: np.ndarray, max_frames: int = 32) -> np.ndarray:
+        """(K, n) positions after ``position`` (reached from the last committed one) while every joint
+        brakes at ``max_acceleration`` until it stands: where the robot can still be forced to go once
+        ``position`` is chosen. Empty when ``position`` is at rest relative to the last frame."""
+        if self.y is None:
+            return np.zeros((0, len(self.lower)))
+        s = np.asarray(position, dtype=np.float64) - self.y
+        p = np.asarray(position, dtype=np.float64).copy()
+        out = []
+        for _ in range(max_frames):
+            s = np.sign(s) * np.maximum(np.abs(s) - self.h, 0.0)
+            if not s.any():
+                break
+            p = _clip(p + s, self.lower, self.upper)
+            out.append(p.copy())
+        return np.array(out).reshape(-1, len(self.lower))
+
     def step(self, target: np.ndarray) -> np.ndarray:
         """``plan`` + ``commit`` of the braking-aware step: the plain per-joint limiter."""
         want, _, _ = self.plan(target)

@@ -26,6 +26,11 @@ FIRST_FRAME_ITERATIONS = 300
 FIRST_FRAME_TOL = 1e-12
 #: LM steps inside the limiter's box for a frame whose limited step would collide.
 CONTACT_ITERATIONS = 4
+#: A stopping path may enter the keep-out margin by this share of it (the IK's own soft penalty lets
+#: poses sit a little inside the margin; the capsules touch only beyond ~70 % of it on the OP3).
+BRAKE_TOLERANCE = 0.25
+#: Poses whose points lie this far (m) outside the margin of every box skip the stopping-path check.
+BRAKE_GATE = 0.05
 
 
 def check_motion(motion, source: str) -> None:
@@ -212,7 +217,58 @@ class FrameStepper:
                 want = want.copy()
                 want[s] = solver.solve(targets, want[s], lo[s], hi[s], q_ref=want[s],
                                        iterations=CONTACT_ITERATIONS)
+        if solver.contacts is not None and lim.y is not None and len(solver.contacts.lo):
+            want = self._brake_clear(want)
         return lim.commit(want)
+
+    def _intrusion(self, q_full: np.ndarray) -> float:
+        """Deepest keep-out intrusion (m into the margin) of the pose and of its stopping path: a step
+        whose stopping path enters the body commits the arm to a contact the limits cannot undo."""
+        c, kin, s = self.prep.solver.contacts, self.prep.solver.kin, self.prep.solved
+        worst = -np.inf
+        Rf = pf = None
+        for i, q in enumerate(np.vstack([q_full[None], self.limiter.stopping_path(q_full)])):
+            kin.set(q[s])
+            if Rf is None:  # the frame body does not move with the solved joints (checked at load)
+                Rf = kin.data.xmat[kin.frame_body].reshape(3, 3).copy()
+                pf = kin.data.xpos[kin.frame_body].copy()
+            P = (kin.points()[c.points] - pf) @ Rf
+            qd = np.abs(P[:, None, :] - c.centre[None]) - c.half
+            sdf = np.sqrt((np.maximum(qd, 0.0) ** 2).sum(-1)) + np.minimum(qd.max(-1), 0.0)
+            worst = max(worst, c.margin - float(sdf.min()))
+            if i == 0 and worst < -BRAKE_GATE:
+                break  # far from every box: no stopping path reaches one
+        return worst
+
+    def _brake_clear(self, want: np.ndarray) -> np.ndarray:
+        """``want`` unless its stopping path intrudes into the keep-out boxes by more than
+        ``BRAKE_TOLERANCE`` x margin; then the clear candidate closest to it: ``want`` with one solved
+        joint braking hard (the arm keeps moving around the body, e.g. the elbow opens while the
+        shoulder waits), half-way to hard braking, or hard braking of every joint; else the one that
+        intrudes least. Every candidate takes each joint's value from ``want`` or from the braking
+        step, both inside the limiter's per-joint box, so this never breaks a limit."""
+        c = self.prep.solver.contacts
+        tol = BRAKE_TOLERANCE * c.margin
+        depth = self._intrusion(want)
+        if depth <= tol:
+            return want
+        brake = self.limiter.braking_position()
+        cands = []
+        for j in self.prep.solved:
+            if abs(want[j] - brake[j]) > 1e-12:
+                cand = want.copy()
+                cand[j] = brake[j]
+                cands.append(cand)
+        cands += [brake + 0.5 * (want - brake), brake]
+        best, best_depth, best_dist = want, depth, np.inf
+        for cand in cands:
+            d = self._intrusion(cand)
+            dist = float(np.abs(cand - want).sum())
+            if d <= tol and (best_depth > tol or dist < best_dist):
+                best, best_depth, best_dist = cand, d, dist
+            elif best_depth > tol and d < best_depth:
+                best, best_depth, best_dist = cand, d, dist
+        return best
 
 
 def retarget_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_hz: float | None = None,

@@ -29,6 +29,10 @@ class SimModel:
     floor_geom: int  # -1 for a fixed base
     root_body: int  # the body carrying the free joint (or the first robot body)
     parent: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, int))
+    #: (n,) seconds: the steady ramp lag of each joint's pure-P position loop, ``b / kp`` (velocity
+    #: coefficient over stiffness, so the loop sits ``lag * v`` behind a target moving at ``v``); 0 where
+    #: the joint has no affine position actuator.
+    loop_lag: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
     @property
     def floating(self) -> bool:
@@ -129,6 +133,8 @@ def index(spec: RobotSpec, model: mujoco.MjModel) -> SimModel:
         dof_adr.append(model.jnt_dofadr[jid])
         act.append(joint_to_act.get(jid, -1))
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FLOOR)
+    lag = np.array([_loop_lag(model, a, model.jnt_dofadr[model.joint(j.name).id]) for j, a
+                    in zip(spec.joints, act, strict=True)])
     free = [j for j in range(model.njnt) if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
     root = int(model.jnt_bodyid[free[0]]) if free else int(np.argmax(model.body_parentid == 0))
     return SimModel(
@@ -140,7 +146,21 @@ def index(spec: RobotSpec, model: mujoco.MjModel) -> SimModel:
         floor_geom=int(floor),
         root_body=root,
         parent=np.asarray(model.body_parentid, dtype=int),
+        loop_lag=lag,
     )
+
+
+def _loop_lag(model: mujoco.MjModel, act: int, dof: int) -> float:
+    """``b / kp`` of a position servo: joint damping (the motor's back-EMF) plus the actuator's own kv,
+    over its stiffness. 0 for no actuator or one that is not a fixed-gain affine position loop."""
+    if act < 0 or int(model.actuator_gaintype[act]) != int(mujoco.mjtGain.mjGAIN_FIXED) \
+            or int(model.actuator_biastype[act]) != int(mujoco.mjtBias.mjBIAS_AFFINE):
+        return 0.0
+    kp = float(model.actuator_gainprm[act, 0])
+    if kp <= 0:
+        return 0.0
+    b = float(model.dof_damping[dof]) - float(model.actuator_biasprm[act, 2])
+    return max(b, 0.0) / kp
 
 
 def initial_state(sim: SimModel, q: np.ndarray) -> mujoco.MjData:

@@ -5,6 +5,13 @@ joints held by the robot's standing pose get that pose whatever the trajectory s
 first set down on the floor and held at the first frame for ``settle_s`` so it lands before replay.
 The whole replay runs in ``mujoco.rollout`` (C++, no Python per step), which is what keeps 60 s of
 motion well under a second.
+
+Velocity feedforward (``lead``): the XM430's position loop can add ``Feedforward 1st Gain`` (register
+90) times the profile's desired velocity to its PWM output. For a MuJoCo position actuator
+``kp (target - q) + k_ff v`` equals ``kp (target + (k_ff / kp) v - q)``, so feedforward is modelled
+exactly by leading each step's target by ``lead * v`` (``v`` = the interval's commanded velocity, what
+a time-based profile of one frame gives); the force limit still applies to the sum, as the PWM limit
+does on the servo.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ class Replay:
     saturated: np.ndarray | None  # (S,) any actuator at its force limit, None when not measurable
     unstable_step: int | None  # first step with NaN/inf or runaway velocity
     timestep: float
+    lead: np.ndarray | None = None  # (n,) s, velocity feedforward as a target lead (None: pure P)
 
     @property
     def n_frames(self) -> int:
@@ -45,7 +53,9 @@ class Replay:
 RUNAWAY_QVEL = 1e3  # rad/s or m/s: no servo-driven joint gets anywhere near this unless the sim diverged
 
 
-def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0) -> Replay:
+def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0,
+        lead: np.ndarray | None = None) -> Replay:
+    """Replay ``commanded`` (F, n); ``lead`` (n,) seconds of velocity feedforward per joint (see above)."""
     m = sim.model
     dt = float(m.opt.timestep)
     n_frames = len(commanded)
@@ -73,6 +83,8 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0)
     k1 = np.minimum(k0 + 1, n_frames - 1)
     w = (frame_pos - k0)[:, None]
     targets = commanded[k0] * (1 - w) + commanded[k1] * w
+    if lead is not None and np.any(lead):
+        targets = targets + np.asarray(lead)[None] * (commanded[k1] - commanded[k0]) * fps
     ctrl = np.tile(d.ctrl, (n_steps, 1))
     has = sim.actuator >= 0
     ctrl[:, sim.actuator[has]] = targets[:, has]
@@ -105,6 +117,7 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0)
         saturated=_saturation(m, ctrl, step_qpos, step_qvel),
         unstable_step=unstable,
         timestep=dt,
+        lead=None if lead is None else np.asarray(lead, dtype=np.float64),
     )
 
 

@@ -30,6 +30,8 @@ DEFAULTS: dict[str, Any] = {
     "tracking_max_deg": 15.0,
     "tracking_rms_deg": 5.0,
     "saturation_share_max": 0.05,
+    "saturation_sustained_s": 0.1,
+    "velocity_feedforward": 0.0,
     "tilt_max_deg": 15.0,
     "foot_slide_max_mm": 15.0,
     "feet_contact_min_share": 0.95,
@@ -135,7 +137,9 @@ def validate(
     commanded = raw.copy()
     commanded[:, held] = stand[held]
     sim = sim or build(spec)
-    rep = replay_mod.run(sim, commanded, traj.fps, settle_s=float(cfg["settle_s"]) if sim.floating else 0.0)
+    lead, lag = servo_timing(sim, cfg)
+    rep = replay_mod.run(sim, commanded, traj.fps, settle_s=float(cfg["settle_s"]) if sim.floating else 0.0,
+                         lead=lead)
 
     checks.append(_stability(rep))
     if rep.unstable_step is None:
@@ -152,9 +156,12 @@ def validate(
         active = ~held
         checks.extend(tracking.tracking(commanded[:, active], rep.achieved[:, active],
                                         [n for n, a in zip(names, active, strict=True) if a],
-                                        cfg["tracking_max_deg"], cfg["tracking_rms_deg"]))
+                                        cfg["tracking_max_deg"], cfg["tracking_rms_deg"], fps=traj.fps,
+                                        lag_s=lag[active]))
         checks.append(tracking.saturation(rep.saturated, rep.step_frame, rep.n_frames,
-                                          cfg["saturation_share_max"], hard="saturation" not in soft))
+                                          cfg["saturation_share_max"], hard="saturation" not in soft,
+                                          timestep=rep.timestep,
+                                          sustained_s=float(cfg["saturation_sustained_s"])))
         if sim.floating:
             checks.extend(balance.check(sim.model, rep.qpos, sim.root_body, sim.floor_geom,
                                         tilt_max_deg=cfg["tilt_max_deg"],
@@ -164,6 +171,22 @@ def validate(
         if c.name in soft:
             c.hard = False
     return ValidationReport(spec.name, source, traj.fps, traj.n_frames, rep.timestep, checks, rep)
+
+
+def servo_timing(sim: SimModel, cfg: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """(lead, residual lag) per spec joint, seconds. ``velocity_feedforward`` (0..1, per robot or a
+    ``{joint: value}`` mapping) is the share of each loop's back-EMF lag ``b / kp`` that the servo's
+    velocity feedforward removes; the rest is the lag the tracking check allows for."""
+    ff_cfg = cfg.get("velocity_feedforward", 0.0) or 0.0
+    names = sim.spec.joint_names
+    if isinstance(ff_cfg, dict):
+        ff = np.array([float(ff_cfg.get(n, 0.0)) for n in names])
+    else:
+        ff = np.full(len(names), float(ff_cfg))
+    if (ff < 0).any() or (ff > 1).any() or not np.isfinite(ff).all():
+        raise EmbodyError(f"{sim.spec.name}: validation.velocity_feedforward must lie in [0, 1]")
+    lag = sim.loop_lag if len(sim.loop_lag) == len(names) else np.zeros(len(names))
+    return ff * lag, (1.0 - ff) * lag
 
 
 def _per_frame(name: str, values: np.ndarray, limit: float, unit: str, names: list[str]) -> CheckResult:

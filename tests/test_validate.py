@@ -61,7 +61,9 @@ def test_joint_past_its_limit_is_caught_at_the_right_frame(op3):
     assert c.details["first_bad_joint"] == "head_pan"
     assert report.check("velocity").passed  # the ramp itself is slow enough
     ach = report.check("limits_achieved")
-    assert not ach.passed and ach.first_bad_frame > c.first_bad_frame  # the servo lags behind the command
+    # The servo follows the slow ramp (velocity feedforward leaves it a fraction of a degree behind), so
+    # it crosses the limit with the command, not before it.
+    assert not ach.passed and ach.first_bad_frame >= c.first_bad_frame
 
 
 def test_step_too_fast_for_the_servo(op3):
@@ -207,7 +209,7 @@ def test_a_diverging_simulation_fails_stability(op3, tmp_path):
 
     xml = (ROBOTS_DIR / "op3" / "op3.xml").read_text()
     for old, new in (('kp="21.1"', 'kp="1e6"'), ('forcerange="-4.1 4.1"', 'forcerange="-1e9 1e9"'),
-                     ('timestep="0.004"', 'timestep="0.02"'), ('damping="1.084"', 'damping="0"'),
+                     ('timestep="0.004"', 'timestep="0.02"'), ('damping="0.851"', 'damping="0"'),
                      ('integrator="implicitfast"', 'integrator="Euler"')):
         assert old in xml
         xml = xml.replace(old, new)

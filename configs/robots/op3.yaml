@@ -68,7 +68,14 @@ validation:
   penetration_tolerance_mm: 1.0      # self-contact deeper than this between non-adjacent bodies fails
   tracking_max_deg: 15.0             # worst |achieved - commanded| per joint
   tracking_rms_deg: 5.0
-  saturation_share_max: 0.05         # share of steps with any actuator at its force limit
+  saturation_share_max: 0.05         # share of steps with any actuator at its force limit ...
+  saturation_sustained_s: 0.1        # ... for at least this long (a momentary peak is the loop working)
+  # The streamer sets Feedforward 1st Gain (register 90) and a one-frame time-based profile, so the
+  # XM430's PWM gets the desired velocity times the back-EMF constant on top of P: the loop no longer
+  # trails a moving target by b/kp * v (40 ms x v; 8 deg at 3.6 rad/s). 1.0 = fully cancelled, 0 = pure
+  # P; 0.8 (the rest, 8 ms, is allowed for by tracking) overshoots less when braking and leaves PWM
+  # headroom for a sagging battery. See docs/robots.md section 5.
+  velocity_feedforward: 0.8
   tilt_max_deg: 15.0                 # torso tilt from vertical (floating base)
   foot_slide_max_mm: 15.0            # horizontal drift of either foot
   feet_contact_min_share: 0.95       # share of frames with both feet on the floor

@@ -17,8 +17,12 @@
   <option timestep="0.004" integrator="implicitfast" iterations="20" ls_iterations="10"/>
 
   <default>
-    <!-- XM430-W350 through its 353.5:1 gear: reflected rotor inertia, viscous and Coulomb friction. -->
-    <joint damping="1.084" armature="0.045" frictionloss="0.03"/>
+    <!-- XM430-W350 through its 353.5:1 gear: reflected rotor inertia, back-EMF as viscous damping,
+         Coulomb friction. With the force limit below this is the motor's torque-speed line: stall
+         4.1 N m, no-load speed 4.1 / 0.851 = 4.82 rad/s (46 rpm), both the datasheet's at 12 V.
+         (Menagerie's 1.084 with its +-5 N m limit gives 4.6 rad/s; with the datasheet's 4.1 N m it
+         would stall at 3.78 rad/s, hardly above the YAML's 3.6 rad/s max_velocity.) -->
+    <joint damping="0.851" armature="0.045" frictionloss="0.03"/>
     <geom contype="1" conaffinity="1" group="3" rgba="0.42 0.45 0.52 1" solref="0.008 1"/>
     <!-- Position loop: kp 21.1 N m/rad; torque limited to the 4.1 N m stall torque at 12 V. -->
     <position kp="21.1" inheritrange="1" forcerange="-4.1 4.1"/>
