@@ -60,6 +60,20 @@ def resolve_checkpoint(name_or_path: str | Path) -> Path:
     return Path(name_or_path)
 
 
+def checkpoint_sources(name_or_path, audio_model=None, text_model=None) -> tuple[Path, object, object]:
+    """(checkpoint path, audio model, text model): for ``demo``, its bundled speech encoders unless
+    given, so the name works from any working directory."""
+    path = resolve_checkpoint(name_or_path)
+    if str(name_or_path) == "demo":
+        try:
+            from embody import demo_assets
+        except ImportError:
+            return path, audio_model, text_model
+        audio_model = audio_model or str(getattr(demo_assets, "DEMO_AUDIO_MODEL", "")) or None
+        text_model = text_model or str(getattr(demo_assets, "DEMO_TEXT_MODEL", "")) or None
+    return path, audio_model, text_model
+
+
 @dataclass
 class PerformOptions:
     robot: str = "op3"
@@ -139,8 +153,8 @@ def generate_motion(speech: Path, transcript: Path, opts: PerformOptions):
                                interlocutor_transcript=opts.interlocutor_transcript, **opts.sample)
     from embody.gesture.generate import GestureGenerator
 
-    ckpt = resolve_checkpoint(opts.checkpoint)
-    gen = GestureGenerator(ckpt, opts.device, opts.audio_model, opts.text_model)
+    ckpt, audio_model, text_model = checkpoint_sources(opts.checkpoint, opts.audio_model, opts.text_model)
+    gen = GestureGenerator(ckpt, opts.device, audio_model, text_model)
     return gen.generate_motion(speech, transcript, opts.interlocutor_audio, opts.interlocutor_transcript,
                                **{k: v for k, v in opts.sample.items() if v is not None})  # fmt: skip
 

@@ -40,14 +40,15 @@ def run(args: argparse.Namespace) -> int:
     limits = Limits(max_upload_bytes=int(args.max_upload_mb * 1024 * 1024), max_speech_s=args.max_speech_s,
                     queue_size=args.queue)  # fmt: skip
 
-    from embody.perform import resolve_checkpoint
+    from embody.perform import checkpoint_sources
     from embody.serve.app import make_app, serve_forever
     from embody.serve.engine import Engine
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s",
                         stream=sys.stderr)  # fmt: skip
-    engine = Engine(resolve_checkpoint(args.checkpoint), args.device, args.audio_model, args.text_model,
-                    limits, args.stream_chunk, args.stream_overlap)  # fmt: skip
+    ckpt, audio_model, text_model = checkpoint_sources(args.checkpoint, args.audio_model, args.text_model)
+    engine = Engine(ckpt, args.device, audio_model, text_model, limits, args.stream_chunk,
+                    args.stream_overlap)
     engine.warm()
     info = engine.info()
     print(f"model {info['model']} ({info['checkpoint']}) on {info['device']}, "
