@@ -137,6 +137,8 @@ def _check_inputs(speech: Path, transcript: Path, opts: PerformOptions) -> None:
         raise UsageError("--live streams from a server's WebSocket: give --server URL")
     if opts.live and opts.render:
         raise UsageError("--render needs the whole trajectory first; it cannot be combined with --live")
+    if opts.live and opts.avatar:
+        raise UsageError("--avatar needs the whole motion first; it cannot be combined with --live")
     if opts.live and opts.port is None:
         raise UsageError("--live needs a --port to stream to")
     if opts.physics and opts.port != "sim":

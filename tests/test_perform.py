@@ -65,13 +65,21 @@ def test_perform_with_a_local_checkpoint_streams_to_the_emulator(setup, tmp_path
         assert z["positions"].shape == (60, len(ROBOT.joints))
 
 
-def test_perform_through_the_server(setup, tmp_path, capsys):
+def test_perform_through_the_server_with_an_avatar(setup, tmp_path, capsys):
+    from embody.avatar.receiver import VMCRecorder
+
     s = setup
-    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
-                 "--server", s["server"].url, "--telemetry", str(tmp_path / "t.jsonl"), *FAST])
-    err = capsys.readouterr().err
-    assert code == 0, err
+    tel = tmp_path / "t.jsonl"
+    with VMCRecorder() as rec:
+        code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
+                     "--server", s["server"].url, "--telemetry", str(tel),
+                     "--avatar", f"127.0.0.1:{rec.port}", *FAST])
+        err = capsys.readouterr().err
+        assert code == 0, err
+        ticks, summary = _telemetry(tel)
+        assert rec.wait_for(60 - summary["missed_deadlines"])
     assert f"generating motion (server {s['server'].url})" in err and "stream completed" in err
+    assert rec.frames[0].bones  # VRM bones of the same motion, on the streamer's clock
 
 
 def test_a_trajectory_that_fails_validation_is_never_streamed(setup, tmp_path, capsys):
@@ -99,6 +107,8 @@ def test_bad_usage_is_exit_2(setup, tmp_path, capsys):
     assert "no.wav: speech file not found" in capsys.readouterr().err
     assert main([*base, "--server", "ftp://x"]) == 2
     assert "expected http://HOST:PORT" in capsys.readouterr().err
+    assert main([*base, "--server", s["server"].url, "--live", "--avatar", "127.0.0.1:1"]) == 2
+    assert "--avatar needs the whole motion first" in capsys.readouterr().err
 
 
 def test_live_perform_measures_first_command_latency(setup, tmp_path, capsys):
