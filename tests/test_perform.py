@@ -54,10 +54,12 @@ def test_perform_with_a_local_checkpoint_streams_to_the_emulator(setup, tmp_path
     code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
                  "--checkpoint", str(s["paths"]["calm"]), "--port", "sim", "--telemetry", str(tel),
                  "--trajectory-out", str(traj), "--report", str(report), "--device", "cpu", *s["models"],
-                 *FAST])
+                 "--render", str(tmp_path / "v.mp4"), "--motion-out", str(tmp_path / "m.bvh"), *FAST])
     err = capsys.readouterr().err
     assert code == 0, err
     assert "PASSED: op3, 60 frames" in err and "stream completed" in err
+    assert (tmp_path / "v.mp4").stat().st_size > 1000 and f"video: {tmp_path / 'v.mp4'}" in err
+    assert (tmp_path / "m.bvh").read_text().startswith("HIERARCHY")
     ticks, summary = _telemetry(tel)
     assert not summary["aborted"] and len(ticks) >= 60
     assert json.loads(report.read_text())["passed"] is True
