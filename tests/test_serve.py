@@ -3,6 +3,7 @@ clear messages, the server still serving afterwards, WebSocket chunks that join,
 
 from __future__ import annotations
 
+import json
 import threading
 
 import numpy as np
@@ -203,3 +204,48 @@ def test_the_robot_side_of_perform_never_imports_torch():
             "sim.validate, embody.stream; assert 'torch' not in sys.modules, 'torch imported'")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_malformed_requests_get_4xx_and_the_server_keeps_serving(server, speech):
+    import asyncio
+
+    import aiohttp
+
+    wav, tsv, seconds = speech
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+
+    async def probe():
+        out = {}
+        async with aiohttp.ClientSession(headers=auth) as s:
+            async with s.post(f"{server.url}/v1/gestures", data=b"not multipart",
+                              headers={"Content-Type": "text/plain"}) as r:
+                out["text"] = (r.status, (await r.json())["error"])
+            body = b"--XX\r\nContent-Disposition: form-data; name=\"audio\"\r\n\r\nabc"  # never terminated
+            async with s.post(f"{server.url}/v1/gestures", data=body,
+                              headers={"Content-Type": "multipart/form-data; boundary=XX"}) as r:
+                out["truncated"] = r.status
+            form = aiohttp.FormData()
+            form.add_field("audio", wav.read_bytes(), filename="a.wav")
+            async with s.post(f"{server.url}/v1/gestures", data=form) as r:
+                out["no_transcript"] = (r.status, (await r.json())["error"])
+            async with s.post(f"{server.url}/v1/gestures?format=fbx", data=form) as r:
+                out["format"] = (r.status, (await r.json())["error"])
+            async with s.get(f"{server.url}/v1/nothing") as r:
+                out["404"] = r.status
+            async with s.ws_connect(f"{server.url}/v1/stream") as ws:
+                await ws.send_bytes(b"\x00\x01")
+                out["ws_binary_first"] = json.loads((await ws.receive()).data)
+            async with s.ws_connect(f"{server.url}/v1/stream") as ws:
+                await ws.send_str(json.dumps({"files": ["audio", "transcript"]}))
+                await ws.close()  # gone before the files
+        return out
+
+    out = asyncio.run(probe())
+    assert out["text"][0] == 400 and "expected a multipart/form-data body" in out["text"][1]
+    assert 400 <= out["truncated"] < 500
+    assert out["no_transcript"][0] == 400
+    assert out["no_transcript"][1].startswith("missing multipart file field 'transcript' (fields: audio")
+    assert out["format"] == (400, "format='fbx': expected bvh or npz")
+    assert out["404"] == 404
+    assert out["ws_binary_first"]["type"] == "error" and out["ws_binary_first"]["status"] == 400
+    assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)
