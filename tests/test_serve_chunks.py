@@ -43,8 +43,12 @@ def gen(tmp_path_factory):
     paths = cached_checkpoint(tmp_path_factory)
     g = GestureGenerator(paths["checkpoint"], "cpu", str(paths["audio_model"]), str(paths["text_model"]))
     g.model = Oracle(g.diffusion, g.cfg.motion_dim)
-    g.conditioning = lambda main, other: torch.arange(main.n_frames, dtype=torch.float32).view(1, -1, 1).repeat(
-        1, 1, g.cfg.denoiser_cond_dim)
+
+    def frame_index(main, other):
+        idx = torch.arange(main.n_frames, dtype=torch.float32).view(1, -1, 1)
+        return idx.repeat(1, 1, g.cfg.denoiser_cond_dim)
+
+    g.conditioning = frame_index
     return g
 
 
@@ -52,13 +56,17 @@ def speech(n: int) -> SpeechFeatures:
     return SpeechFeatures(np.zeros((n, 32), np.float32), np.zeros((n, 32), np.float32))
 
 
-@pytest.mark.parametrize("n, chunk, overlap", [(100, 30, 8), (61, 30, 8), (30, 30, 8), (17, 30, 8), (75, 25, 0)])
+CASES = [(100, 30, 8), (61, 30, 8), (30, 30, 8), (17, 30, 8), (75, 25, 0)]
+
+
+@pytest.mark.parametrize("n, chunk, overlap", CASES)
 @pytest.mark.parametrize("sampler", ["ddim", "ddpm"])
 def test_chunks_concatenate_to_the_exact_motion(gen, n, chunk, overlap, sampler):
     chunks = list(gen.sample_chunks(speech(n), speech(n), chunk, overlap, sampler=sampler, steps=4,
                                     guidance_scale=0.0))
     whole = np.concatenate(chunks)
-    expect = gen.norms["motion"].decode(target(torch.arange(n, dtype=torch.float32), gen.cfg.motion_dim).numpy())
+    clean = target(torch.arange(n, dtype=torch.float32), gen.cfg.motion_dim)
+    expect = gen.norms["motion"].decode(clean.numpy())
     assert whole.shape == expect.shape
     assert np.allclose(whole, expect, atol=2e-3 * np.abs(expect).max())
     if n > chunk:
