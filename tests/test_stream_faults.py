@@ -30,7 +30,7 @@ RATE = ROBOT.rate_hz
 NAMES = ROBOT.joint_names
 
 
-def write_traj(path, seconds=3.0, jump=False, nan=False, beyond=False):
+def write_traj(path, seconds=4.0, jump=False, nan=False, beyond=False):
     t = np.arange(int(seconds * RATE)) / RATE
     pos = np.tile(ROBOT.rest, (len(t), 1))
     pos[:, 0] = 0.6 * np.sin(2 * np.pi * 0.5 * t)  # r_sho_pitch
@@ -107,7 +107,7 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
 
 
 def test_servo_stops_answering_mid_stream_aborts_safely(tmp_path, capsys):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="silent:5@1.5")
+    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="silent:5@2.0")
     assert rc == 1
     _, ticks, summary = read_telemetry(tel)
     assert (
@@ -127,7 +127,7 @@ def test_servo_stops_answering_mid_stream_aborts_safely(tmp_path, capsys):
 
 def test_brief_silence_and_corrupt_replies_degrade_and_continue(tmp_path):
     rc, tel, cmds = stream(
-        tmp_path, write_traj(tmp_path / "t.npz"), faults="silent:3@1.2-1.3,crc:all@1.8-1.9"
+        tmp_path, write_traj(tmp_path / "t.npz"), faults="silent:3@1.8-1.9,crc:all@2.4-2.5"
     )
     assert rc == 0
     _, ticks, summary = read_telemetry(tel)
@@ -137,18 +137,20 @@ def test_brief_silence_and_corrupt_replies_degrade_and_continue(tmp_path):
 
 
 def test_hardware_error_aborts_with_the_servo_and_bits(tmp_path):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="hwerror:5=overload@1.5")
+    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="hwerror:5=overload@2.0")
     assert rc == 1
-    _, _, summary = read_telemetry(tel)
+    _, ticks, summary = read_telemetry(tel)
+    assert len(ticks) > 10  # the fault came mid-stream
     assert summary["aborted"] and "hardware error on servo 5 (r_el)" in summary["reason"]
     assert "overload" in summary["reason"]
     assert_bus_side_safe(cmds)
 
 
 def test_port_vanishing_aborts_without_a_traceback(tmp_path, capsys):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="vanish@1.5")
+    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="vanish@2.0")
     assert rc == 1
-    _, _, summary = read_telemetry(tel)
+    _, ticks, summary = read_telemetry(tel)
+    assert len(ticks) > 10  # the port went mid-stream
     assert summary["aborted"] and "serial port lost" in summary["reason"]
     err = capsys.readouterr().err
     assert "error:" in err and "Traceback" not in err
