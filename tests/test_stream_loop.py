@@ -202,3 +202,24 @@ def test_ramp_reaches_the_end_below_the_speed():
     r = ramp(np.zeros(2), np.array([1.0, -0.5]), np.array([1.5, 1.5]), 1 / 30)
     assert np.allclose(r[-1], [1.0, -0.5])
     assert (np.abs(np.diff(np.vstack([np.zeros(2), r]), axis=0)) <= 1.5 / 30 + 1e-9).all()
+
+
+def test_a_failing_start_hook_does_not_stop_the_motion():
+    def boom():
+        raise RuntimeError("no audio device")
+
+    summary = make(FakeSink(), soft_start=False, end_ramp=False, on_start=boom).run(wave(10))
+    assert not summary.aborted and summary.ticks >= 9
+
+
+def test_an_unexpected_error_releases_the_port_and_propagates():
+    class Broken(FakeSink):
+        def send(self, goal):
+            if len(self.sent) == 3:
+                raise ZeroDivisionError("bug")
+            return super().send(goal)
+
+    sink = Broken()
+    with pytest.raises(ZeroDivisionError):
+        make(sink, soft_start=False).run(wave(10))
+    assert sink.closed is False  # closed, torque kept (servos hold the last goal)

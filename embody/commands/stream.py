@@ -81,14 +81,19 @@ def _audio_hook(path: str):
 
     try:
         import sounddevice  # type: ignore[import-not-found]
-    except ImportError:
-        raise EmbodyError("--audio needs the sounddevice package (pip install sounddevice)") from None
+    except (ImportError, OSError) as exc:  # OSError: the package is there but PortAudio is not
+        raise EmbodyError(f"--audio needs the sounddevice package and PortAudio ({exc})") from None
     import soundfile
 
     try:
         data, rate = soundfile.read(path, dtype="float32")
     except (RuntimeError, OSError) as exc:
         raise EmbodyError(f"{path}: cannot read audio ({exc})") from None
+    channels = 1 if data.ndim == 1 else data.shape[1]
+    try:
+        sounddevice.check_output_settings(samplerate=rate, channels=channels)
+    except Exception as exc:  # noqa: BLE001 - sounddevice.PortAudioError and ValueError
+        raise EmbodyError(f"--audio {path}: no usable output device ({exc})") from None
     return lambda: sounddevice.play(data, rate)
 
 

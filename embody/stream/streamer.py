@@ -98,6 +98,14 @@ def ramp(start: np.ndarray, end: np.ndarray, speed: np.ndarray, dt: float) -> np
     return start + s[:, None] * delta
 
 
+def _call_start_hook(hook: Callable[[], None]) -> None:
+    """Start audio (or whatever runs on the shared clock); its failure must not stop the motion."""
+    try:
+        hook()
+    except Exception as exc:  # noqa: BLE001 - e.g. PortAudioError: no output device
+        log.error("start hook failed (%s); motion continues without it", exc)
+
+
 class _Abort(Exception):
     def __init__(self, reason: str, port_lost: bool = False) -> None:
         super().__init__(reason)
@@ -225,6 +233,11 @@ class Streamer:
                 self._run(frames)
             except _Abort as abort:
                 self._abort(abort)
+            except BaseException as exc:  # not a fault we handle: servos hold their goal, port released
+                self.tel.summary.aborted = True
+                self.tel.summary.reason = self.tel.summary.reason or f"{type(exc).__name__}: {exc}"
+                self.sink.close(torque_off=False)
+                raise
             else:
                 self.sink.close(torque_off=self.opt.torque_off_at_exit)
         finally:
@@ -271,12 +284,12 @@ class Streamer:
         for i in range(first_k, len(frames)):
             if hook is not None and t0 <= sched.at(i):
                 sleep_until(t0)
-                hook()
+                _call_start_hook(hook)
                 hook = None
             self._tick(frames[i], sched.at(i), frame=i)
         if hook is not None:
             sleep_until(t0)
-            hook()
+            _call_start_hook(hook)
         if self.opt.end_ramp:
             self._ramp_to(self.rest)
 
