@@ -158,7 +158,8 @@ def test_port_vanishing_aborts_without_a_traceback(tmp_path, capsys):
 
 
 def test_jump_and_out_of_limit_targets_are_clamped_on_the_bus(tmp_path):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz", seconds=2.0, jump=True, beyond=True))
+    traj = write_traj(tmp_path / "t.npz", seconds=2.0, jump=True, beyond=True)
+    rc, tel, cmds = stream(tmp_path, traj, extra=("--ramp-speed", "1"))
     assert rc == 0
     _, _, summary = read_telemetry(tel)
     assert summary["clamps"] > 0 and not summary["aborted"]

@@ -211,6 +211,7 @@ class Streamer:
         """Soft start / ramp to ``end``, then hold ``end`` until the gate reaches it: a tick skipped on a
         busy host must not leave the robot short of the pose (the gate bounds every step anyway)."""
         speed = self.max_velocity * self.opt.ramp_speed
+        end = np.clip(end, self.gate.lower, self.gate.upper)  # where the gate will let it go
         targets = ramp(self.gate.last, end, speed, self.dt)
         sched = Schedule(now() + self.dt, self.dt)
         self._play(targets, sched)
