@@ -25,6 +25,11 @@ class SimHandle:
     bus: object | None = None  # the in-process SimulatedBus, when used
 
     def close(self) -> None:
+        if self.process is not None and self.port and not os.path.exists(self.port):
+            # The port vanished (a fault): the emulator exits by itself and writes its record; let it
+            # finish rather than kill it half-way.
+            with contextlib.suppress(Exception):
+                self.process.proc.wait(timeout=5)  # type: ignore[attr-defined]
         if self.process is not None:
             with contextlib.suppress(Exception):
                 self.process.stop()  # type: ignore[attr-defined]
