@@ -15,6 +15,7 @@ few steps (the report says which).
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import os
 import socket
@@ -106,7 +107,14 @@ def main() -> int:
 
     path, am, tm = checkpoint_sources(ckpt, *(extra[1::2] if extra else (None, None)))
     gen = GestureGenerator(path, "cpu", am, tm)
-    gen.generate_motion(wav, tsv)  # warm-up (feature models)
+    # in one worker thread, as the server runs its jobs (on this shared 2-core machine a main-thread
+    # run with torch's 2 intra-op threads was up to 10x slower than the same run in a worker thread)
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+
+    def generate_here():
+        return pool.submit(gen.generate_motion, wav, tsv).result()
+
+    generate_here()  # warm-up (feature models)
 
     port = free_port()
     server = start_server(ckpt, extra, port)
@@ -119,7 +127,7 @@ def main() -> int:
         direct, http, first_chunk, whole_stream = [], [], [], []
         for _ in range(RUNS):
             t = time.perf_counter()
-            gen.generate_motion(wav, tsv)
+            generate_here()
             direct.append(time.perf_counter() - t)
             t = time.perf_counter()
             client.generate(wav, tsv)
@@ -133,7 +141,7 @@ def main() -> int:
             for _ in it:
                 pass
             whole_stream.append(time.perf_counter() - t)
-        del gen
+        pool.shutdown()
 
         robot, note = "op3", ""
         try:  # does the model's motion validate on op3? (generate + retarget + validate, no streaming)
@@ -172,7 +180,7 @@ def main() -> int:
     held = med([r["held_ticks"] for r in live])
     ms = lambda v: f"{v * 1000:.0f} ms"  # noqa: E731
     rows = [
-        ("generation in this process (baseline), whole motion",
+        ("generation in this process, worker thread (baseline), whole motion",
          f"{med(direct):.2f} s = RTF {speech_s / med(direct):.2f}"),
         ("`POST /v1/gestures` (server process), whole motion",
          f"{med(http):.2f} s = **RTF {speech_s / med(http):.2f}** "

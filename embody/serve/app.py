@@ -173,7 +173,9 @@ async def stream(request: web.Request) -> web.StreamResponse:
                                       "seconds": round(time.perf_counter() - t0, 3)}))  # fmt: skip
     except RequestError as exc:
         await _ws_error(ws, exc.status, str(exc))
-    except (ConnectionResetError, asyncio.CancelledError):
+    except ConnectionResetError:  # the client went away mid-stream: stop generating, nothing to answer
+        log.info("stream client gone; job cancelled")
+    except asyncio.CancelledError:
         cancel.set()
         raise
     except Exception as exc:  # noqa: BLE001
