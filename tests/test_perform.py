@@ -217,3 +217,24 @@ def test_dropped_connection_mid_live_stream_ramps_to_rest(setup, tmp_path, capsy
         assert np.abs(np.diff(ticks_j)).max(initial=0) <= max_step, f"{j.name}: a goal jumped"
         moved += int(np.abs(ticks_j[-1] - ticks_j[:-1]).max(initial=0) > 2)
     assert moved > 0  # some joint did move away from rest and came back
+
+
+def test_live_chunk_failing_validation_is_not_streamed(setup, tmp_path, capsys):
+    s = setup
+    tel = tmp_path / "t.jsonl"
+    strict = str(strict_robot(tmp_path))
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", strict, "--live",
+                 "--server", s["server"].url, "--telemetry", str(tel), *FAST])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "error: frames 0..17 failed validation in MuJoCo; they were not streamed; the robot ramped" in err
+    assert "tracking_max" in err and "Traceback" not in err
+    ticks, summary = _telemetry(tel)
+    assert summary["aborted"] is True
+    # nothing of the motion went out: every goal sent lies on the ramp from the present pose to rest
+    rest = np.clip(ROBOT.rest, ROBOT.lower, ROBOT.upper)
+    goals = np.array([t["goal"] for t in ticks]).reshape(-1, len(ROBOT.joints))
+    if len(goals):
+        assert np.allclose(goals[-1], rest, atol=1e-3)
+        steps = np.diff(goals, axis=0)
+        assert ((steps >= -1e-9).all(axis=0) | (steps <= 1e-9).all(axis=0)).all(), "a goal left the ramp"
