@@ -149,7 +149,14 @@ def run(args: argparse.Namespace) -> int:
             configure=not args.no_configure,
             torque=not args.torque_off,
             gains=gains,
+            rate_hz=rate,
         )
+        if args.no_configure:
+            print("profile: not configured (--no-configure): the servos keep their own registers",
+                  file=sys.stderr)
+        else:
+            for line in sink.profile_policy:
+                print(f"profile: {line}", file=sys.stderr)
         thresholds = Thresholds.from_mapping(robot.monitoring)
         if args.torque_off:  # the servos do not follow, so tracking error means nothing
             import dataclasses

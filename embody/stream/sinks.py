@@ -27,6 +27,7 @@ import numpy as np
 
 from embody.servo import tables as T
 from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoError, ServoState, describe_hw_error
+from embody.servo.profile import profile_registers
 from embody.servo.units import JointCodec, decode, encode
 from embody.stream.schedule import now
 
@@ -82,16 +83,41 @@ GAIN_ITEMS = {  # (P, I, D) position-loop gain registers by table family
 
 
 def servo_settings(
-    robot, codecs: list[JointCodec], return_delay: int = 0, gains: tuple[int, int, int] | None = None
+    robot,
+    codecs: list[JointCodec],
+    return_delay: int = 0,
+    gains: tuple[int, int, int] | None = None,
+    rate_hz: float | None = None,
 ) -> dict[int, dict[str, int]]:
     """Registers written at start-up per servo (EEPROM with torque off, see DynamixelBus.configure).
 
     Position mode, return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
-    limits as the servo's own position limits, the joint's max velocity/acceleration as its profile
-    (so the servo itself refuses what the gate would have refused), and the position-loop gains:
-    ``gains`` (raw P, I, D) or the model's factory values (XM430: 800, 0, 0, as ROBOTIS' OP3 set-up).
+    limits as the servo's own position limits, the profile validation assumes (``embody.servo.profile``:
+    Protocol 2.0 X-series a time-based profile of one tick at ``rate_hz`` plus Feedforward_1st_Gain from
+    ``validation.velocity_feedforward``; Protocol 1.0 Moving_Speed = max velocity), and the position-loop
+    gains: ``gains`` (raw P, I, D) or the model's factory values (XM430: 800, 0, 0, as ROBOTIS' OP3).
+    Drive_Mode bit 0 (reverse) stays 0: directions are applied in software (JointSpec.direction).
     """
-    out: dict[int, dict[str, int]] = {}
+    return {sid: regs for sid, (regs, _text) in
+            _settings_and_policy(robot, codecs, return_delay, gains, rate_hz).items()}
+
+
+def profile_policy(robot, codecs: list[JointCodec], rate_hz: float | None = None) -> list[str]:
+    """One line per distinct profile policy: "<policy> (joints ...)"; what ``embody stream`` prints."""
+    by_text: dict[str, list[str]] = {}
+    for codec, (_regs, text) in zip(codecs, _settings_and_policy(robot, codecs, 0, None, rate_hz).values(),
+                                    strict=True):
+        by_text.setdefault(text, []).append(codec.name)
+    return [f"{text} ({len(names)} joint{'s' * (len(names) != 1)}: {', '.join(names)})"
+            for text, names in by_text.items()]
+
+
+def _settings_and_policy(
+    robot, codecs, return_delay, gains, rate_hz
+) -> dict[int, tuple[dict[str, int], str]]:
+    rate = float(rate_hz if rate_hz is not None else robot.rate_hz)
+    validation = getattr(robot, "validation", None) or {}
+    out: dict[int, tuple[dict[str, int], str]] = {}
     for codec, joint in zip(codecs, robot.joints, strict=True):
         t = codec.table
         lo, hi = sorted((codec.unclipped_ticks(codec.lower), codec.unclipped_ticks(codec.upper)))
@@ -104,15 +130,12 @@ def servo_settings(
         elif "CW_Angle_Limit" in t:
             regs["CW_Angle_Limit"] = lo
             regs["CCW_Angle_Limit"] = hi
-        if "Profile_Velocity" in t:
-            regs["Profile_Velocity"] = max(1, min(32767, t.rad_s_to_velocity(float(joint.max_velocity))))
-            # Profile acceleration unit: 214.577 rev/min^2.
-            acc_unit = 214.577 * 2.0 * math.pi / 3600.0
-            regs["Profile_Acceleration"] = max(1, min(32767, round(float(joint.max_acceleration) / acc_unit)))
+        policy = profile_registers(t, joint, rate, validation)
+        regs.update(policy.registers)
         names = GAIN_ITEMS["p2"] if "Position_P_Gain" in t else GAIN_ITEMS["mx1"] if "P_Gain" in t else ()
         for k, name in enumerate(names):
             regs[name] = int(gains[k]) if gains is not None else t[name].default
-        out[codec.servo_id] = regs
+        out[codec.servo_id] = (regs, policy.text)
     return out
 
 
@@ -130,23 +153,29 @@ class DynamixelSink:
         configure: bool = True,
         torque: bool = True,
         gains: tuple[int, int, int] | None = None,
+        rate_hz: float | None = None,
     ) -> None:
         self.robot = robot
+        self.rate_hz = float(rate_hz if rate_hz is not None else robot.rate_hz)
         self.names = tuple(j.name for j in robot.joints)
         self.codecs = []
         for c in codecs_for(robot):
             n = c.narrowed()
             if n is not c:
+                lo, hi = c.reachable()
                 log.warning(
-                    "joint %s (servo %d): limits [%.1f, %.1f] deg narrowed to [%.1f, %.1f] deg, the part its "
-                    "servo reaches in position mode (zero offset %.1f deg; the 0/4095 seam is a wall)",
+                    "joint %s (servo %d): YAML limits [%.1f, %.1f] deg cross the position-mode seam (zero "
+                    "offset %.1f deg; the servo reaches [%.1f, %.1f] deg of this joint): cut to [%.1f, %.1f] "
+                    "deg at runtime; fix the limits or re-zero with `embody calibrate`",
                     c.name,
                     c.servo_id,
                     math.degrees(c.lower),
                     math.degrees(c.upper),
+                    math.degrees(c.zero_offset),
+                    math.degrees(lo),
+                    math.degrees(hi),
                     math.degrees(n.lower),
                     math.degrees(n.upper),
-                    math.degrees(c.zero_offset),
                 )
             n.check_range()
             self.codecs.append(n)
@@ -165,13 +194,15 @@ class DynamixelSink:
         self._torque = torque
         self._gains = gains
         self._index = {sid: i for i, sid in enumerate(self.ids)}
+        # What the servos' own profile will do with each goal (validated: embody.servo.profile).
+        self.profile_policy = profile_policy(robot, self.codecs, self.rate_hz)
 
     def open(self) -> Reading:
         bus = self.bus
         bus.open(probe=False)
         bus.check_models()
         if self._configure:
-            bus.configure(servo_settings(self.robot, self.codecs, gains=self._gains))
+            bus.configure(servo_settings(self.robot, self.codecs, gains=self._gains, rate_hz=self.rate_hz))
         bus.read_mode = bus._probe_read_mode()  # noqa: SLF001 - after configure: return delay 0 first
         state = bus.read_state_retry()
         reading = self._reading(state)

@@ -34,6 +34,9 @@ from embody.trajectory import Trajectory, TrajectoryError
 log = logging.getLogger(__name__)
 
 
+PRESENT_TOLERANCE_RAD = 0.011  # two AX-12A ticks (0.0051 rad each): quantisation, not a position
+
+
 class StreamError(EmbodyError, ValueError):
     """A trajectory or option the streamer cannot play (exit 2)."""
 
@@ -261,14 +264,17 @@ class Streamer:
             self.sink.close(torque_off=False)
             raise
         self.last_reading = present
-        bad = self.gate.outside_limits(present.position)
+        # A joint resting on a limit reads up to an encoder tick or two past it (AX-12A: 0.3 deg/tick):
+        # that is on the limit, not outside it; start the gate from the clipped value (a sub-degree step).
+        bad = self.gate.outside_limits(present.position, tol=PRESENT_TOLERANCE_RAD)
         if bad:
             raise _Abort(
                 f"present pose outside the joint limits or unknown for {', '.join(bad)}: "
                 "not moving (move them inside with torque off)"
             )
-        self.gate.reset(present.position)
-        self.monitor.sent(present.position)
+        start = np.clip(present.position, self.gate.lower, self.gate.upper)
+        self.gate.reset(start)
+        self.monitor.sent(start)
         if self.opt.soft_start:
             self._ramp_to(np.where(np.isfinite(frames[0]), frames[0], present.position))
         # The trajectory on the shared clock: frame i is due at t0 + i*dt - latency_offset.

@@ -1,7 +1,13 @@
 """``--physics``: the servos' shafts are joints of a MuJoCo simulation of the robot.
 
 Each servo's profile output (what the firmware's trajectory generator asks for, Position_Trajectory)
-becomes the control of the MJCF position actuator on its joint, through the robot's servo convention
+becomes the control of the MJCF position actuator on its joint, led by the velocity feedforward the way
+validation's replay models it (``sim.replay``: ``kp (target - q) + k_ff v = kp (target + lead v - q)``
+with ``lead = share * b / kp``, ``share`` from the servo's Feedforward_1st_Gain through
+:meth:`SimServo.feedforward_share`, ``b / kp`` the loop lag ``sim.model`` computes from the MJCF; the
+force limit still clips the sum, as the PWM limit does). The control is set at every physics step from
+the profile at that instant (the time-based profile's desired position and velocity), not once per
+bus poll, through the robot's servo convention
 ``servo_angle = direction * joint_angle + zero_offset``; after stepping, the joint angle becomes the
 servo's shaft angle, so Present_Position/Velocity/Current report what the simulated robot did (a
 blocked joint stalls, draws current and can trip the overload shutdown). Torque off makes the actuator
@@ -37,7 +43,10 @@ class Physics:
         except ValueError as exc:
             raise PhysicsError(f"{spec.mjcf}: MuJoCo cannot load it: {str(exc).splitlines()[0]}") from None
         self.data = mujoco.MjData(self.model)
+        from sim.model import _loop_lag  # the replay's loop model: one definition of b / kp
+
         self.links = []  # (servo, qpos adr, dof adr, actuator id, direction, zero_offset)
+        self.loop_lag: dict[int, float] = {}  # servo id -> b / kp, s
         for j in spec.joints:
             jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
             if jid < 0:
@@ -54,6 +63,7 @@ class Physics:
             self.data.qpos[qadr] = (servo.angle - j.zero_offset) / j.direction
             self.data.ctrl[act] = self.data.qpos[qadr]
             self.links.append((servo, qadr, dadr, act, j.direction, j.zero_offset))
+            self.loop_lag[servo.id] = _loop_lag(self.model, act, dadr)
         self.gain = self.model.actuator_gainprm[:, 0].copy()
         self.bias = self.model.actuator_biasprm[:, :3].copy()
         mujoco.mj_forward(self.model, self.data)
@@ -75,18 +85,21 @@ class Physics:
         if now - self.t > MAX_CATCH_UP:
             self.t = now - MAX_CATCH_UP
         m, d = self.model, self.data
-        for servo, _qadr, _dadr, act, direction, zero in self.links:
-            servo.advance(self.t)
-            limp = not servo.torque or servo.watchdog_expired
-            if limp:
-                m.actuator_gainprm[act, 0] = 0.0
-                m.actuator_biasprm[act, :3] = 0.0
-            else:
-                m.actuator_gainprm[act, 0] = self.gain[act]
-                m.actuator_biasprm[act, :3] = self.bias[act]
-                d.ctrl[act] = (servo._profile.pos - zero) / direction  # noqa: SLF001
         n = int((now - self.t) / dt)
-        for _ in range(n):
+        for k in range(n):
+            t_k = self.t + k * dt
+            for servo, _qadr, _dadr, act, direction, zero in self.links:
+                servo.advance(t_k)
+                limp = not servo.torque or servo.watchdog_expired
+                if limp:
+                    m.actuator_gainprm[act, 0] = 0.0
+                    m.actuator_biasprm[act, :3] = 0.0
+                else:
+                    m.actuator_gainprm[act, 0] = self.gain[act]
+                    m.actuator_biasprm[act, :3] = self.bias[act]
+                    prof = servo._profile  # noqa: SLF001
+                    lead = servo.cfg()["ff"] * self.loop_lag[servo.id]
+                    d.ctrl[act] = (prof.pos + lead * prof.vel - zero) / direction
             self.mujoco.mj_step(m, d)
             for adr, q0, dof in zip(self.free, self.base_qpos, self.free_dof, strict=True):
                 d.qpos[adr: adr + 7] = q0

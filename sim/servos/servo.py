@@ -10,8 +10,10 @@ Motion is evaluated lazily: :meth:`SimServo.advance` integrates from the last ev
 do not depend on how often the bus polls. The model, per step:
 
 * position modes: the firmware's trapezoidal profile (Profile_Velocity / Profile_Acceleration, 0 = no
-  limit) produces a desired trajectory (Position_Trajectory / Velocity_Trajectory); the shaft follows
-  it as a first-order lag whose time constant shrinks with Position_P_Gain, capped at the no-load speed;
+  limit; Drive_Mode bit 2: time-based, both in ms) produces a desired trajectory (Position_Trajectory /
+  Velocity_Trajectory); the shaft follows it as a first-order lag whose time constant shrinks with
+  Position_P_Gain, plus Feedforward_1st_Gain's share of the desired velocity
+  (:meth:`SimServo.feedforward_share`), capped at the no-load speed;
 * velocity mode: Goal_Velocity through the acceleration profile;
 * current/PWM modes: the shaft holds still (no load model);
 * Present_Current grows with the tracking error and acceleration; temperature rises with current^2
@@ -180,6 +182,7 @@ class SimServo:
                 "vmax_lim": self.get("Max_Voltage_Limit") / 10.0,
                 "no_load": NO_LOAD_SPEED.get(self.table.model, 5.0),
                 "stall": STALL_CURRENT_MA.get(self.table.model, 1500.0),
+                "ff": self.feedforward_share(),
             }
         return self._cfg
 
@@ -515,6 +518,21 @@ class SimServo:
                 amax = self.get("Goal_Acceleration") * 8.583 * math.pi / 180.0
         return vmax, amax
 
+    def feedforward_share(self) -> float:
+        """Share of the profile's desired velocity the position loop feeds forward (Feedforward_1st_Gain).
+
+        The firmware adds ``reg / 4 * v_desired`` (Velocity units) to its PWM; on the torque-speed line
+        PWM 885 (100 %) runs the shaft at the no-load speed, so that term alone drives the shaft at
+        ``reg / 4 * v0_units / 885`` of the desired velocity: the share of the back-EMF lag it removes
+        (``embody.servo.profile`` derives the register from the same relation; validation's
+        ``velocity_feedforward``). 0 without the register (Protocol 1.0)."""
+        if not self.has("Feedforward_1st_Gain"):
+            return 0.0
+        reg = self.get("Feedforward_1st_Gain")
+        v0_units = NO_LOAD_SPEED.get(self.table.model, 5.0) / self.table.rad_s_per_velocity_unit
+        pwm_full = self.table["PWM_Limit"].hi if self.has("PWM_Limit") else 885
+        return max(0.0, min(1.5, reg / 4.0 * v0_units / pwm_full))
+
     def _tau(self) -> float:
         kp = self.get("Position_P_Gain") if self.has("Position_P_Gain") else (
             self.get("P_Gain") * 25 if self.has("P_Gain") else 800)
@@ -599,7 +617,8 @@ class SimServo:
                 p.vel = 0.0
                 self._target = p.pos
             if self.external_angle is None:
-                step = (p.pos - self.angle) * (1.0 - math.exp(-dt / c["tau"]))
+                # first-order lag behind the profile, less what the velocity feedforward leads away
+                step = (p.pos - self.angle) * (1.0 - math.exp(-dt / c["tau"])) + c["ff"] * p.vel * dt
                 cap = c["no_load"] * dt
                 step = max(-cap, min(cap, step))
                 self.angle += step
