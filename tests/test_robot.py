@@ -65,7 +65,9 @@ def test_poppy_torso_loads_from_pypot_numbers():
     assert head_y.model == "AX-12A" and head_y.direction == -1
     assert head_y.zero_offset == pytest.approx(math.radians(25))
     assert head_y.to_servo(head_y.from_servo(0.3)) == pytest.approx(0.3)
-    assert spec.joint("l_elbow_y").lower == pytest.approx(math.radians(-140))
+    assert spec.joint("r_elbow_y").upper == pytest.approx(math.radians(147))  # pypot angle_limit
+    # l_elbow_y: pypot -140..0, cut to -87 by the servo seam (tests/test_robot_poppy.py)
+    assert spec.joint("l_elbow_y").lower == pytest.approx(math.radians(-87))
 
 
 def test_names_and_paths_resolve(tmp_path):

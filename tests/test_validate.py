@@ -230,9 +230,11 @@ def test_poppy_forearm_driven_into_the_chest():
     q = np.tile(spec.rest, (n, 1))
     ramp = np.clip((np.arange(n) - 10) / 50.0, 0, 1)
     q[:, spec.index("l_arm_z")] = ramp * math.radians(90)
-    q[:, spec.index("l_elbow_y")] = ramp * math.radians(-140)
+    q[:, spec.index("l_elbow_y")] = ramp * spec.joint("l_elbow_y").lower  # fully bent (-87 deg: the seam)
+    q[:, spec.index("l_shoulder_x")] += ramp * math.radians(20)  # and swung in across the torso
     report = validate(spec, traj(spec, q))
     c = report.check("self_collision")
     assert not c.passed and 10 < c.first_bad_frame < 60
-    assert any(set(p["bodies"]) == {"chest", "l_forearm"} for p in c.details["pairs"])
+    torso = {"chest", "spine"}
+    assert any("l_forearm" in p["bodies"] and torso & set(p["bodies"]) for p in c.details["pairs"])
     assert report.check("limits_commanded").passed and report.check("velocity").passed

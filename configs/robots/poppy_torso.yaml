@@ -7,6 +7,12 @@
 # pypot's angle, which the URDF's limits use too (they agree with angle_limit on 11 of 13 joints).
 # max_velocity: 75 % of no-load speed at 12 V (MX-28 55 rpm = 5.8 rad/s -> 247 deg/s;
 # AX-12A 59 rpm = 6.2 rad/s -> 265 deg/s); max_acceleration 1700 deg/s^2 (~30 rad/s^2).
+# Limits cut at the position-mode seam: with their +-90 deg offsets five joints' angle_limits map past
+# tick 0 or 4095 (MX-28: 0..4095 over 360 deg), which the servo cannot reach (pypot's l_elbow_y -140
+# would be servo angle -230 deg). Cut to 3 deg inside the seam (89.9 deg of joint angle): the 2 deg
+# overshoot `embody validate` accepts (achieved_limit_tolerance_deg) plus 1 deg, so an accepted
+# overshoot never wraps the encoder. The arms' rest moves with it (87 instead of 90 deg, arms hanging).
+# tests/test_robot_poppy.py checks every shipped robot against its servos' reachable ticks.
 name: poppy_torso
 description: Poppy Torso (13 DOF, MX-28 + AX-12A, Protocol 1.0)
 mjcf: poppy_torso/poppy_torso.xml
@@ -23,12 +29,12 @@ joints:                      # stream/bus order
   - {name: head_z,       id: 36, model: AX-12A, limits: [-100,  100], max_velocity: 265}
   - {name: head_y,       id: 37, model: AX-12A, direction: -1, zero_offset: 25, limits: [0, 50], rest: 0,
      max_velocity: 265}
-  - {name: l_shoulder_y, id: 41, zero_offset: 90, limits: [-120,  155], rest: 90}
-  - {name: l_shoulder_x, id: 42, direction: -1, zero_offset: 90, limits: [-105,  110], rest: 90}
+  - {name: l_shoulder_y, id: 41, zero_offset: 90, limits: [-120,   87], rest: 87}     # pypot -120..155
+  - {name: l_shoulder_x, id: 42, direction: -1, zero_offset: 90, limits: [ -87,  110], rest: 90}   # pypot -105..110
   - {name: l_arm_z,      id: 43, direction: -1, limits: [ -90,   90]}
-  - {name: l_elbow_y,    id: 44, zero_offset: -90, limits: [-140,    0], rest: 0}
-  - {name: r_shoulder_y, id: 51, direction: -1, zero_offset: -90, limits: [-155,  120], rest: -90}
-  - {name: r_shoulder_x, id: 52, direction: -1, zero_offset: -90, limits: [-110,  105], rest: 90}
+  - {name: l_elbow_y,    id: 44, zero_offset: -90, limits: [ -87,    0], rest: 0}      # pypot -140..0
+  - {name: r_shoulder_y, id: 51, direction: -1, zero_offset: -90, limits: [-155,   87], rest: -90}  # pypot -155..120
+  - {name: r_shoulder_x, id: 52, direction: -1, zero_offset: -90, limits: [-110,   87], rest: 87}  # pypot -110..105
   - {name: r_arm_z,      id: 53, direction: -1, limits: [ -90,   90]}
   - {name: r_elbow_y,    id: 54, direction: -1, zero_offset: 90, limits: [   0,  147], rest: 0}
 
@@ -59,6 +65,11 @@ retarget:
   # bust_y, bust_x), so arms and head are compared in the human's chest frame, and the torso term makes
   # the chest follow the human's chest relative to the pelvis heading.
   frame: {body: chest, forward: "+z", up: "+y", human: chest}
+  # The bust carries the whole upper body on a soft MX-28 loop (kp 10 N m/rad): leaning to a limit with
+  # the arms out, gravity alone pushes it up to 5.9 deg past the command (worst of 3000 random in-limit
+  # poses: 1.02 N m / kp), more than validation's 2 deg. So the retargeter stops 4 deg short of the
+  # servo limits on bust_y / bust_x (abs_z turns about the vertical and carries no gravity load).
+  bounds: {bust_y: [-42, 19], bust_x: [-36, 36]}
   joints: [abs_z, bust_y, bust_x, head_z, head_y, l_shoulder_y, l_shoulder_x, l_arm_z, l_elbow_y,
            r_shoulder_y, r_shoulder_x, r_arm_z, r_elbow_y]
   points:
@@ -68,15 +79,30 @@ retarget:
     r_shoulder: {body: r_shoulder_motor}
     r_elbow: {body: r_forearm}
     r_wrist: {body: r_forearm, pos: [0.0, 0.187, 0.0]}
-  # With an upper-arm twist joint (arm_z) hand and elbow can be matched together.
+    l_upper_arm: {body: l_upper_arm, pos: [0.0017, 0.06, -0.011]}    # on the capsule axes, for keep_out
+    l_forearm: {body: l_forearm, pos: [0.0, 0.0935, 0.0]}
+    r_upper_arm: {body: r_upper_arm, pos: [-0.0017, 0.06, -0.011]}
+    r_forearm: {body: r_forearm, pos: [0.0, 0.0935, 0.0]}
+  # With an upper-arm twist joint (arm_z) hand and elbow can be matched together. Hand 100 : upper arm 10
+  # (was 30 : 10 before the seam cut l_elbow_y to 87 deg of flexion and keep_out came in): the hand
+  # gets back 2 deg on twh_sample2 for 4 deg of upper-arm direction (docs/retarget.md).
   terms:
-    l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 30.0}
-    r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 30.0}
+    l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 100.0}
+    r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 100.0}
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
     head: {kind: orientation, human: head, robot: head, weight: 0.5}
     torso: {kind: orientation, human: chest, robot: chest, weight: 1.0,
             frame: {human: "heading:pelvis", robot: base}}
+  # Self-collision: arm points stay 3 cm (capsule radius 2.7 cm + 3 mm) outside a box around the chest's
+  # collision geom. Only bodies that do not move relative to the frame body (chest) can be keep-out
+  # boxes; keeping the forearms off the chest also keeps them off the neck and head above it (measured,
+  # docs/retarget.md).
+  keep_out:
+    bodies: [chest]
+    points: [l_upper_arm, l_elbow, l_forearm, l_wrist, r_upper_arm, r_elbow, r_forearm, r_wrist]
+    margin: 0.03
+    weight: 100000.0
   posture_weight: 0.01
   continuity_weight: 0.1
   iterations: 2
