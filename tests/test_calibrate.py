@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 
@@ -130,3 +131,47 @@ def test_robot_yaml_pointing_at_the_file_uses_it(sim, tmp_path):
     for j in robot.joints:
         assert j.zero_offset == pytest.approx(sim.expected[j.servo_id], abs=0.003)
     assert robot.joint("head_tilt").direction == -1
+
+
+def test_guided_move_is_gentle_whatever_profile_the_streamer_left(tmp_path):
+    """After a stream the servos keep a one-tick time-based profile (Drive_Mode bit 2 is EEPROM): the
+    guided move must not become a full-speed jump. Measured from the emulator: the desired trajectory
+    of the moved servo never runs faster than the calibration speed."""
+    from embody.robot import load_robot
+    from embody.servo.bus import DynamixelBus
+    from embody.servo.calibration import guided_move
+    from embody.servo.profile import CALIBRATION_SPEED, slow_move_registers
+    from embody.servo.tables import table_for
+    from embody.stream.sinks import codecs_for
+    from sim.servos.server import SimulatedBus
+
+    robot = load_robot("op3")
+    codec = next(c for c in codecs_for(robot) if c.name == "head_pan").narrowed()
+    table = table_for("XM430-W350", 2.0)
+    timed = {"Profile_Velocity": 175, "Profile_Acceleration": 43}  # 5 deg at 0.5 rad/s: 175 ms
+    assert slow_move_registers(table, 4, math.radians(5)) == timed
+    assert slow_move_registers(table, 0, 1.0) == {"Profile_Velocity": 21, "Profile_Acceleration": 0}
+    assert slow_move_registers(table_for("MX-28", 1.0), 0, 1.0) == {"Moving_Speed": 42}
+    sb = SimulatedBus.from_robot(robot, wire_timing=False)
+    sb.start()
+    try:
+        servo = sb.bus.servos[codec.servo_id]
+        servo.poke("Drive_Mode", 4)
+        servo.poke("Profile_Velocity", 34)
+        bus = DynamixelBus(sb.port, robot.bus.baudrate, 2.0, {codec.servo_id: "XM430-W350"})
+        bus.open()
+        peak = []
+
+        def sleep(s):  # watch the desired velocity every ~2 ms while the calibration waits
+            end = time.monotonic() + s
+            while time.monotonic() < end:
+                v = bus.read(codec.servo_id, "Velocity_Trajectory")
+                peak.append(abs(v) * table.rad_s_per_velocity_unit)
+                time.sleep(0.002)
+
+        moved = guided_move(bus, codec, math.radians(5), sleep=sleep)
+        bus.close()
+    finally:
+        sb.stop()
+    assert moved == pytest.approx(math.radians(5), abs=math.radians(1))
+    assert max(peak) <= CALIBRATION_SPEED * 1.4 + 0.05, max(peak)

@@ -26,6 +26,7 @@ import yaml
 
 from embody.errors import CheckFailed, EmbodyError
 from embody.servo.bus import DynamixelBus
+from embody.servo.profile import slow_move_registers
 from embody.servo.units import JointCodec
 
 
@@ -100,6 +101,11 @@ def guided_move(
     start_ticks = bus.read_state_retry().position[sid]
     q0 = codec.from_ticks(start_ticks)
     step = move_rad if q0 + move_rad <= codec.upper else -move_rad
+    # A gentle profile for this lone step: the streamer leaves a one-tick time-based profile behind
+    # (which would make it a full-speed jump) and a power-cycled servo has none at all.
+    drive_mode = bus.read(sid, "Drive_Mode") if "Drive_Mode" in codec.table else 0
+    for name, value in slow_move_registers(codec.table, drive_mode, step).items():
+        bus.write(sid, name, value)
     bus.write(sid, "Goal_Position", start_ticks)
     bus.write(sid, "Torque_Enable", 1)
     try:

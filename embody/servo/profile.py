@@ -123,3 +123,25 @@ def profile_registers(table: T.ControlTable, joint, rate_hz: float, validation: 
         return ProfilePolicy(regs, f"Moving_Speed {speed} ({speed * unit:.2f} rad/s cap), no feedforward "
                                    "(Protocol 1.0)")
     return ProfilePolicy({}, "no profile registers")
+
+
+CALIBRATION_SPEED = 0.5  # rad/s: the guided move of `embody calibrate` (a 5 deg move takes 0.17 s)
+
+
+def slow_move_registers(table: T.ControlTable, drive_mode: int, distance_rad: float,
+                        speed_rad_s: float = CALIBRATION_SPEED) -> dict[str, int]:
+    """RAM registers that make one lone goal of ``distance_rad`` a gentle move at ``speed_rad_s``.
+
+    Needed because the streamer's profile (one tick, time-based) would make a single step goal a
+    full-speed jump, and a power-cycled servo's Profile_Velocity 0 means no profile at all. Works in
+    whichever profile mode ``drive_mode`` (the servo's Drive_Mode, EEPROM) selects."""
+    speed = max(float(speed_rad_s), 1e-3)
+    if "Profile_Velocity" in table:
+        if drive_mode & 0x04:  # time-based: the move's duration and ramp time, ms
+            total = max(1, min(32767, math.ceil(abs(distance_rad) / speed * 1000.0)))
+            return {"Profile_Velocity": total, "Profile_Acceleration": total // 4}
+        units = max(1, table.rad_s_to_velocity(speed))
+        return {"Profile_Velocity": units, "Profile_Acceleration": 0}
+    if "Moving_Speed" in table:
+        return {"Moving_Speed": max(1, min(1023, table.rad_s_to_velocity(speed)))}
+    return {}
