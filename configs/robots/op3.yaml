@@ -110,6 +110,10 @@ retarget:
     l_forearm: {body: l_el_link, pos: [-0.019, 0.0725, 0.0]}
     r_upper_arm: {body: r_sho_roll_link, pos: [-0.0167, -0.045, 0.0]}
     r_forearm: {body: r_el_link, pos: [-0.019, -0.0725, 0.0]}
+    # Outer quarter points: with apart on, the capsule between the midpoint and the wrist reached the
+    # torso's box corner when the clasped hands part fast (twh_sample2, frames 899-905).
+    l_forearm_b: {body: l_el_link, pos: [-0.019, 0.109, 0.0]}
+    r_forearm_b: {body: r_el_link, pos: [-0.019, -0.109, 0.0]}
   # 3 joints per arm cannot match hand and elbow at once: the hand (direction + reach as a fraction of
   # arm length) wins, the upper-arm direction takes what is left (see docs/retarget.md for the trade-off).
   terms:
@@ -120,15 +124,23 @@ retarget:
     head: {kind: orientation, human: head, robot: head_tilt_link, weight: 0.5}
   # Self-collision: arm points stay 2.5 cm (capsule radius 1.8 cm + 0.7 cm) outside boxes around the
   # torso's and the legs' collision geoms (legs at the standing pose). Weights are per square metre:
-  # 1e5 makes 1 cm of penetration cost as much as 0.1 arm length of hand error. Keeping the forearms
-  # apart too (`apart: {pairs: [[l_wrist, r_wrist], [l_forearm, r_forearm]], distance: 0.045,
-  # weight: 1e5}`) stops clasped hands from touching but costs twh_sample2 6 degrees of hand error.
+  # 1e5 makes 1 cm of penetration cost as much as 0.1 arm length of hand error.
+  # Clasped hands: `apart` keeps the wrists and the forearms' outer quarter points 3.7 cm apart (two
+  # capsule radii of 1.8 cm + 1 mm), weight 1e3: 1 cm inside it costs as much as 0.018 arm length of hand
+  # error, so the hands come together until the forearms would touch and no further. Measured on
+  # twh_sample2 (docs/retarget.md): hand 8.9 -> 9.6 deg, forearm contact 6.6 mm -> none; the stronger
+  # setting tried first (4.5 cm, 1e5, wrists + midpoints) cost 5.6 deg and still touched the torso.
   keep_out:
     bodies: [body_link, l_hip_yaw_link, l_hip_roll_link, l_hip_pitch_link, l_knee_link,
              r_hip_yaw_link, r_hip_roll_link, r_hip_pitch_link, r_knee_link]
-    points: [l_upper_arm, l_elbow, l_forearm, l_wrist, r_upper_arm, r_elbow, r_forearm, r_wrist]
+    points: [l_upper_arm, l_elbow, l_forearm, l_forearm_b, l_wrist,
+             r_upper_arm, r_elbow, r_forearm, r_forearm_b, r_wrist]
     margin: 0.025
     weight: 100000.0
+  apart:
+    pairs: [[l_wrist, r_wrist], [l_forearm_b, r_forearm_b]]
+    distance: 0.037
+    weight: 1000.0
   posture_weight: 0.01         # pulls joints no term observes (none here) towards rest
   continuity_weight: 0.1       # pulls each frame towards the previous one: no jumps between IK branches
   iterations: 2                # LM steps per frame, warm-started (1-3 give the same figures after the limits)

@@ -22,6 +22,8 @@ bus: {port: /dev/ttyACM0, baudrate: 1000000, protocol: 1.0}
 
 joint_defaults: {model: MX-28, direction: 1, zero_offset: 0, max_velocity: 247, max_acceleration: 1700}
 
+# pypot angle_limit before the seam cut: l_shoulder_y -120..155, l_shoulder_x -105..110, l_elbow_y
+# -140..0, r_shoulder_y -155..120, r_shoulder_x -110..105.
 joints:                      # stream/bus order
   - {name: abs_z,        id: 33, limits: [ -80,   80]}
   - {name: bust_y,       id: 34, direction: -1, limits: [ -46,   23]}
@@ -29,12 +31,12 @@ joints:                      # stream/bus order
   - {name: head_z,       id: 36, model: AX-12A, limits: [-100,  100], max_velocity: 265}
   - {name: head_y,       id: 37, model: AX-12A, direction: -1, zero_offset: 25, limits: [0, 50], rest: 0,
      max_velocity: 265}
-  - {name: l_shoulder_y, id: 41, zero_offset: 90, limits: [-120,   87], rest: 87}     # pypot -120..155
-  - {name: l_shoulder_x, id: 42, direction: -1, zero_offset: 90, limits: [ -87,  110], rest: 90}   # pypot -105..110
+  - {name: l_shoulder_y, id: 41, zero_offset: 90, limits: [-120,   87], rest: 87}
+  - {name: l_shoulder_x, id: 42, direction: -1, zero_offset: 90, limits: [ -87,  110], rest: 90}
   - {name: l_arm_z,      id: 43, direction: -1, limits: [ -90,   90]}
-  - {name: l_elbow_y,    id: 44, zero_offset: -90, limits: [ -87,    0], rest: 0}      # pypot -140..0
-  - {name: r_shoulder_y, id: 51, direction: -1, zero_offset: -90, limits: [-155,   87], rest: -90}  # pypot -155..120
-  - {name: r_shoulder_x, id: 52, direction: -1, zero_offset: -90, limits: [-110,   87], rest: 87}  # pypot -110..105
+  - {name: l_elbow_y,    id: 44, zero_offset: -90, limits: [ -87,    0], rest: 0}
+  - {name: r_shoulder_y, id: 51, direction: -1, zero_offset: -90, limits: [-155,   87], rest: -90}
+  - {name: r_shoulder_x, id: 52, direction: -1, zero_offset: -90, limits: [-110,   87], rest: 87}
   - {name: r_arm_z,      id: 53, direction: -1, limits: [ -90,   90]}
   - {name: r_elbow_y,    id: 54, direction: -1, zero_offset: 90, limits: [   0,  147], rest: 0}
 
