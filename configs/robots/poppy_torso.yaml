@@ -87,7 +87,7 @@ retarget:
     r_forearm: {body: r_forearm, pos: [0.0, 0.0935, 0.0]}
   # With an upper-arm twist joint (arm_z) hand and elbow can be matched together. Hand 100 : upper arm 10
   # (was 30 : 10 before the seam cut l_elbow_y to 87 deg of flexion and keep_out came in): the hand
-  # gets back 2 deg on twh_sample2 for 4 deg of upper-arm direction (docs/retarget.md).
+  # gets back 3 deg on twh_sample2 for 4.5 deg of upper-arm direction (docs/retarget.md).
   terms:
     l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 100.0}
     r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 100.0}
