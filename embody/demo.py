@@ -3,9 +3,11 @@
 The bundled speech (espeak-ng, synthesised by the project) and its word timings -> the bundled demo
 checkpoint -> gesture motion (BVH) -> retargeted to the OP3 -> validated in MuJoCo -> streamed at
 30 Hz to the emulated Dynamixel bus with MuJoCo physics behind the servos -> an mp4 of the robot
-beside the source skeleton, with the speech. It composes ``embody.perform.perform`` (the same code
-path as ``embody perform --checkpoint demo --port sim --physics --render``), so the demo exercises
-the real chain, including "never stream a trajectory that failed validation" (exit 1).
+beside the source skeleton, with the speech. It composes the same library pieces as ``embody perform
+--checkpoint demo --port sim --physics --render`` (GestureGenerator, retarget_motion, sim.validate,
+sim.render, the Streamer on the emulator), including "never stream a trajectory that failed
+validation" (exit 1), and plays the motion at ``AMPLITUDE`` of its size, low-passed at
+``SMOOTHING_HZ``, retargeted inside safety margins (why: see ``scaled`` and ``demo_retarget_spec``).
 
 Outputs in OUT (default ``demo/``):
 
@@ -57,6 +59,7 @@ class DemoResult:
     stream: dict[str, Any] | None = None
     tracking: dict[str, Any] | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    amplitude: float = 1.0
 
 
 def prepare_speech(out: Path, seconds: float | None = None) -> tuple[Path, Path]:
@@ -117,45 +120,132 @@ def tracking_error(telemetry: Path, window: int = 4) -> dict[str, Any] | None:
     }
 
 
+AMPLITUDE = 0.75  # share of the generated rotations (relative to the rest pose) that the robot plays
+SMOOTHING_HZ = 4.0  # zero-phase low-pass of the joint trajectories before the limits (retarget)
+LIMIT_MARGIN_DEG = 6.0  # the retargeter keeps this far inside each joint's range ...
+KEEP_OUT_MARGIN_M = 0.04  # ... and the arms this far outside the body (the OP3 file says 0.025)
+
+
+def demo_retarget_spec(spec):
+    """The robot as the demo retargets to it: joint ranges narrowed by ``LIMIT_MARGIN_DEG`` and a wider
+    keep-out margin. Validation still uses the real robot. Why: the demo model's strokes hug the
+    limits and pass close to the body; commanded exactly at a limit, the physics-driven servos
+    overshoot it by ~4 deg (validation's limits_achieved, 2 deg allowed), and with the file's 2.5 cm
+    keep-out the forearms graze the torso by 1-3 mm (measured on the demo model's output)."""
+    import copy
+    import dataclasses
+
+    m = math.radians(LIMIT_MARGIN_DEG)
+    joints = [dataclasses.replace(j, lower=j.lower + m, upper=j.upper - m) for j in spec.joints]
+    rt = copy.deepcopy(spec.retarget)
+    if isinstance(rt.get("keep_out"), dict):
+        rt["keep_out"]["margin"] = max(float(rt["keep_out"].get("margin", 0.0)), KEEP_OUT_MARGIN_M)
+    return dataclasses.replace(spec, joints=joints, retarget=rt)
+
+
+def scaled(motion, amplitude: float):
+    """The motion with every non-root joint's rotation scaled toward the rest pose (exp-maps times
+    ``amplitude``). Why: the synthetic corpus's strokes are full-size human ones, which drive the OP3's
+    short arms into their limits and into each other; 0.75 of them stays inside (measured on the corpus's
+    own takes, see docs/demo.md)."""
+    out = motion.copy()
+    out.rotations[:, 1:] *= amplitude
+    return out
+
+
 def run_demo(
     out: str | Path = "demo",
     seconds: float | None = None,
     say: Callable[[str], None] = print,
     seed: int = 0,
+    amplitude: float = AMPLITUDE,
 ) -> DemoResult:
     """The demo chain into ``out``; raises ``ValidationRejected`` (exit 1) without streaming on a failed
     validation, after writing the motion, trajectory and report."""
-    from embody.perform import PerformOptions, ValidationRejected, perform
+    from embody.demo_assets import DEMO_CHECKPOINT
+    from embody.gesture.generate import GestureGenerator
+    from embody.motion import write_bvh
+    from embody.perform import ValidationRejected
+    from embody.robot import load_robot
+    from embody.trajectory import save_trajectory
+    from retarget import retarget_motion
+    from sim import render
+    from sim.validate import format_table, validate
 
+    if not (0 < amplitude <= 1):
+        raise UsageError(f"--amplitude must be in (0, 1], got {amplitude}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for name in OUTPUTS.values():  # never leave a previous run's file looking like this run's
         (out / name).unlink(missing_ok=True)
     files = {k: out / v for k, v in OUTPUTS.items()}
     t0 = time.perf_counter()
+
+    def step(text: str) -> None:
+        say(f"[{time.perf_counter() - t0:5.1f} s] {text}")
+
     say(f"embody demo -> {out}/")
     say(f"note: {DEMO_LABEL}")
     speech, transcript = prepare_speech(out, seconds)
     _threads()
-    opts = PerformOptions(
-        robot="op3", checkpoint="demo", port="sim", physics=True, render=files["video"],
-        motion_out=files["motion"], trajectory_out=files["trajectory"], report_out=files["validation"],
-        telemetry=files["telemetry"], play_audio=False, sample={"seed": seed}, device="cpu",
-        progress=lambda s: say(f"[{time.perf_counter() - t0:5.1f} s] {s}"),
-    )  # fmt: skip
-    try:
-        res = perform(speech, transcript, opts)
-    except ValidationRejected:
+    spec = load_robot("op3")
+    step("generating motion with the demo checkpoint (CPU) ...")
+    gen = GestureGenerator(DEMO_CHECKPOINT, "cpu")
+    motion = gen.generate_motion(speech, transcript, seed=seed)
+    write_bvh(motion, files["motion"])
+    step(f"motion: {motion.n_frames} frames at {motion.fps:g} fps -> {files['motion']}")
+    traj, _ = retarget_motion(scaled(motion, amplitude), demo_retarget_spec(spec), smoothing_hz=SMOOTHING_HZ)
+    save_trajectory(traj, files["trajectory"])
+    step(f"retargeted to {spec.name} at {amplitude:g} amplitude: {traj.n_frames} frames -> "
+         f"{files['trajectory']}; validating in MuJoCo ...")  # fmt: skip
+    report = validate(spec, traj, source=files["trajectory"].name)
+    files["validation"].write_text(json.dumps(report.to_dict(), indent=2) + "\n")
+    table = format_table(report)
+    say(table)
+    if not report.passed:
         say(f"validation FAILED: nothing was streamed; report in {files['validation']}")
-        raise
-    result = DemoResult(out, files, passed=True)
-    result.stream = res.summary.as_dict() if res.summary is not None else None
+        raise ValidationRejected(
+            f"the trajectory failed validation in MuJoCo; nothing was streamed (see {files['validation']})",
+            report.to_dict(),
+        )
+    step("rendering the robot beside the source skeleton, with the speech ...")
+    avatar = render.load_avatar(files["motion"], report.fps, report.n_frames)
+    render.render_video(report.replay, files["video"], audio=speech, avatar=avatar)
+    step(f"video -> {files['video']}")
+    summary = _stream(spec, traj, files["telemetry"], step)
+    result = DemoResult(out, files, passed=True, amplitude=amplitude)
+    result.stream = summary.as_dict()
     result.tracking = tracking_error(files["telemetry"])
     result.timings["total_s"] = round(time.perf_counter() - t0, 1)
-    _write_summary(result, res)
-    for line in summary_lines(result, res):
+    _write_summary(result, motion)
+    for line in summary_lines(result, motion):
         say(line)
     return result
+
+
+def _stream(spec, traj, telemetry: Path, step: Callable[[str], None]):
+    """30 Hz to the emulated bus (its own process, servos moved by MuJoCo physics), as `embody stream
+    --port sim --physics` does; the ramp from the present pose to the first frame and back is the
+    streamer's."""
+    from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
+    from embody.stream.simport import start_simulator
+
+    step("starting the emulated Dynamixel bus with MuJoCo physics ...")
+    sim = start_simulator(str(spec.path), physics=True)
+    try:
+        sink = DynamixelSink(spec, sim.port, None)
+        rate = float(spec.rate_hz)
+        options = StreamOptions(rate_hz=rate, thresholds=Thresholds.from_mapping(spec.monitoring))
+        header = {"names": list(spec.joint_names), "rate_hz": rate, "robot": spec.name, "port": sim.port}
+        streamer = Streamer(sink, spec.joint_names, [j.servo_id for j in spec.joints], sink.lower, sink.upper,
+                            spec.max_velocity, spec.rest, options, Telemetry(telemetry, header))  # fmt: skip
+        frames = plan_frames(traj, spec.joint_names, spec.rest, rate)
+        step(f"streaming {len(frames)} frames to {sim.port} at {rate:g} Hz ...")
+        summary = streamer.run(frames)
+        step(summary.human(rate))
+        return summary
+    finally:
+        sim.close()
 
 
 def _threads() -> None:
@@ -166,14 +256,16 @@ def _threads() -> None:
     torch.set_num_threads(1)
 
 
-def _write_summary(result: DemoResult, res) -> None:
-    v = res.validation or {}
+def _write_summary(result: DemoResult, motion) -> None:
     data = {
         "model": DEMO_LABEL,
         "files": {k: str(p) for k, p in result.files.items()},
-        "motion_frames": res.motion.n_frames,
-        "fps": res.motion.fps,
-        "validation_passed": bool(v.get("passed", result.passed)),
+        "motion_frames": motion.n_frames,
+        "fps": motion.fps,
+        "amplitude": result.amplitude,
+        "smoothing_hz": SMOOTHING_HZ,
+        "retarget_margins": {"joint_limit_deg": LIMIT_MARGIN_DEG, "keep_out_m": KEEP_OUT_MARGIN_M},
+        "validation_passed": result.passed,
         "stream": result.stream,
         "tracking_error": result.tracking,
         "timings": result.timings,
@@ -181,14 +273,14 @@ def _write_summary(result: DemoResult, res) -> None:
     result.files["summary"].write_text(json.dumps(data, indent=2) + "\n")
 
 
-def summary_lines(result: DemoResult, res) -> list[str]:
+def summary_lines(result: DemoResult, motion) -> list[str]:
     lines = ["", "embody demo: summary"]
     for key, path in result.files.items():
         size = path.stat().st_size if path.is_file() else 0
         lines.append(f"  {key:<11} {path}  ({size / 1024:.0f} KiB)")
     lines.append(
-        f"  motion      {res.motion.n_frames} frames at {res.motion.fps:g} fps "
-        f"({res.motion.n_frames / res.motion.fps:.1f} s) on the TWH-layout skeleton -> OP3"
+        f"  motion      {motion.n_frames} frames at {motion.fps:g} fps "
+        f"({motion.n_frames / motion.fps:.1f} s) on the TWH-layout skeleton -> OP3"
     )
     lines.append("  validation  PASSED in MuJoCo (report: validation.json)")
     s = result.stream

@@ -139,20 +139,35 @@ def rebuild(work: Path, csmp_steps: int | None = None, gesture_steps: int | None
     steps = ["--max-steps", str(gesture_steps)] if gesture_steps else []
     _embody("train", "gesture", "--config", _rel(CONFIG), "--data", str(cache), "--out", str(runs),
             "--device", "cpu", "--no-progress", *steps)  # fmt: skip
-    slim(runs / "gesture.pt", DEMO_CHECKPOINT)
+    slim(runs / "gesture.pt", DEMO_CHECKPOINT, cache)
     print(f"wrote {DEMO_CHECKPOINT} ({DEMO_CHECKPOINT.stat().st_size / 1e6:.2f} MB) "
           f"in {time.monotonic() - t0:.0f} s", flush=True)  # fmt: skip
     return DEMO_CHECKPOINT
 
 
-def slim(src: Path, dst: Path) -> Path:
-    """The inference part of a training checkpoint (no optimiser state), weights stored as float32."""
+def slim(src: Path, dst: Path, cache: Path | None = None) -> Path:
+    """The inference part of a training checkpoint (no optimiser state); with ``cache``, the motion
+    feature dimensions that are constant over its training takes are pinned to their value.
+
+    Why the pinning: the synthetic corpus keeps many joints still (legs, some rotation components), and
+    the normaliser gives a constant dimension std 1, so whatever a briefly trained denoiser leaves in it
+    decodes to radians (or metres of root travel) of spurious motion. Training never sees the std of
+    such a dimension (its standardised value is 0 whatever the std), so setting it to ~0 changes nothing
+    the model learned and decodes those dimensions to exactly their constant."""
+    import numpy as np
     import torch
 
     from embody.gesture.checkpoint import for_inference, load_checkpoint, save_checkpoint
 
     ckpt = for_inference(load_checkpoint(src, "gesture"))
     ckpt.pop("format", None)
+    if cache is not None:
+        motions = [np.load(f)["motion"] for f in sorted((cache / "trn").glob("*.npz"))]
+        const = ~(np.concatenate(motions).astype(np.float64).std(axis=0) > 1e-8)  # as Normaliser.fit
+        std = np.asarray(ckpt["normalisers"]["motion"]["std"], dtype=np.float32)
+        std[const] = 1e-8
+        ckpt["normalisers"]["motion"]["std"] = std.tolist()
+        print(f"pinned {int(const.sum())} of {const.size} motion feature dims that never move", flush=True)
     save_checkpoint(ckpt, dst)
     torch.load(dst, map_location="cpu", weights_only=False)  # readable back
     return dst

@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--seconds", type=float, help="use only the first SECONDS of the bundled speech (quick runs, tests)"
     )
     p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same motion)")
+    p.add_argument(
+        "--amplitude", type=float, default=0.75, help="share of the motion's size the robot plays (0.75)"
+    )
     p.set_defaults(func=run)
 
 
@@ -36,5 +39,6 @@ def run(args: argparse.Namespace) -> int:
         from embody.errors import UsageError
 
         raise UsageError(f"{args.out}: --out must be a folder, and this is a file")
-    run_demo(args.out, seconds=args.seconds, say=lambda s: print(s, flush=True), seed=args.seed)
+    say = lambda s: print(s, flush=True)  # noqa: E731
+    run_demo(args.out, seconds=args.seconds, say=say, seed=args.seed, amplitude=args.amplitude)
     return 0
