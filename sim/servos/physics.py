@@ -86,20 +86,23 @@ class Physics:
             self.t = now - MAX_CATCH_UP
         m, d = self.model, self.data
         n = int((now - self.t) / dt)
+        driven = []  # (servo, actuator, direction, zero, lead s): torque state and gains fixed per sync
+        for servo, _qadr, _dadr, act, direction, zero in self.links:
+            servo.advance(self.t)
+            if not servo.torque or servo.watchdog_expired:  # limp
+                m.actuator_gainprm[act, 0] = 0.0
+                m.actuator_biasprm[act, :3] = 0.0
+            else:
+                m.actuator_gainprm[act, 0] = self.gain[act]
+                m.actuator_biasprm[act, :3] = self.bias[act]
+                driven.append((servo, act, direction, zero, servo.cfg()["ff"] * self.loop_lag[servo.id]))
+        ctrl = d.ctrl
         for k in range(n):
             t_k = self.t + k * dt
-            for servo, _qadr, _dadr, act, direction, zero in self.links:
+            for servo, act, direction, zero, lead in driven:
                 servo.advance(t_k)
-                limp = not servo.torque or servo.watchdog_expired
-                if limp:
-                    m.actuator_gainprm[act, 0] = 0.0
-                    m.actuator_biasprm[act, :3] = 0.0
-                else:
-                    m.actuator_gainprm[act, 0] = self.gain[act]
-                    m.actuator_biasprm[act, :3] = self.bias[act]
-                    prof = servo._profile  # noqa: SLF001
-                    lead = servo.cfg()["ff"] * self.loop_lag[servo.id]
-                    d.ctrl[act] = (prof.pos + lead * prof.vel - zero) / direction
+                prof = servo._profile  # noqa: SLF001
+                ctrl[act] = (prof.pos + lead * prof.vel - zero) / direction
             self.mujoco.mj_step(m, d)
             for adr, q0, dof in zip(self.free, self.base_qpos, self.free_dof, strict=True):
                 d.qpos[adr: adr + 7] = q0
