@@ -1,9 +1,9 @@
 """Vectorised forward kinematics: global joint positions and rotations for every frame at once.
 
-Joints are processed one tree level at a time, each level as one batched product over all frames and
-all joints of that depth, so the Python loop runs ~depth times, not frames x joints. The 3x3 products
-are written as three broadcast multiply-adds on a (joint, row, col, frame) layout: numpy's ``matmul``
-on millions of tiny 3x3 stacks is several times slower than that.
+Joints are processed one tree level at a time, each level as one batched product over a block of frames
+and all joints of that depth, so the Python loop runs ~depth x (frames / BLOCK) times, not frames x
+joints. The 3x3 products are written as three broadcast multiply-adds on a (joint, row, col, frame)
+layout: numpy's ``matmul`` on millions of tiny 3x3 stacks is several times slower than that.
 """
 
 from __future__ import annotations
@@ -13,18 +13,19 @@ from scipy.spatial.transform import Rotation
 
 from embody.motion.motion import Motion
 
+#: Frames per block: a block's (J, 3, 3, block) working set (~1.5 MB for 83 joints) stays in cache, so the
+#: level-by-level products do not stream the whole clip through memory once per tree level.
+BLOCK = 256
+
 
 def forward_kinematics(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     """Global positions (T, J, 3) metres and rotation matrices (T, J, 3, 3) of every joint (Y up)."""
     sk = motion.skeleton
     T, J = motion.n_frames, sk.n_joints
-    # Rotation matrices straight into joint-major order: the per-joint (T, 9) -> (9, T) transposes
-    # are cheaper than one (T, J, 3, 3) -> (J, 3, 3, T) shuffle.
-    rv = np.ascontiguousarray(motion.rotations.transpose(1, 0, 2)).reshape(-1, 3)
-    mats = Rotation.from_rotvec(rv).as_matrix().reshape(J, T, 9)
-    lr = np.ascontiguousarray(mats.transpose(0, 2, 1)).reshape(J, 3, 3, T)
-    lt = np.ascontiguousarray(np.moveaxis(motion.local_translations(), 0, -1))
-    return _fk_soa(sk.parents, lr, lt, sk.depth())
+    # One scipy call for every frame and joint, in the motion's own (T, J) order: no copy before it.
+    rv = np.ascontiguousarray(motion.rotations, dtype=np.float64).reshape(-1, 3)
+    mats = Rotation.from_rotvec(rv).as_matrix().reshape(T, J, 3, 3)
+    return _fk_blocks(np.asarray(sk.parents), mats, motion.local_translations(), sk.depth())
 
 
 def fk_arrays(
@@ -38,25 +39,43 @@ def fk_arrays(
     parents = np.asarray(parents)
     if depth is None:
         depth = _depth(parents)
-    lr = np.ascontiguousarray(np.moveaxis(local_r, 0, -1))
-    lt = np.ascontiguousarray(np.moveaxis(local_t, 0, -1))
-    return _fk_soa(parents, lr, lt, depth)
+    return _fk_blocks(parents, np.asarray(local_r, dtype=np.float64), np.asarray(local_t, dtype=np.float64),
+                      np.asarray(depth))
+
+
+def _fk_blocks(
+    parents: np.ndarray, local_r: np.ndarray, local_t: np.ndarray, depth: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(T, J, 3, 3) / (T, J, 3) local -> global, ``BLOCK`` frames at a time on the (J, 3, 3, frames)
+    layout (each level's gather is a block copy and the products run over contiguous frame vectors)."""
+    T, J = local_t.shape[:2]
+    roots = np.nonzero(depth == 0)[0]
+    levels = []
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        idx = np.nonzero(depth == d)[0]
+        levels.append((idx, parents[idx]))
+    pos = np.empty((T, J, 3))
+    rot = np.empty((T, J, 3, 3))
+    for s in range(0, T, BLOCK):
+        e = min(T, s + BLOCK)
+        lr = np.ascontiguousarray(local_r[s:e].transpose(1, 2, 3, 0))
+        lt = np.ascontiguousarray(local_t[s:e].transpose(1, 2, 0))
+        gr, gt = _fk_soa(roots, levels, lr, lt)
+        rot[s:e] = gr.transpose(3, 0, 1, 2)
+        pos[s:e] = gt.transpose(2, 0, 1)
+    return pos, rot
 
 
 def _fk_soa(
-    parents: np.ndarray, lr: np.ndarray, lt: np.ndarray, depth: np.ndarray
+    roots: np.ndarray, levels: list[tuple[np.ndarray, np.ndarray]], lr: np.ndarray, lt: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """FK on the (J, 3, 3, T) / (J, 3, T) layout: each level's gather is a block copy and the
-    products run over contiguous frame vectors. The rotations come back as a (T, J, 3, 3) view."""
+    """FK on the (J, 3, 3, F) / (J, 3, F) layout, one batched product per tree level."""
     gr = np.empty_like(lr)
     gt = np.empty_like(lt)
-    roots = np.nonzero(depth == 0)[0]
     gr[roots] = lr[roots]
     gt[roots] = lt[roots]
-    for d in range(1, int(depth.max(initial=0)) + 1):
-        idx = np.nonzero(depth == d)[0]
-        par = parents[idx]
-        a = gr[par]  # (k, 3, 3, T) parent global rotation
+    for idx, par in levels:
+        a = gr[par]  # (k, 3, 3, F) parent global rotation
         b = lr[idx]
         v = lt[idx]
         gr[idx] = (
@@ -67,7 +86,7 @@ def _fk_soa(
         gt[idx] = (
             gt[par] + a[:, :, 0] * v[:, None, 0] + a[:, :, 1] * v[:, None, 1] + a[:, :, 2] * v[:, None, 2]
         )
-    return np.ascontiguousarray(np.moveaxis(gt, -1, 0)), np.moveaxis(gr, -1, 0)
+    return gr, gt
 
 
 def _depth(parents: np.ndarray) -> np.ndarray:
