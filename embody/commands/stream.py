@@ -57,6 +57,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-configure", action="store_true", help="do not write servo registers at start-up")
     p.add_argument(
+        "--realtime",
+        type=int,
+        nargs="?",
+        const=50,
+        default=None,
+        metavar="PRIORITY",
+        help="run the loop under SCHED_FIFO (default priority 50) with locked memory, if permitted",
+    )
+    p.add_argument(
         "--gains",
         default=None,
         metavar="P,I,D",
@@ -109,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--physics and --faults only apply with --port sim")
     if not 0 < args.ramp_speed <= 1:
         raise UsageError(f"--ramp-speed must be in (0, 1], got {args.ramp_speed}")
+    if args.realtime is not None and not 1 <= args.realtime <= 99:
+        raise UsageError(f"--realtime priority must be 1..99, got {args.realtime}")
     robot = load_robot(args.robot)
     traj = load_trajectory(args.trajectory)
     rate = float(args.rate or robot.rate_hz)
@@ -186,6 +197,10 @@ def run(args: argparse.Namespace) -> int:
             options,
             Telemetry(args.telemetry, header),
         )
+        if args.realtime is not None:  # after the emulator started: it must not inherit the priority
+            from embody.stream.realtime import request_realtime
+
+            print(f"scheduling: {request_realtime(args.realtime)[1]}", file=sys.stderr)
         try:
             summary = streamer.run(frames)
         except SafeAbort:
