@@ -130,12 +130,24 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=10_000, help="ticks of the 30 Hz run (default 10000)")
     ap.add_argument("--rate-seconds", type=float, default=3.0, help="seconds per rate in the max-rate sweep")
     ap.add_argument("--no-write", action="store_true", help="print only, do not update docs/BENCHMARKS.md")
+    ap.add_argument(
+        "--realtime",
+        action="store_true",
+        help="SCHED_FIFO for this process and the emulator (embody stream --realtime)",
+    )
     args = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)
     robot = load_robot("op3")
     rate = robot.rate_hz
+    scheduling = "normal scheduling"
+    if args.realtime:
+        from embody.stream.realtime import request_realtime
+
+        scheduling = request_realtime(50)[1]
     base = sleep_baseline(min(args.ticks, 900), rate)
     with start_simulator("op3", baudrate=2_000_000, wire_timing=True) as sim:
+        if args.realtime:
+            request_realtime(49, pid=sim.process.proc.pid, lock=False)
         cycle, cycle_failed = bus_cycle(robot, sim.port)
         summary, cpu, stats = stream_once(robot, sim.port, gesture_frames(robot, args.ticks, rate), rate)
         sweep = []
@@ -154,7 +166,8 @@ def main() -> None:
         "## Streaming runtime (`bench/bench_stream.py`)",
         "",
         f"Machine: {machine()}.",
-        f"Command: `.venv/bin/python -m bench.bench_stream --ticks {args.ticks}` — 20 OP3 servos "
+        f"Command: `.venv/bin/python -m bench.bench_stream --ticks {args.ticks}"
+        f"{' --realtime' if args.realtime else ''}` ({scheduling}) — 20 OP3 servos "
         "(XM430-W350) on the emulator in its own process (`sim.servos`, wire timing at 2 Mbps, "
         "return delay 0 after configure), the real dynamixel-sdk on the pty, a gesture trajectory "
         "on arms and head.",
