@@ -55,15 +55,17 @@ def _fk_blocks(
         idx = np.nonzero(depth == d)[0]
         levels.append((idx, parents[idx]))
     pos = np.empty((T, J, 3))
-    rot = np.empty((T, J, 3, 3))
+    # Rotations are stored (J, 3, 3, T) and returned as a (T, J, 3, 3) view, the layout callers have
+    # always had (numpy's products take other code paths on other layouts, changing the last bits).
+    rot = np.empty((J, 3, 3, T))
     for s in range(0, T, BLOCK):
         e = min(T, s + BLOCK)
         lr = np.ascontiguousarray(local_r[s:e].transpose(1, 2, 3, 0))
         lt = np.ascontiguousarray(local_t[s:e].transpose(1, 2, 0))
         gr, gt = _fk_soa(roots, levels, lr, lt)
-        rot[s:e] = gr.transpose(3, 0, 1, 2)
+        rot[..., s:e] = gr
         pos[s:e] = gt.transpose(2, 0, 1)
-    return pos, rot
+    return pos, np.moveaxis(rot, -1, 0)
 
 
 def _fk_soa(
