@@ -221,24 +221,41 @@ class FrameStepper:
             want = self._brake_clear(want)
         return lim.commit(want)
 
-    def _intrusion(self, q_full: np.ndarray) -> float:
+    def _intrusion(self, q_full: np.ndarray, tol: float = -np.inf) -> float:
         """Deepest keep-out intrusion (m into the margin) of the pose and of its stopping path: a step
-        whose stopping path enters the body commits the arm to a contact the limits cannot undo."""
-        c, kin, s = self.prep.solver.contacts, self.prep.solver.kin, self.prep.solved
-        worst = -np.inf
-        Rf = pf = None
-        for i, q in enumerate(np.vstack([q_full[None], self.limiter.stopping_path(q_full)])):
-            kin.set(q[s])
-            if Rf is None:  # the frame body does not move with the solved joints (checked at load)
-                Rf = kin.data.xmat[kin.frame_body].reshape(3, 3).copy()
-                pf = kin.data.xpos[kin.frame_body].copy()
-            P = (kin.points()[c.points] - pf) @ Rf
-            qd = np.abs(P[:, None, :] - c.centre[None]) - c.half
-            sdf = np.sqrt((np.maximum(qd, 0.0) ** 2).sum(-1)) + np.minimum(qd.max(-1), 0.0)
-            worst = max(worst, c.margin - float(sdf.min()))
-            if i == 0 and worst < -BRAKE_GATE:
-                break  # far from every box: no stopping path reaches one
+        whose stopping path enters the body commits the arm to a contact the limits cannot undo.
+
+        Exact, except that a value <= ``tol`` may be an upper bound instead: once the pose's per-point
+        distances minus the farthest each point can move along the stopping path (lever bounds times
+        the joints' braking travel) prove the whole path within ``tol``, its poses are not evaluated."""
+        c, s = self.prep.solver.contacts, self.prep.solved
+        sdf0 = self._point_sdf(q_full[s])
+        worst = c.margin - float(sdf0.min())
+        if worst < -BRAKE_GATE:
+            return worst  # far from every box: no stopping path reaches one (so it is not computed)
+        path = self.limiter.stopping_path(q_full)
+        if not len(path):
+            return worst
+        if c.rho is not None:
+            # sdf is 1-Lipschitz in the point, the boxes are fixed in the frame; 1e-9 covers rounding
+            travel = np.abs(path[:, s] - q_full[s]).max(0)
+            bound = c.margin - float((sdf0 - c.rho @ travel).min()) + 1e-9
+            if bound <= tol:
+                return max(worst, bound)
+        for q in path:
+            worst = max(worst, c.margin - float(self._point_sdf(q[s]).min()))
         return worst
+
+    def _point_sdf(self, q: np.ndarray) -> np.ndarray:
+        """(k,) signed distance (m) of each keep-out point to the nearest keep-out box at solved-joint
+        pose ``q``. The frame body does not move with the solved joints (checked at load)."""
+        c, kin = self.prep.solver.contacts, self.prep.solver.kin
+        kin.set(q)
+        Rf = kin.data.xmat[kin.frame_body].reshape(3, 3)
+        P = (kin.points()[c.points] - kin.data.xpos[kin.frame_body]) @ Rf
+        qd = np.abs(P[:, None, :] - c.centre[None]) - c.half
+        sdf = np.sqrt((np.maximum(qd, 0.0) ** 2).sum(-1)) + np.minimum(qd.max(-1), 0.0)
+        return sdf.min(1)
 
     def _brake_clear(self, want: np.ndarray) -> np.ndarray:
         """``want`` unless its stopping path intrudes into the keep-out boxes by more than
@@ -249,7 +266,7 @@ class FrameStepper:
         step, both inside the limiter's per-joint box, so this never breaks a limit."""
         c = self.prep.solver.contacts
         tol = BRAKE_TOLERANCE * c.margin
-        depth = self._intrusion(want)
+        depth = self._intrusion(want, tol)
         if depth <= tol:
             return want
         brake = self.limiter.braking_position()
@@ -262,7 +279,7 @@ class FrameStepper:
         cands += [brake + 0.5 * (want - brake), brake]
         best, best_depth, best_dist = want, depth, np.inf
         for cand in cands:
-            d = self._intrusion(cand)
+            d = self._intrusion(cand, tol)  # a value <= tol is only ever compared with tol
             dist = float(np.abs(cand - want).sum())
             if d <= tol and (best_depth > tol or dist < best_dist):
                 best, best_depth, best_dist = cand, d, dist

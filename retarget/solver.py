@@ -149,6 +149,9 @@ class RobotKinematics:
         self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
         self.data.qpos[:] = m.qpos0
         self._jacp = np.zeros((3, m.nv))
+        self._key: bytes | None = None  # the pose last set (its bytes)
+        self._com = False  # mj_comPos done for it
+        self._points: np.ndarray | None = None
 
     def body_id(self, name: str, where: str) -> int:
         bid = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_BODY, name)
@@ -156,22 +159,63 @@ class RobotKinematics:
             raise RetargetError(f"{where}: {name!r} is not a body of {self.mjcf.name}")
         return int(bid)
 
+    def lever_bounds(self, points: np.ndarray) -> np.ndarray | None:
+        """(len(points), n) ``rho[p, i]``: an upper bound, valid in every configuration, on how far
+        mapping point ``p`` moves per radian of solved hinge ``i`` (its distance to the joint's anchor
+        bounded by the chain: the point's offset, the body offsets and twice every joint anchor offset
+        between them). So ``|dp| <= rho @ |dq|`` for any change of the solved joints. None where a
+        joint other than a hinge sits on the way (a slide's travel is not bounded by an offset)."""
+        m = self.model
+        rho = np.zeros((len(points), self.n))
+        jbody = m.jnt_bodyid[self.jids]
+        for r, p in enumerate(points):
+            b = int(self.point_body[p])
+            for i in range(self.n):
+                if not self.anc[b, i]:
+                    continue
+                a = int(jbody[i])
+                total = float(np.linalg.norm(self.point_local[p]))
+                total += float(np.linalg.norm(m.jnt_pos[self.jids[i]]))
+                c = b
+                while True:
+                    for j in range(int(m.body_jntadr[c]), int(m.body_jntadr[c]) + int(m.body_jntnum[c])):
+                        if int(m.jnt_type[j]) != _MOVING_JOINTS[0]:
+                            return None
+                        total += 2.0 * float(np.linalg.norm(m.jnt_pos[j]))
+                    if c == a:
+                        break
+                    total += float(np.linalg.norm(m.body_pos[c]))
+                    c = int(m.body_parentid[c])
+                rho[r, i] = total
+        return rho
+
     def body_moves(self, body: int) -> bool:
         """Whether any solved joint moves ``body`` (else its Jacobian is zero)."""
         return bool(self.anc[body].any())
 
     def set(self, q: np.ndarray) -> None:
-        """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK."""
+        """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK.
+
+        Setting the pose already set is free (the solver, the limiter's checks and the report often
+        evaluate one pose twice); ``mj_comPos``, which only the Jacobians need, runs on demand."""
+        key = np.asarray(q, dtype=np.float64).tobytes()
+        if key == self._key:
+            return
         # Only the solved joints' entries are ever written; every other stays at qpos0 from __init__.
         self.data.qpos[self.qadr] = q
         self._mj.mj_kinematics(self.model, self.data)
-        self._mj.mj_comPos(self.model, self.data)
+        self._key = key
+        self._com = False
+        self._points = None
 
     def points(self) -> np.ndarray:
-        """(k, 3) world positions of every mapping point at the current configuration."""
-        d = self.data
-        R = d.xmat[self.point_body].reshape(-1, 3, 3)
-        return d.xpos[self.point_body] + (R @ self._local_col)[:, :, 0]
+        """(k, 3) world positions of every mapping point at the current configuration (cached per pose:
+        treat as read-only)."""
+        if self._points is None:
+            d = self.data
+            R = d.xmat[self.point_body].reshape(-1, 3, 3)
+            self._points = d.xpos[self.point_body] + (R @ self._local_col)[:, :, 0]
+        return self._points
 
     def point(self, name: str) -> np.ndarray:
         return self.points()[self.point_index[name]]
@@ -186,6 +230,9 @@ class RobotKinematics:
         """(len(which), 3, n) translational Jacobians (``mj_jac``) of the mapping points ``which``
         at world positions ``P[which]``."""
         mj, m, d = self._mj, self.model, self.data
+        if not self._com:
+            mj.mj_comPos(m, d)
+            self._com = True
         buf = np.empty((len(which), 3, m.nv))
         for k, i in enumerate(which):
             mj.mj_jac(m, d, buf[k], None, P[i], int(self.point_body[i]))
@@ -246,6 +293,8 @@ class _Contacts:
     pair_b: np.ndarray
     distance: float
     pair_sqrt_w: float
+
+    rho: np.ndarray | None = None  # (k, n) lever bounds of ``points`` (``RobotKinematics.lever_bounds``)
 
     def __post_init__(self) -> None:
         self.centre = (self.lo + self.hi) * 0.5
@@ -319,7 +368,8 @@ class Solver:
         pb = np.array([kin.point_index[c] for _, c in ap["pairs"]], dtype=np.int64) if ap else empty
         self.contacts = _Contacts(pts, b[:, 0], b[:, 1], ko["margin"] if ko else 0.0,
                                   float(np.sqrt(ko["weight"])) if ko else 0.0, pa, pb,
-                                  ap["distance"] if ap else 0.0, float(np.sqrt(ap["weight"])) if ap else 0.0)
+                                  ap["distance"] if ap else 0.0, float(np.sqrt(ap["weight"])) if ap else 0.0,
+                                  kin.lever_bounds(pts))
 
     def _contact_rows(self, P: np.ndarray, with_jac: bool):
         """Residuals and Jacobian rows of the self-collision penalties that are active (penetrating
@@ -331,10 +381,15 @@ class Solver:
             Pf = (P[c.points] - kin.data.xpos[kin.frame_body]) @ Rf  # (k, 3) frame coordinates
             d = Pf[:, None, :] - c.centre[None]  # (k, B, 3)
             qd = np.abs(d) - c.half
-            outside = np.maximum(qd, 0.0)
-            out_norm = np.sqrt((outside * outside).sum(-1))
-            sdf = out_norm + np.minimum(qd.max(-1), 0.0)  # signed distance to each box
-            hit_k, hit_b = np.nonzero(sdf < c.margin)
+            qmax = qd.max(-1)
+            # Broad phase: the distance to a box is at least the largest per-axis excess, so a point
+            # clear of every box on some axis by the margin (+ rounding slack) cannot be a hit.
+            hit_k = ()
+            if qmax.min() < c.margin + 1e-9:
+                outside = np.maximum(qd, 0.0)
+                out_norm = np.sqrt((outside * outside).sum(-1))
+                sdf = out_norm + np.minimum(qmax, 0.0)  # signed distance to each box
+                hit_k, hit_b = np.nonzero(sdf < c.margin)
             if len(hit_k):
                 res.append(c.sqrt_w * (c.margin - sdf[hit_k, hit_b]))
                 if with_jac:
