@@ -185,6 +185,8 @@ class FrameStepper:
         self.limiter = Limiter(prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, self.fps)
         self.smoother = CausalSmoother(smoothing_hz, self.fps, len(prep.solved)) if smoothing_hz else None
         self.q: np.ndarray | None = None  # last IK solution (solved joints)
+        self._sdf_key: bytes | None = None  # pose of the cached ``_point_sdf``
+        self._sdf = np.zeros(0)
 
     def ideal(self, targets: np.ndarray) -> np.ndarray:
         """IK for one frame's targets (n_terms, 3, 3), warm-started from the previous frame."""
@@ -213,7 +215,7 @@ class FrameStepper:
         # limited pose collide.
         if (solver.contacts is not None and lim.y is not None
                 and np.abs(want[s] - q_full[s]).max() > 1e-9):
-            if solver.contact_penalty(want[s]) > 0.0:
+            if self._collides(want[s]):
                 want = want.copy()
                 want[s] = solver.solve(targets, want[s], lo[s], hi[s], q_ref=want[s],
                                        iterations=CONTACT_ITERATIONS)
@@ -246,16 +248,33 @@ class FrameStepper:
             worst = max(worst, c.margin - float(self._point_sdf(q[s]).min()))
         return worst
 
+    def _collides(self, q: np.ndarray) -> bool:
+        """``solver.contact_penalty(q) > 0`` (a keep-out point inside a box's margin, or an ``apart``
+        pair too close), sharing the box distances with ``_intrusion`` of the same pose."""
+        solver = self.prep.solver
+        c = solver.contacts
+        if c.sqrt_w > 0 and len(c.points) and len(c.lo) and float(self._point_sdf(q).min()) < c.margin:
+            return True
+        if c.pair_sqrt_w > 0:
+            solver.kin.set(q)
+            return not solver.pairs_clear(solver.kin.points())
+        return False
+
     def _point_sdf(self, q: np.ndarray) -> np.ndarray:
         """(k,) signed distance (m) of each keep-out point to the nearest keep-out box at solved-joint
-        pose ``q``. The frame body does not move with the solved joints (checked at load)."""
+        pose ``q`` (the last pose's is kept: the collision test and the stopping-path check of a frame
+        ask for the same pose). The frame body does not move with the solved joints (checked at load)."""
+        key = q.tobytes()
+        if key == self._sdf_key:
+            return self._sdf
         c, kin = self.prep.solver.contacts, self.prep.solver.kin
         kin.set(q)
         Rf = kin.data.xmat[kin.frame_body].reshape(3, 3)
         P = (kin.points()[c.points] - kin.data.xpos[kin.frame_body]) @ Rf
         qd = np.abs(P[:, None, :] - c.centre[None]) - c.half
         sdf = np.sqrt((np.maximum(qd, 0.0) ** 2).sum(-1)) + np.minimum(qd.max(-1), 0.0)
-        return sdf.min(1)
+        self._sdf_key, self._sdf = key, sdf.min(1)
+        return self._sdf
 
     def _brake_clear(self, want: np.ndarray) -> np.ndarray:
         """``want`` unless its stopping path intrudes into the keep-out boxes by more than

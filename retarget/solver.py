@@ -402,8 +402,11 @@ class Solver:
                     jac.append(-c.sqrt_w * (normal[:, None, :] @ Jf)[:, 0, :])
         if len(c.pair_a):
             v = P[c.pair_a] - P[c.pair_b]
-            dist = np.sqrt((v * v).sum(1))
-            hit = np.nonzero(dist < c.distance)[0]
+            d2 = (v * v).sum(1)
+            hit = ()
+            if math.sqrt(d2.min()) < c.distance:  # sqrt is monotone: the closest pair decides
+                dist = np.sqrt(d2)
+                hit = np.nonzero(dist < c.distance)[0]
             if len(hit):
                 res.append(c.pair_sqrt_w * (c.distance - dist[hit]))
                 if with_jac:
@@ -413,6 +416,15 @@ class Solver:
         if not res:
             return None, None
         return np.concatenate(res), (np.concatenate(jac) if with_jac else None)
+
+    def pairs_clear(self, P: np.ndarray) -> bool:
+        """Whether every ``apart`` pair is at least its distance apart at points ``P`` (the pair test
+        of ``_contact_rows``)."""
+        c = self.contacts
+        if not len(c.pair_a):
+            return True
+        v = P[c.pair_a] - P[c.pair_b]
+        return not math.sqrt((v * v).sum(1).min()) < c.distance
 
     def contact_penalty(self, q: np.ndarray) -> float:
         """Largest self-collision penalty residual at ``q`` (0: clear), without the matching terms."""
