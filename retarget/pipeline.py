@@ -238,14 +238,27 @@ class FrameStepper:
         path = self.limiter.stopping_path(q_full)
         if not len(path):
             return worst
-        if c.rho is not None:
-            # sdf is 1-Lipschitz in the point, the boxes are fixed in the frame; 1e-9 covers rounding
-            travel = np.abs(path[:, s] - q_full[s]).max(0)
-            bound = c.margin - float((sdf0 - c.rho @ travel).min()) + 1e-9
-            if bound <= tol:
-                return max(worst, bound)
+        if c.rho is None:
+            for q in path:
+                worst = max(worst, c.margin - float(self._point_sdf(q[s]).min()))
+            return worst
+        # sdf is 1-Lipschitz in the point and the boxes are fixed in the frame: a pose whose points
+        # cannot have come nearer than ``tol`` from the last evaluated pose's distances (lever bounds
+        # x joint travel; 1e-9 covers rounding) is not evaluated. Skipped poses are within ``tol``, so
+        # a result above ``tol`` is the exact maximum; one within it stays within it.
+        path = path[:, s]
+        travel = np.abs(path - q_full[s]).max(0)
+        bound = c.margin - float((sdf0 - c.rho @ travel).min()) + 1e-9
+        if bound <= tol:
+            return max(worst, bound)  # the whole path at once
+        ref_q, ref_sdf = q_full[s], sdf0
         for q in path:
-            worst = max(worst, c.margin - float(self._point_sdf(q[s]).min()))
+            bound = c.margin - float((ref_sdf - c.rho @ np.abs(q - ref_q)).min()) + 1e-9
+            if bound <= tol:
+                worst = max(worst, bound)
+                continue
+            ref_q, ref_sdf = q, self._point_sdf(q)
+            worst = max(worst, c.margin - float(ref_sdf.min()))
         return worst
 
     def _collides(self, q: np.ndarray) -> bool:
@@ -296,14 +309,18 @@ class FrameStepper:
                 cand[j] = brake[j]
                 cands.append(cand)
         cands += [brake + 0.5 * (want - brake), brake]
-        best, best_depth, best_dist = want, depth, np.inf
-        for cand in cands:
-            d = self._intrusion(cand, tol)  # a value <= tol is only ever compared with tol
-            dist = float(np.abs(cand - want).sum())
-            if d <= tol and (best_depth > tol or dist < best_dist):
-                best, best_depth, best_dist = cand, d, dist
-            elif best_depth > tol and d < best_depth:
-                best, best_depth, best_dist = cand, d, dist
+        # The clear candidate nearest to ``want`` wins (the first listed among equals), so look at them
+        # nearest first and stop at the first clear one; only when none is clear do all depths count.
+        dists = [float(np.abs(cand - want).sum()) for cand in cands]
+        depths = [np.inf] * len(cands)
+        for i in sorted(range(len(cands)), key=dists.__getitem__):  # stable: listing order among equals
+            depths[i] = self._intrusion(cands[i], tol)  # a value <= tol is only compared with tol
+            if depths[i] <= tol:
+                return cands[i]
+        best, best_depth = want, depth
+        for cand, d in zip(cands, depths, strict=True):
+            if d < best_depth:  # none is clear: the one that intrudes least (the first among equals)
+                best, best_depth = cand, d
         return best
 
 

@@ -150,6 +150,7 @@ class RobotKinematics:
         self.data.qpos[:] = m.qpos0
         self._jacp = np.zeros((3, m.nv))
         self._key: bytes | None = None  # the pose last set (its bytes)
+        self.q = np.zeros(self.n)  # and the pose itself
         self._com = False  # mj_comPos done for it
         self._points: np.ndarray | None = None
 
@@ -205,6 +206,7 @@ class RobotKinematics:
         self.data.qpos[self.qadr] = q
         self._mj.mj_kinematics(self.model, self.data)
         self._key = key
+        self.q = np.array(q, dtype=np.float64)
         self._com = False
         self._points = None
 
@@ -295,6 +297,7 @@ class _Contacts:
     pair_sqrt_w: float
 
     rho: np.ndarray | None = None  # (k, n) lever bounds of ``points`` (``RobotKinematics.lever_bounds``)
+    rho_all: np.ndarray | None = None  # (k + p, n): ``rho`` rows, then the pairs' (rho_a + rho_b) rows
 
     def __post_init__(self) -> None:
         self.centre = (self.lo + self.hi) * 0.5
@@ -353,6 +356,8 @@ class Solver:
         self.m = 3 * self.n_terms
         self._diag = np.arange(kin.n) * (kin.n + 1)
         self.contacts: _Contacts | None = None
+        self._clear_at = None
+        self._clear_slack = np.zeros(0)
 
     def set_contacts(self, boxes: np.ndarray | None) -> None:
         """Switch on the mapping's ``keep_out`` (``boxes`` (B, 2, 3): corners in frame coordinates) and
@@ -369,13 +374,34 @@ class Solver:
         self.contacts = _Contacts(pts, b[:, 0], b[:, 1], ko["margin"] if ko else 0.0,
                                   float(np.sqrt(ko["weight"])) if ko else 0.0, pa, pb,
                                   ap["distance"] if ap else 0.0, float(np.sqrt(ap["weight"])) if ap else 0.0,
-                                  kin.lever_bounds(pts))
+                                  None)
+        rho = kin.lever_bounds(pts)
+        # A point's frame coordinates move only through joints that do not also carry the frame
+        # (those move both rigidly), so its lever bounds hold in the frame only if every joint that
+        # moves the frame body moves the point too.
+        frame_moves = kin.anc[kin.frame_body]
+        if rho is not None and (frame_moves & ~kin.anc[kin.point_body[pts]]).any():
+            rho = None
+        rho_a, rho_b = kin.lever_bounds(pa), kin.lever_bounds(pb)
+        self.contacts.rho = rho
+        if rho is not None and rho_a is not None and rho_b is not None:
+            self.contacts.rho_all = np.vstack([rho, rho_a + rho_b])
+        self._clear_at: np.ndarray | None = None  # pose of the last evaluation that found no rows
+        self._clear_slack = np.zeros(0)  # per point and pair: how far it was clear of its threshold
 
     def _contact_rows(self, P: np.ndarray, with_jac: bool):
         """Residuals and Jacobian rows of the self-collision penalties that are active (penetrating
         the margin); none at all when the arms are clear, which is most frames."""
         c, kin = self.contacts, self.kin
+        if self._clear_at is not None:
+            # Broad phase from the last clear evaluation: no point can have moved more than its lever
+            # bounds times the joint change, so one clear of every threshold by more than that (and a
+            # rounding slack) still is: no rows, exactly as the full test would find.
+            if (self._clear_slack - c.rho_all @ np.abs(kin.q - self._clear_at)).min() > 1e-9:
+                return None, None
+            self._clear_at = None
         res, jac = [], []
+        slack_box = slack_pair = None
         if len(c.points) and len(c.lo):
             Rf = kin.data.xmat[kin.frame_body].reshape(3, 3)
             Pf = (P[c.points] - kin.data.xpos[kin.frame_body]) @ Rf  # (k, 3) frame coordinates
@@ -390,6 +416,9 @@ class Solver:
                 out_norm = np.sqrt((outside * outside).sum(-1))
                 sdf = out_norm + np.minimum(qmax, 0.0)  # signed distance to each box
                 hit_k, hit_b = np.nonzero(sdf < c.margin)
+                slack_box = sdf.min(1) - c.margin
+            else:
+                slack_box = qmax.min(1) - c.margin  # qmax <= sdf
             if len(hit_k):
                 res.append(c.sqrt_w * (c.margin - sdf[hit_k, hit_b]))
                 if with_jac:
@@ -403,9 +432,10 @@ class Solver:
         if len(c.pair_a):
             v = P[c.pair_a] - P[c.pair_b]
             d2 = (v * v).sum(1)
+            dist = np.sqrt(d2)
+            slack_pair = dist - c.distance
             hit = ()
             if math.sqrt(d2.min()) < c.distance:  # sqrt is monotone: the closest pair decides
-                dist = np.sqrt(d2)
                 hit = np.nonzero(dist < c.distance)[0]
             if len(hit):
                 res.append(c.pair_sqrt_w * (c.distance - dist[hit]))
@@ -414,6 +444,11 @@ class Solver:
                     dJ = kin.jac_points(P, c.pair_a[hit]) - kin.jac_points(P, c.pair_b[hit])
                     jac.append(-c.pair_sqrt_w * (u[:, None, :] @ dJ)[:, 0, :])
         if not res:
+            if c.rho_all is not None:
+                self._clear_at = kin.q.copy()
+                self._clear_slack = np.concatenate([
+                    slack_box if slack_box is not None else np.full(len(c.points), np.inf),
+                    slack_pair if slack_pair is not None else np.zeros(0)])
             return None, None
         return np.concatenate(res), (np.concatenate(jac) if with_jac else None)
 
