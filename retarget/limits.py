@@ -125,6 +125,16 @@ class Limiter:
             out.append(p.copy())
         return np.array(out).reshape(-1, len(self.lower))
 
+    def braking_travel(self, position: np.ndarray, max_frames: int = 32) -> np.ndarray:
+        """(n,) an upper bound on ``|p - position|`` over ``stopping_path(position, max_frames)``, in
+        closed form: braking from step ``a`` covers ``sum_i max(a - i h, 0)`` (the path's clipping at
+        the position limits only shortens it)."""
+        if self.y is None:
+            return np.zeros_like(self.lower)
+        a = np.abs(np.asarray(position, dtype=np.float64) - self.y)
+        k = np.minimum(np.floor(a / self.h), float(max_frames))
+        return np.maximum(k * a - self.h * k * (k + 1.0) * 0.5, 0.0) + 1e-12  # + rounding of the sums
+
     def step(self, target: np.ndarray) -> np.ndarray:
         """``plan`` + ``commit`` of the braking-aware step: the plain per-joint limiter."""
         want, _, _ = self.plan(target)

@@ -235,6 +235,11 @@ class FrameStepper:
         worst = c.margin - float(sdf0.min())
         if worst < -BRAKE_GATE:
             return worst  # far from every box: no stopping path reaches one (so it is not computed)
+        if c.rho is not None:
+            # the whole stopping path at once, from its closed-form travel (see below)
+            bound = c.margin - float((sdf0 - c.rho @ self.limiter.braking_travel(q_full)[s]).min()) + 1e-9
+            if bound <= tol:
+                return max(worst, bound)
         path = self.limiter.stopping_path(q_full)
         if not len(path):
             return worst
@@ -247,10 +252,6 @@ class FrameStepper:
         # x joint travel; 1e-9 covers rounding) is not evaluated. Skipped poses are within ``tol``, so
         # a result above ``tol`` is the exact maximum; one within it stays within it.
         path = path[:, s]
-        travel = np.abs(path - q_full[s]).max(0)
-        bound = c.margin - float((sdf0 - c.rho @ travel).min()) + 1e-9
-        if bound <= tol:
-            return max(worst, bound)  # the whole path at once
         ref_q, ref_sdf = q_full[s], sdf0
         for q in path:
             bound = c.margin - float((ref_sdf - c.rho @ np.abs(q - ref_q)).min()) + 1e-9
