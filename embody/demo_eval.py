@@ -74,13 +74,24 @@ def speech_onsets(wav: Path, seconds: float) -> np.ndarray:
 
 def tie_to_speech(generator, clips: list[Clip], seed: int = 0) -> dict:
     """Own-speech and mismatched-speech beat consistency of motion generated for each clip."""
+    motions = [generator.generate_motion(c.wav, c.tsv, c.interlocutor_wav, c.interlocutor_tsv, seed=seed)
+               for c in clips]  # fmt: skip
+    return tie_of(motions, clips)
+
+
+def reference_tie(clips: list[Clip]) -> dict:
+    """The same figures for the corpus's own motion of each clip (the procedural generator's truth)."""
+    from embody.motion import read_bvh
+
+    bvhs = [c.wav.parent.parent / "bvh" / f"{c.wav.stem}.bvh" for c in clips]
+    return tie_of([read_bvh(b) for b in bvhs], clips)
+
+
+def tie_of(motions: list, clips: list[Clip]) -> dict:
     from embody.data.metrics import beat_consistency
 
-    beats, lengths = [], []
-    for c in clips:
-        motion = generator.generate_motion(c.wav, c.tsv, c.interlocutor_wav, c.interlocutor_tsv, seed=seed)
-        beats.append(arm_beats(motion))
-        lengths.append(motion.n_frames / motion.fps)
+    beats = [arm_beats(m) for m in motions]
+    lengths = [m.n_frames / m.fps for m in motions]
     own, mismatched, per_clip = [], [], []
     for i, c in enumerate(clips):
         row = {"clip": c.name, "seconds": round(lengths[i], 2), "motion_beats": int(len(beats[i]))}
@@ -104,6 +115,7 @@ def tie_to_speech(generator, clips: list[Clip], seed: int = 0) -> dict:
         "own": round(float(np.mean(own)), 4) if own else math.nan,
         "mismatched": round(float(np.mean(mismatched)), 4) if mismatched else math.nan,
         "own_higher_in": int(sum(o > m for o, m in zip(own, mismatched, strict=True))),
+        "motion_beats_per_s": round(sum(len(b) for b in beats) / max(sum(lengths), 1e-9), 3),
         "per_clip": per_clip,
     }
 
@@ -124,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     gen = GestureGenerator(resolve_checkpoint(args.checkpoint), "cpu")
     with tempfile.TemporaryDirectory() as tmp:
         clips = corpus_clips(args.corpus) if args.corpus else held_out_clips(Path(tmp), args.clips)
-        result = tie_to_speech(gen, clips, args.seed)
+        result = {"demo_model": tie_to_speech(gen, clips, args.seed), "corpus_motion": reference_tie(clips)}
     print(json.dumps(result, indent=2))
     return 0
 

@@ -17,6 +17,6 @@ denoiser: {residual_channels: 128, embedding_dim: 64, residual_blocks: 3, tisa_l
 diffusion: {steps: 100, beta_start: 0.001, beta_end: 0.2, guidance: dropout, p_uncond: 0.1, guidance_scale: 1.0,
             sampler: ddim, ddim_steps: 25, clip_x0: 4.0}
 train: {window: 120, batch_size: 16, lr: 1.0e-3, warmup_steps: 100, decay_gamma: 0.999, decay_every: 10,
-        grad_clip: 5.0, max_steps: 2000, save_every: 500, log_every: 50, seed: 20231, time_stretch_p: 0.1,
+        grad_clip: 5.0, max_steps: 4000, save_every: 500, log_every: 50, seed: 20231, time_stretch_p: 0.1,
         time_stretch_range: 0.1}
 generate: {chunk_frames: 600, chunk_overlap: 60}
