@@ -511,9 +511,10 @@ class Solver:
                     dWd = dW[dirn]
                     dW[dirn] = dWd - u[:, :, None] * (u[:, None, :] @ dWd)
                 J[vec.rows] = (vec.sqrt_w * scale)[:, None, None] * dW
+        xmat = kin.data.xmat
         for o in self.orient:
-            Rf = kin.rot(o.frame)
-            r[o.row] = o.sqrt_w * log_so3(Rf.T @ kin.rot(o.body) @ targets[o.row].T)
+            Rf = xmat[o.frame].reshape(3, 3)
+            r[o.row] = o.sqrt_w * log_so3(Rf.T @ xmat[o.body].reshape(3, 3) @ targets[o.row].T)
             if with_jac:
                 axis = kin.data.xaxis[kin.jids]  # (n, 3) world joint axes
                 Jw = (axis * o.body_mask).T  # rows x, y, z; columns the solved joints
@@ -550,6 +551,7 @@ class Solver:
         ref = q if q_ref is None else q_ref
         reg = wp + wc + mp.damping
         diag = self._diag
+        lo_in, hi_in = lo + 1e-12, hi - 1e-12
         check_contacts = True
         for _ in range(iters):
             r, J = self.residuals(q, targets, contacts=check_contacts)
@@ -558,12 +560,15 @@ class Solver:
             H.flat[diag] += reg
             step = -_spd_solve(H, g)
             # Active set on the bounds: joints at a bound whose step points outward are held there.
-            blocked = ((q <= lo + 1e-12) & (step < 0)) | ((q >= hi - 1e-12) & (step > 0))
-            if blocked.any():
+            at_lo, at_hi = q <= lo_in, q >= hi_in
+            blocked = None
+            if at_lo.any() or at_hi.any():
+                blocked = (at_lo & (step < 0)) | (at_hi & (step > 0))
+            if blocked is not None and blocked.any():
                 free = ~blocked
                 step = np.zeros_like(step)
                 if free.any():
-                    step[free] = -_spd_solve(H[np.ix_(free, free)], g[free])
+                    step[free] = -_spd_solve(H[free][:, free], g[free])
             q_new = _clip(q + step, lo, hi)
             if len(r) > 3 * self.n_terms:
                 # Self-collision rows are active: they switch on and off along the step, so accept it
@@ -580,7 +585,7 @@ class Solver:
                     q_new = _clip(q + step, lo, hi)
                 else:
                     q_new = q  # no descent along this step: stay
-            moved = float(np.max(np.abs(q_new - q)))
+            moved = float(np.abs(q_new - q).max())
             q = q_new
             if moved < tol:
                 break
