@@ -269,6 +269,10 @@ class _Vectors:
         self.direction_rows = np.nonzero(~self.is_reach)[0]
         same = bool(len(self.frame)) and bool((self.frame == self.frame[0]).all())
         self.single_frame = same and not self.moving_frame
+        # the terms' rows as a slice when they are consecutive (views instead of fancy-index copies)
+        k = len(self.rows)
+        consecutive = k and bool((self.rows == np.arange(self.rows[0], self.rows[0] + k)).all())
+        self.sel = slice(int(self.rows[0]), int(self.rows[0]) + k) if consecutive else self.rows
 
 
 @dataclass
@@ -496,7 +500,7 @@ class Solver:
             norm = np.maximum(np.sqrt((W * W).sum(1)), 1e-9)
             scale = np.where(vec.is_reach, vec.inv_length, 1.0 / norm)  # reach: /L, direction: unit
             U = W * scale[:, None]
-            r[vec.rows] = vec.sqrt_w[:, None] * (U - targets[vec.rows, 0])
+            r[vec.sel] = vec.sqrt_w[:, None] * (U - targets[vec.sel, 0])
             if with_jac:
                 JT = kin.jac_points(P, vec.jac_points)
                 dV = JT[vec.b_pos] - JT[vec.a_pos]  # (k, 3, n)
@@ -510,7 +514,7 @@ class Solver:
                     u = W[dirn] / norm[dirn][:, None]
                     dWd = dW[dirn]
                     dW[dirn] = dWd - u[:, :, None] * (u[:, None, :] @ dWd)
-                J[vec.rows] = (vec.sqrt_w * scale)[:, None, None] * dW
+                J[vec.sel] = (vec.sqrt_w * scale)[:, None, None] * dW
         xmat = kin.data.xmat
         for o in self.orient:
             Rf = xmat[o.frame].reshape(3, 3)
