@@ -273,6 +273,9 @@ class _Vectors:
         k = len(self.rows)
         consecutive = k and bool((self.rows == np.arange(self.rows[0], self.rows[0] + k)).all())
         self.sel = slice(int(self.rows[0]), int(self.rows[0]) + k) if consecutive else self.rows
+        d, kd = self.direction_rows, len(self.direction_rows)
+        consecutive = kd and bool((d == np.arange(d[0], d[0] + kd)).all())
+        self.direction_sel = slice(int(d[0]), int(d[0]) + kd) if consecutive else d
 
 
 @dataclass
@@ -510,7 +513,7 @@ class Solver:
                 dW = Rf.T @ dV if vec.single_frame else RfT @ dV
                 if vec.any_direction:
                     # unit vector: (I - u u^T) dW / |w|, only for direction rows
-                    dirn = vec.direction_rows
+                    dirn = vec.direction_sel
                     u = W[dirn] / norm[dirn][:, None]
                     dWd = dW[dirn]
                     dW[dirn] = dWd - u[:, :, None] * (u[:, None, :] @ dWd)
