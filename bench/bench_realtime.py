@@ -111,8 +111,9 @@ def main() -> None:
     lines += [
         "",
         "Lateness is how long after its absolute deadline each tick's goal went out. Under load a normal "
-        "process waits for the scheduler; SCHED_FIFO wakes on time. This is why `embody stream "
-        "--realtime` exists and why docs/hardware.md recommends it (with an rtprio limit instead of root).",
+        "process waits for the scheduler, which SCHED_FIFO removes on a real machine; what a bare sleep "
+        "loop still shows under SCHED_FIFO is the host's own scheduling of the virtual CPUs (steal time), "
+        "which no guest-side priority can remove. See docs/hardware.md, 'Real-time scheduling'.",
     ]
     write_section("realtime", "\n".join(lines))
 
