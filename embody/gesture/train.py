@@ -246,6 +246,25 @@ def _has_split(data_dir: str | os.PathLike, split: str) -> bool:
     return folder.is_dir() and any(folder.glob("*.npz"))
 
 
+def _checkpoint(kind: str, cfg: ModelConfig, model: nn.Module, norms: dict, opt, sched, rng,
+                meta: CacheMeta, step: int, **extra: Any) -> dict[str, Any]:
+    """The checkpoint dict (format in embody.gesture.checkpoint) of a CSMP or denoiser being trained."""
+    return {
+        "kind": kind,
+        "config": cfg.to_dict(),
+        "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "normalisers": {k: v.to_dict() for k, v in norms.items()},
+        **extra,
+        "step": step,
+        "train_state": {
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "generator": _generator_state(rng),
+        },
+        **_meta_fields(meta, cfg),
+    }
+
+
 def train_csmp(
     config: ModelConfig | str | os.PathLike,
     data_dir: str | os.PathLike,
@@ -310,22 +329,7 @@ def train_csmp(
         return torch.from_numpy(sp).to(rt.device), torch.from_numpy(mo).to(rt.device)
 
     def save(step: int) -> None:
-        save_checkpoint(
-            {
-                "kind": "csmp",
-                "config": cfg.to_dict(),
-                "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-                "normalisers": {k: v.to_dict() for k, v in norms.items()},
-                "step": step,
-                "train_state": {
-                    "optimizer": opt.state_dict(),
-                    "scheduler": sched.state_dict(),
-                    "generator": _generator_state(rng),
-                },
-                **_meta_fields(meta, cfg),
-            },
-            path,
-        )
+        save_checkpoint(_checkpoint("csmp", cfg, model, norms, opt, sched, rng, meta, step), path)
 
     validate = None
     if _has_split(data_dir, "val"):
@@ -487,23 +491,8 @@ def train_gesture(
         )
 
     def save(step: int) -> None:
-        save_checkpoint(
-            {
-                "kind": "gesture",
-                "config": cfg.to_dict(),
-                "model": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-                "normalisers": {k: v.to_dict() for k, v in norms.items()},
-                "csmp": csmp_ckpt,
-                "step": step,
-                "train_state": {
-                    "optimizer": opt.state_dict(),
-                    "scheduler": sched.state_dict(),
-                    "generator": _generator_state(rng),
-                },
-                **_meta_fields(meta, cfg),
-            },
-            path,
-        )
+        ckpt = _checkpoint("gesture", cfg, model, norms, opt, sched, rng, meta, step, csmp=csmp_ckpt)
+        save_checkpoint(ckpt, path)
 
     loss_module = DenoiserLoss(model, diffusion)
     validate = None
