@@ -83,17 +83,7 @@ def stream_once(robot, port: str, frames: np.ndarray, rate: float) -> tuple[dict
         # the missed-reply abort is off here; incomplete reads are counted and reported instead.
         thresholds=dataclasses.replace(Thresholds.from_mapping(robot.monitoring), max_missed_replies=10**9),
     )
-    s = Streamer(
-        sink,
-        robot.joint_names,
-        [j.servo_id for j in robot.joints],
-        sink.lower,
-        sink.upper,
-        robot.max_velocity,
-        robot.rest,
-        opts,
-        tel,
-    )
+    s = Streamer.for_robot(sink, robot, opts, tel)
     c0, w0 = time.process_time(), time.monotonic()
     try:
         summary = s.run(frames)

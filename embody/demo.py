@@ -237,8 +237,7 @@ def _stream(spec, traj, telemetry: Path, step: Callable[[str], None]):
         rate = float(spec.rate_hz)
         options = StreamOptions(rate_hz=rate, thresholds=Thresholds.from_mapping(spec.monitoring))
         header = {"names": list(spec.joint_names), "rate_hz": rate, "robot": spec.name, "port": sim.port}
-        streamer = Streamer(sink, spec.joint_names, [j.servo_id for j in spec.joints], sink.lower, sink.upper,
-                            spec.max_velocity, spec.rest, options, Telemetry(telemetry, header))  # fmt: skip
+        streamer = Streamer.for_robot(sink, spec, options, Telemetry(telemetry, header))
         frames = plan_frames(traj, spec.joint_names, spec.rest, rate)
         step(f"streaming {len(frames)} frames to {sim.port} at {rate:g} Hz ...")
         summary = streamer.run(frames)

@@ -213,9 +213,7 @@ class _Rig:
     def streamer(self, cls, options, telemetry_path):
         from embody.stream import Telemetry
 
-        return cls(self.sink, self.spec.joint_names, [j.servo_id for j in self.spec.joints], self.sink.lower,
-                   self.sink.upper, self.spec.max_velocity, self.spec.rest, options,
-                   Telemetry(telemetry_path, self.header()))  # fmt: skip
+        return cls.for_robot(self.sink, self.spec, options, Telemetry(telemetry_path, self.header()))
 
     def close(self) -> None:
         if self.sim is not None:

@@ -186,17 +186,7 @@ def run(args: argparse.Namespace) -> int:
             on_start=on_start,
             thresholds=thresholds,
         )
-        streamer = Streamer(
-            sink,
-            robot.joint_names,
-            [j.servo_id for j in robot.joints],
-            sink.lower,
-            sink.upper,
-            robot.max_velocity,
-            robot.rest,
-            options,
-            Telemetry(args.telemetry, header),
-        )
+        streamer = Streamer.for_robot(sink, robot, options, Telemetry(args.telemetry, header))
         if args.realtime is not None:  # after the emulator started: it must not inherit the priority
             from embody.stream.realtime import request_realtime
 

@@ -119,6 +119,13 @@ class _Abort(Exception):
 class Streamer:
     """Plays (K, n) targets to a Sink at ``options.rate_hz``; see the module docstring."""
 
+    @classmethod
+    def for_robot(cls, sink, robot, options: StreamOptions, telemetry: Telemetry):
+        """The streamer for a robot's servo sink: the robot's joints, ids, speeds and rest pose, and the
+        sink's limits (the YAML's, cut to what the servos can reach)."""
+        return cls(sink, robot.joint_names, [j.servo_id for j in robot.joints], sink.lower, sink.upper,
+                   robot.max_velocity, robot.rest, options, telemetry)  # fmt: skip
+
     def __init__(
         self,
         sink: Sink,
