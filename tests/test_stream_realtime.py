@@ -63,7 +63,7 @@ def test_cli_streams_under_sched_fifo(tmp_path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    assert "scheduling: SCHED_FIFO priority 30, memory locked" in proc.stderr
+    assert "scheduling: SCHED_FIFO priority 30, memory locked; emulator real-time too" in proc.stderr
 
 
 def test_cli_refuses_a_bad_priority(tmp_path):

@@ -190,7 +190,14 @@ def run(args: argparse.Namespace) -> int:
         if args.realtime is not None:  # after the emulator started: it must not inherit the priority
             from embody.stream.realtime import request_realtime
 
-            print(f"scheduling: {request_realtime(args.realtime)[1]}", file=sys.stderr)
+            granted, line = request_realtime(args.realtime)
+            proc = getattr(getattr(sim, "process", None), "proc", None)
+            if granted and proc is not None:
+                # The emulator stands in for servo hardware, which answers whatever the host is doing: a
+                # real-time streamer must not starve it of the CPU it shares on this machine.
+                request_realtime(max(1, args.realtime - 1), pid=proc.pid, lock=False)
+                line += "; emulator real-time too"
+            print(f"scheduling: {line}", file=sys.stderr)
         try:
             summary = streamer.run(frames)
         except SafeAbort:
