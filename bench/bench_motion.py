@@ -16,10 +16,10 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
 
 from bench._report import machine, median_time, write_section  # noqa: E402
 from embody.motion import Motion, forward_kinematics, read_bvh  # noqa: E402
+from embody.motion.fk import fk_reference  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE = (
@@ -37,23 +37,6 @@ def python_parse(path: Path) -> np.ndarray:
     lines = path.read_text().splitlines()
     start = next(i for i, ln in enumerate(lines) if ln.startswith("Frame Time")) + 1
     return np.array([[float(v) for v in ln.split()] for ln in lines[start:] if ln.strip()])
-
-
-def naive_fk(motion: Motion) -> np.ndarray:
-    sk = motion.skeleton
-    local_t = motion.local_translations()
-    pos = np.zeros_like(local_t)
-    rots: list[Rotation] = []
-    for j in range(sk.n_joints):
-        r = Rotation.from_rotvec(motion.rotations[:, j])
-        p = sk.parents[j]
-        if p < 0:
-            rots.append(r)
-            pos[:, j] = local_t[:, j]
-        else:
-            rots.append(rots[p] * r)
-            pos[:, j] = pos[:, p] + rots[p].apply(local_t[:, j])
-    return pos
 
 
 def main() -> int:
@@ -80,8 +63,8 @@ def main() -> int:
         np.tile(m.translations, (reps, 1, 1))[:FK_FRAMES],
     )
     t_fk = median_time(lambda: forward_kinematics(big), runs=7)
-    t_fk_naive = median_time(lambda: naive_fk(big), runs=3)
-    assert np.allclose(forward_kinematics(big)[0], naive_fk(big), atol=1e-9)
+    t_fk_naive = median_time(lambda: fk_reference(big), runs=3)
+    assert np.allclose(forward_kinematics(big)[0], fk_reference(big)[0], atol=1e-9)
 
     read_row = (
         f"| `read_bvh` twh_sample2.bvh ({size_mb:.1f} MB, {m.n_frames} frames x {m.n_joints} joints, 6 ch) "
@@ -92,7 +75,8 @@ def main() -> int:
     fk_row = (
         f"| `forward_kinematics` {FK_FRAMES:,} frames x {m.n_joints} joints (positions + rotations) "
         f"| {t_fk * 1e3:.0f} ms | <= {FK_TARGET_S * 1e3:.0f} ms "
-        f"| joint-by-joint scipy `Rotation` FK: {t_fk_naive * 1e3:.0f} ms | {t_fk_naive / t_fk:.1f}x |"
+        f"| joint-by-joint scipy `Rotation` FK (`fk_reference`, positions + rotations): "
+        f"{t_fk_naive * 1e3:.0f} ms | {t_fk_naive / t_fk:.1f}x |"
     )
     met = f"read {'yes' if t_read <= READ_TARGET_S else 'NO'}, FK {'yes' if t_fk <= FK_TARGET_S else 'NO'}"
     body = f"""## Motion core (`bench/bench_motion.py`)

@@ -20,30 +20,12 @@ from embody.motion import (
     save_motion,
 )
 from embody.motion.bvh import motion_to_channels
-from embody.motion.fk import fk_arrays
+from embody.motion.fk import fk_arrays, fk_reference
 from embody.motion.rotations import unroll_rotvecs
 
 
 def small_motion(tmp_path, n=6, seed=0) -> Motion:
     return read_bvh(S.write(tmp_path / f"s{seed}.bvh", S.bvh_text(S.frames(n, seed))))
-
-
-def naive_fk(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Joint by joint with scipy Rotation composition: the reference the vectorised FK must match."""
-    sk = motion.skeleton
-    local_t = motion.local_translations()
-    pos = np.zeros_like(local_t)
-    rots: list[Rotation] = []
-    for j in range(sk.n_joints):
-        r = Rotation.from_rotvec(motion.rotations[:, j])
-        p = sk.parents[j]
-        if p < 0:
-            rots.append(r)
-            pos[:, j] = local_t[:, j]
-        else:
-            rots.append(rots[p] * r)
-            pos[:, j] = pos[:, p] + rots[p].apply(local_t[:, j])
-    return pos, np.stack([r.as_matrix() for r in rots], axis=1)
 
 
 angles = arrays(np.float64, (5, 5, 3), elements=st.floats(-400.0, 400.0, allow_nan=False))
@@ -125,7 +107,7 @@ def test_unroll_keeps_rotations_and_is_idempotent(rv):
 def test_vectorised_fk_matches_joint_by_joint_scipy(tmp_path):
     m = small_motion(tmp_path, n=8, seed=5)
     pos, rot = forward_kinematics(m)
-    pos_ref, rot_ref = naive_fk(m)
+    pos_ref, rot_ref = fk_reference(m)
     np.testing.assert_allclose(pos, pos_ref, atol=1e-12)
     np.testing.assert_allclose(rot, rot_ref, atol=1e-12)
     p2, r2 = fk_arrays(m.skeleton.parents, m.matrices(), m.local_translations())
@@ -136,7 +118,7 @@ def test_vectorised_fk_matches_joint_by_joint_scipy(tmp_path):
 def test_fk_of_twh_matches_reference(shared_file):
     m = read_bvh(shared_file("genea2023", "welcome.bvh")).slice(0, 20)
     pos, rot = forward_kinematics(m)
-    pos_ref, rot_ref = naive_fk(m)
+    pos_ref, rot_ref = fk_reference(m)
     np.testing.assert_allclose(pos, pos_ref, atol=1e-12)
     np.testing.assert_allclose(rot, rot_ref, atol=1e-12)
 

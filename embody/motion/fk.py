@@ -103,3 +103,22 @@ def _depth(parents: np.ndarray) -> np.ndarray:
         for i, node in enumerate(reversed(chain)):
             depth[node] = base + 1 + i
     return depth
+
+
+def fk_reference(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Joint by joint with scipy ``Rotation`` composition: slow and obviously right, the reference the
+    vectorised ``forward_kinematics`` is tested and benchmarked against. Same outputs."""
+    sk = motion.skeleton
+    local_t = motion.local_translations()
+    pos = np.zeros_like(local_t)
+    rots: list[Rotation] = []
+    for j in range(sk.n_joints):
+        r = Rotation.from_rotvec(motion.rotations[:, j])
+        p = sk.parents[j]
+        if p < 0:
+            rots.append(r)
+            pos[:, j] = local_t[:, j]
+        else:
+            rots.append(rots[p] * r)
+            pos[:, j] = pos[:, p] + rots[p].apply(local_t[:, j])
+    return pos, np.stack([r.as_matrix() for r in rots], axis=1)
