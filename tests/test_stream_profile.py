@@ -151,7 +151,13 @@ def _emulator_tracking(tel_path, traj, lag_s: dict[str, float], profile_s):
     # --no-ramp: the trajectory's frames are the last ticks (tick numbers count skipped ones too).
     k0 = ticks[-1]["tick"] - (traj.n_frames - 1)
     frame_of = {i: x["tick"] - k0 for i, x in enumerate(ticks) if x["tick"] >= k0}
-    same = [np.allclose(goal[i], traj.positions[f], atol=1e-5) for i, f in frame_of.items()]
+    # After a skipped tick (a descheduled host) the gate legitimately clamps the catch-up step for a few
+    # ticks, so the alignment check uses the frames with no skipped tick among the 5 before them.
+    numbers = [x["tick"] for x in ticks]
+    skips = {numbers[i] for i in range(1, len(numbers)) if numbers[i] - numbers[i - 1] > 1}
+    settled = {i: f for i, f in frame_of.items() if not any(ticks[i]["tick"] - d in skips for d in range(6))}
+    same = [np.allclose(goal[i], traj.positions[f], atol=1e-5) for i, f in settled.items()]
+    assert len(settled) >= 0.5 * len(frame_of), "too many skipped ticks to check the alignment"
     assert np.mean(same) >= 0.9, "the streamed goals are not the trajectory's frames"
     cols = [traj.names.index(n) for n in lag_s]
     lags = list(lag_s.values())
