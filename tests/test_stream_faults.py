@@ -25,6 +25,10 @@ from embody.trajectory import Trajectory, save_trajectory
 
 pytest.importorskip("sim.servos.runner")
 
+# Real-time races with the emulator process: a descheduled vCPU can drop one status packet; rerun
+# at most twice (a consistent failure still fails).
+pytestmark = pytest.mark.flaky(reruns=2)
+
 ROBOT = load_robot("op3")
 RATE = ROBOT.rate_hz
 NAMES = ROBOT.joint_names

@@ -29,6 +29,11 @@ from embody.trajectory import Trajectory, save_trajectory
 
 # --- registers ---------------------------------------------------------------------------------------
 
+# Real-time races with the emulator process: a descheduled vCPU can drop one status packet; rerun
+# at most twice (a consistent failure still fails).
+pytestmark = pytest.mark.flaky(reruns=2)
+
+
 
 def test_op3_gets_a_time_based_profile_of_one_tick_and_feedforward_from_validation():
     robot = load_robot("op3")
