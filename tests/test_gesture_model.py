@@ -453,3 +453,70 @@ def test_checkpoint_with_pickled_code_is_refused(tmp_path):
     torch.save(payload, bad)
     with pytest.raises(CheckpointError, match="evil.pt: not a readable checkpoint"):
         load_checkpoint(bad)
+
+
+# ----------------------------------------------------------------------------------- x0 prediction
+def test_x0_prediction_converts_to_the_true_noise_and_samples_gaussian_data_exactly():
+    """An x0 model seen through ``as_eps_model`` is an eps model: the oracle clean sample gives back the
+    true noise, and the exact posterior-mean x0 predictor samples N(0, sigma^2) like the eps oracle."""
+    d = GaussianDiffusion(1000, 1e-4, 0.02)
+    x0, noise = torch.randn(3, 40, 5), torch.randn(3, 40, 5)
+    t = torch.tensor([0, 500, 999])
+    xt = d.q_sample(x0, t, noise)
+    oracle = d.as_eps_model(lambda x, tt, c=None, dr=None: x0, "x0")
+    assert torch.allclose(oracle(xt, t), noise, atol=2e-3)
+    assert d.as_eps_model(oracle, "eps") is oracle
+    with pytest.raises(ValueError, match="prediction"):
+        d.as_eps_model(oracle, "v")
+    sigma = 0.5
+
+    def x0_mean(x, tt, c=None, dr=None):  # E[x0 | x_t] for x0 ~ N(0, sigma^2)
+        ab = d.alpha_bar[tt].float().view(-1, 1, 1)
+        return ab.sqrt() * sigma**2 * x / (ab * sigma**2 + 1 - ab)
+
+    eps_fn = d.as_eps_model(x0_mean, "x0")
+    x = d.sample(lambda x, tt: eps_fn(x, tt), (4, 100, 8), torch.Generator().manual_seed(0))
+    assert abs(float(x.std()) - sigma) < 0.02
+
+
+def test_x0_model_trains_on_the_clean_motion_and_generates(tmp_path):
+    """``diffusion.prediction: x0`` changes the loss target (not the noise), the checkpoint says so,
+    and the generator samples with it; a perfect x0 predictor has zero loss under DenoiserLoss."""
+    import yaml
+
+    from embody.gesture.generate import GestureGenerator
+    from embody.gesture.toy import make_toy_cache
+    from embody.gesture.train import DenoiserLoss
+
+    d = GaussianDiffusion(10, 1e-3, 0.2)
+    x0 = torch.randn(2, 20, 3)
+
+    class Oracle(torch.nn.Module):
+        def forward(self, x, t, c, dr):
+            return x0
+
+    args = (x0, None, torch.tensor([1, 8]), torch.randn(2, 20, 3), None)
+    assert float(DenoiserLoss(Oracle(), d, "x0")(*args)) == 0.0
+    assert float(DenoiserLoss(Oracle(), d, "eps")(*args)) > 0.5
+
+    raw = yaml.safe_load(TINY.read_text())
+    raw["diffusion"]["prediction"] = "x0"
+    conf = tmp_path / "tiny_x0.yaml"
+    conf.write_text(yaml.safe_dump(raw))
+    data = make_toy_cache(tmp_path / "data")
+    out = tmp_path / "out"
+    train_csmp(conf, data, out, max_steps=10, progress=False)
+    train_gesture(conf, data, out, max_steps=60, progress=False)
+    log = read_loss_log(out / "gesture-loss.jsonl")
+    assert log[-1]["loss"] < log[0]["loss"]
+    gen = GestureGenerator(out / "gesture.pt", device="cpu")
+    assert gen.cfg.diffusion.prediction == "x0"
+    from embody.gesture.features import SpeechFeatures
+
+    r = np.random.default_rng(0)
+    sp = SpeechFeatures(r.standard_normal((90, 32)).astype(np.float32), np.zeros((90, 32), np.float32))
+    s = gen.sample(sp, sp, seed=1, sampler="ddim", steps=4)
+    assert s.features.shape == (90, 16) and np.isfinite(s.features).all()
+    with pytest.raises(ConfigError, match="prediction"):
+        raw["diffusion"]["prediction"] = "v"
+        config_from_dict(raw, "x").validate()

@@ -142,6 +142,7 @@ def model_info(source: Path) -> dict:
         "guidance": cfg.diffusion.guidance,
         "guidance_scale": cfg.diffusion.guidance_scale,
         "sampler": cfg.diffusion.sampler,
+        "prediction": cfg.diffusion.prediction,
         "csmp_width": cfg.csmp.width,
         "csmp_layers": cfg.csmp.layers,
         "csmp_heads": cfg.csmp.heads,

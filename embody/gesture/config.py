@@ -85,6 +85,12 @@ class DiffusionConfig:
     # A guard for briefly trained models, whose samples otherwise blow up under large betas.
     clip_x0: float = 0.0
     ddim_steps: int = 20
+    # what the denoiser's output is: "eps", the noise (LDA/the paper, DiffWave's L_simple), or "x0",
+    # the clean motion itself (MDM, Tevet et al. 2023). Samplers and guidance always see eps; an x0
+    # model's output is converted, eps = (x_t - sqrt(abar) x0_hat) / sqrt(1 - abar). Why offer x0: a
+    # briefly trained eps model leaves per-frame residual noise in its samples (jitter), an x0 model
+    # regresses the smooth conditional mean directly.
+    prediction: str = "eps"
 
 
 @dataclass
@@ -154,6 +160,7 @@ class ModelConfig:
                 "diffusion.guidance must be 'dropout', 'separate' or 'none'",
             ),
             (c.diffusion.sampler in ("ddpm", "ddim"), "diffusion.sampler must be 'ddpm' or 'ddim'"),
+            (c.diffusion.prediction in ("eps", "x0"), "diffusion.prediction must be 'eps' or 'x0'"),
             (0 <= c.diffusion.p_uncond < 1, "diffusion.p_uncond must be in [0, 1)"),
             (0 < c.diffusion.beta_start <= c.diffusion.beta_end < 1, "need 0 < beta_start <= beta_end < 1"),
             (c.diffusion.steps >= 1, "diffusion.steps must be >= 1"),

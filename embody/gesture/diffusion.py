@@ -39,6 +39,25 @@ class GaussianDiffusion:
         ab = self._at(self.alpha_bar, t, x0)
         return ab.sqrt() * x0 + (1 - ab).sqrt() * noise
 
+    def eps_from_x0(self, x_t: torch.Tensor, t: torch.Tensor, x0_hat: torch.Tensor) -> torch.Tensor:
+        """The noise implied by a clean-sample prediction at step t."""
+        ab = self._at(self.alpha_bar, t, x_t).float()
+        return ((x_t.float() - ab.sqrt() * x0_hat.float()) / (1 - ab).sqrt()).to(x0_hat.dtype)
+
+    def as_eps_model(
+        self, model: Callable[..., torch.Tensor], prediction: str
+    ) -> Callable[..., torch.Tensor]:
+        """``model(x, t, cond, drop)`` whose output is eps, whatever the network predicts."""
+        if prediction == "eps":
+            return model
+        if prediction != "x0":
+            raise ValueError(f"prediction must be 'eps' or 'x0', got {prediction!r}")
+
+        def fn(x: torch.Tensor, t: torch.Tensor, cond=None, drop=None) -> torch.Tensor:
+            return self.eps_from_x0(x, t, model(x, t, cond, drop))
+
+        return fn
+
     def training_loss(
         self,
         model: Callable[..., torch.Tensor],

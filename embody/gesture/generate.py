@@ -163,10 +163,14 @@ class GestureGenerator:
 
     def _eps_fn(self, cond: torch.Tensor, scale: float):
         g = self.cfg.generate
-        net = chunked(self.model, g.chunk_frames, g.chunk_overlap)
+        as_eps = self.diffusion.as_eps_model
+        net = as_eps(chunked(self.model, g.chunk_frames, g.chunk_overlap), self.cfg.diffusion.prediction)
         if self.cfg.diffusion.guidance == "separate" and scale != 0:
             assert self.partner is not None
-            base = chunked(self.partner.model, g.chunk_frames, g.chunk_overlap)
+            partner = self.partner
+            base = as_eps(
+                chunked(partner.model, g.chunk_frames, g.chunk_overlap), partner.cfg.diffusion.prediction
+            )
             # eps_u + (1 + s)(eps_c - eps_u) = eps_c + s (eps_c - eps_u): the same scale convention
             fn = mix_experts(
                 lambda x, t: base(x, t, None, None), [lambda x, t: net(x, t, cond, None)], [1 + scale]

@@ -92,16 +92,19 @@ class CSMPLoss(nn.Module):
 
 
 class DenoiserLoss(nn.Module):
-    """L_simple for the batch; t, noise and the guidance drop mask are drawn outside (seeded)."""
+    """L_simple for the batch (the MSE to the noise, or to the clean motion for an x0 model); t, noise
+    and the guidance drop mask are drawn outside (seeded)."""
 
-    def __init__(self, denoiser: Denoiser, diffusion: GaussianDiffusion):
+    def __init__(self, denoiser: Denoiser, diffusion: GaussianDiffusion, prediction: str = "eps"):
         super().__init__()
         self.denoiser = denoiser
         self.diffusion = diffusion
+        self.prediction = prediction
 
     def forward(self, x0, cond, t, noise, drop) -> torch.Tensor:
-        eps_hat = self.denoiser(self.diffusion.q_sample(x0, t, noise), t, cond, drop)
-        return torch.mean((eps_hat.float() - noise.float()) ** 2)
+        out = self.denoiser(self.diffusion.q_sample(x0, t, noise), t, cond, drop)
+        target = x0 if self.prediction == "x0" else noise
+        return torch.mean((out.float() - target.float()) ** 2)
 
 
 # ------------------------------------------------------------------------------------------ the loop
@@ -494,7 +497,7 @@ def train_gesture(
         ckpt = _checkpoint("gesture", cfg, model, norms, opt, sched, rng, meta, step, csmp=csmp_ckpt)
         save_checkpoint(ckpt, path)
 
-    loss_module = DenoiserLoss(model, diffusion)
+    loss_module = DenoiserLoss(model, diffusion, cfg.diffusion.prediction)
     validate = None
     if _has_split(data_dir, "val"):
         # a fixed set of windows, steps and noise, so val_loss is comparable across saves
