@@ -3,19 +3,53 @@
 from __future__ import annotations
 
 from embody.trajectory import Trajectory
-from retarget.pipeline import check_motion, motion_targets, prepare, retarget_targets
+from retarget.mapping import GENERATED_PROFILE
+from retarget.pipeline import check_motion, motion_targets, prepare, retarget_targets, robot_mapping
 from retarget.report import quality_report
 from retarget.smoothing import causal_lag_frames
 
 
+def generated_profile(spec) -> str | None:
+    """The profile for model-generated motion: ``generated`` where the robot's file defines it, else None
+    (the section as written). Raises ``RetargetError`` for a bad section."""
+    return GENERATED_PROFILE if GENERATED_PROFILE in robot_mapping(spec).profiles else None
+
+
+def describe_playback(playback: dict) -> str:
+    """One line for a terminal: what a ``playback`` record (report or ``playback_settings``) plays."""
+    sm = playback.get("smoothing_hz")
+    ko = playback.get("keep_out_margin_m")
+    parts = [f"amplitude {playback['amplitude']:g}", f"smoothing {sm:g} Hz" if sm else "no smoothing",
+             f"joints {playback['joint_margin_deg']:g} deg inside their limits"]
+    if ko is not None:
+        parts.append(f"keep-out {ko * 100:g} cm")
+    name = playback.get("profile")
+    return f"{'profile ' + name if name else 'retarget section'}: " + ", ".join(parts)
+
+
+def playback_settings(spec, profile: str | None = None, amplitude: float | None = None,
+                      smoothing_hz: float | None = None) -> dict:
+    """What ``retarget_motion`` with these arguments will play (the report's ``playback``), checked
+    without any motion: a command calls it first so a bad value fails before minutes of generation."""
+    mapping = robot_mapping(spec, profile, amplitude)
+    out = mapping.playback()
+    if smoothing_hz is not None:
+        out["smoothing_hz"] = smoothing_hz
+    return out
+
+
 def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz: float | None = None,
-                    online_smoothing: bool = False, source: str = "motion") -> tuple[Trajectory, dict]:
+                    online_smoothing: bool = False, source: str = "motion", profile: str | None = None,
+                    amplitude: float | None = None) -> tuple[Trajectory, dict]:
     """Retarget ``motion`` (an ``embody.motion.Motion``) to the robot ``spec`` (a ``RobotSpec``).
 
     A motion at another frame rate than the robot's stream rate is resampled first (the report's
-    ``notes`` say so). ``smoothing_hz`` (default: the mapping's ``smoothing_hz``, usually none) low-passes
-    the joint trajectories before the limits: zero-phase, or causal with ``online_smoothing`` (what
-    ``OnlineRetargeter`` does). Raises ``RetargetError`` (exit 2) for unusable input.
+    ``notes`` say so). The playback settings (amplitude, smoothing, joint margin, keep-out margin) are
+    the ``retarget:`` section's, or those of its ``profiles.<profile>``; ``amplitude`` and
+    ``smoothing_hz`` given here override both (the report's ``playback`` records what was used).
+    Smoothing low-passes the joint trajectories before the limits: zero-phase, or causal with
+    ``online_smoothing`` (what ``OnlineRetargeter`` does). Raises ``RetargetError`` (exit 2) for unusable
+    input.
     """
     check_motion(motion, source)
     notes = []
@@ -27,7 +61,7 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
         notes.append(f"{source}: resampled from {resampled_from:g} fps to the robot's {rate:g} Hz "
                      f"({motion.n_frames} frames)")
         check_motion(motion, source)
-    prep = prepare(spec, motion.skeleton, skeleton_map, source)
+    prep = prepare(spec, motion.skeleton, skeleton_map, source, profile, amplitude)
     notes += prep.notes
     if smoothing_hz is None:
         smoothing_hz = prep.mapping.smoothing_hz
@@ -46,6 +80,7 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
             "mode": "causal" if online_smoothing else "zero-phase",
             "lag_frames": causal_lag_frames(smoothing_hz, rate) if online_smoothing else 0.0,
         },
+        "playback": {**prep.mapping.playback(), "smoothing_hz": smoothing_hz or None},
         "solved_joints": list(prep.mapping.joints),
         "notes": notes,
     }

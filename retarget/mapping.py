@@ -26,15 +26,23 @@ Robot ``retarget:`` section::
     posture_weight: 0.02                # pulls joints no term observes towards the robot's rest pose
     continuity_weight: 0.05             # pulls each frame towards the previous one (no branch jumps)
     smoothing_hz: null                  # optional low-pass cut-off for the joint trajectories
+    amplitude: 1.0                      # share of the motion's rotations (from rest) the robot plays
+    joint_margin_deg: 0                 # stay this far inside each solved joint's servo limits
     keep_out: {bodies: [body_link, ...], points: [l_elbow, ...], margin: 0.03, weight: 1000}
         # self-collision: the points stay ``margin`` outside the boxes around those bodies' collision
         # geoms (taken at the hold pose, in the frame body; the bodies must not move with solved joints)
     apart: {pairs: [[l_wrist, r_wrist]], distance: 0.05, weight: 1000}   # keep point pairs apart
+    profiles:                           # named overlays of the playback settings (``--profile NAME``)
+      generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, keep_out: {margin: 0.04}}
+
+The playback settings (``PLAYBACK_KEYS``) say how the robot plays a motion rather than what it matches:
+a profile replaces any of them and nothing else, so one robot file serves human mocap (the section as
+written) and generated motion (a profile) without copying the mapping.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +54,13 @@ from retarget.errors import RetargetError
 REPO = Path(__file__).resolve().parents[1]
 SKELETON_DIR = REPO / "configs" / "skeletons"
 TERM_KINDS = ("reach", "direction", "orientation")
+#: What a profile may set: the settings of how a motion is played, not of what is matched.
+PLAYBACK_KEYS = ("amplitude", "smoothing_hz", "joint_margin_deg", "keep_out")
+#: ``--profile none``: the section as written, even where a command would pick a profile by default.
+NO_PROFILE = "none"
+#: The profile ``embody perform`` and ``embody demo`` play model-generated motion with, where the robot's
+#: file defines it (else the section as written).
+GENERATED_PROFILE = "generated"
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
@@ -191,8 +206,30 @@ class RetargetMapping:
     smoothing_hz: float | None = None
     keep_out: dict | None = None  # {bodies, points, margin, weight}: stay out of those bodies' geoms
     apart: dict | None = None  # {pairs, distance, weight}: keep point pairs apart
+    amplitude: float = 1.0  # non-root rotations (exp-maps) scaled by this toward the rest pose
+    joint_margin: float = 0.0  # rad: solved joints stay this far inside their servo limits
+    profile: str | None = None  # the profile overlaid on the section, if any
+    profiles: tuple[str, ...] = ()  # every profile the section defines
+    keys: dict = field(default_factory=dict)  # playback key -> its YAML key path (for errors)
     source: str = "retarget"
     extra: dict = field(default_factory=dict)
+
+    def playback(self) -> dict:
+        """The playback settings as the reports record them (``retarget_motion``'s ``playback``)."""
+        return {
+            "profile": self.profile,
+            "amplitude": self.amplitude,
+            "smoothing_hz": self.smoothing_hz,
+            "joint_margin_deg": round(float(np.degrees(self.joint_margin)), 9),
+            "keep_out_margin_m": None if self.keep_out is None else self.keep_out["margin"],
+        }
+
+    def with_overrides(self, amplitude: float | None = None) -> RetargetMapping:
+        """This mapping with a command-line ``--amplitude`` over the file's (checked like it)."""
+        if amplitude is None:
+            return self
+        value = check_amplitude(amplitude, "--amplitude")
+        return replace(self, amplitude=value, keys={**self.keys, "amplitude": "--amplitude"})
 
     def human_names(self) -> list[str]:
         """Semantic human bones the terms read (points and orientation bones; frames separately)."""
@@ -213,8 +250,91 @@ def _number(raw: dict, key: str, default: float, where: str, minimum: float = 0.
     return value
 
 
-def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMapping:
-    """Check a robot's ``retarget:`` section against its joint list and turn it into a mapping."""
+def _setting(raw: dict, key: str, default: float, path: str) -> float:
+    """A playback value, its error naming the full key path (``op3.yaml: retarget.amplitude: ...``)."""
+    value = raw.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise RetargetError(f"{path}: expected a number, got {value!r}")
+    return float(value)
+
+
+def check_amplitude(value: Any, path: str) -> float:
+    """A share of the motion's size: in (0, 1]."""
+    value = _setting({"v": value}, "v", 1.0, path)
+    if not 0.0 < value <= 1.0:
+        raise RetargetError(f"{path}: must be in (0, 1] (the share of the motion's size played), "
+                            f"got {value:g}")
+    return value
+
+
+def _joint_margin(raw: dict, path: str) -> float:
+    value = _setting(raw, "joint_margin_deg", 0.0, path)
+    if not 0.0 <= value < 90.0:
+        raise RetargetError(f"{path}: must be >= 0 and below 90 degrees, got {value:g}")
+    return value
+
+
+def _smoothing(raw: dict, path: str) -> float | None:
+    if raw.get("smoothing_hz") is None:
+        return None
+    value = _setting(raw, "smoothing_hz", 0.0, path)
+    if value <= 0.0:
+        raise RetargetError(f"{path}: must be a cut-off frequency > 0 Hz (or null: no smoothing), "
+                            f"got {value:g}")
+    return value
+
+
+def _keep_out_margin(raw: dict, default: float, path: str) -> float:
+    value = _setting(raw, "margin", default, path)
+    if value < 0.0:
+        raise RetargetError(f"{path}: must be >= 0 metres, got {value:g}")
+    return value
+
+
+def _profiles(raw: dict, where: str) -> dict[str, dict]:
+    """Every profile checked (a typo in one not used today still fails): name -> the keys it sets,
+    each with its key path. Values are checked as the section's own; ``keep_out`` may set ``margin``."""
+    profiles = raw.get("profiles")
+    if profiles is None:
+        return {}
+    pw = f"{where}.profiles"
+    if not isinstance(profiles, dict):
+        raise RetargetError(f"{pw}: expected name -> {{{', '.join(PLAYBACK_KEYS)}}}")
+    out: dict[str, dict] = {}
+    for name, prof in profiles.items():
+        kw = f"{pw}.{name}"
+        if not isinstance(name, str) or not name or name == NO_PROFILE:
+            raise RetargetError(f"{pw}: {name!r} cannot name a profile ({NO_PROFILE!r} means no profile)")
+        if not isinstance(prof, dict) or not prof:
+            raise RetargetError(f"{kw}: expected a mapping that sets some of {', '.join(PLAYBACK_KEYS)}")
+        for key in prof:
+            if key not in PLAYBACK_KEYS:
+                raise RetargetError(f"{kw}.{key}: a profile sets only {', '.join(PLAYBACK_KEYS)} "
+                                    f"(the mapping itself is the section's)")
+        vals: dict[str, tuple[Any, str]] = {}
+        if "amplitude" in prof:
+            vals["amplitude"] = (check_amplitude(prof["amplitude"], f"{kw}.amplitude"), f"{kw}.amplitude")
+        if "smoothing_hz" in prof:
+            vals["smoothing_hz"] = (_smoothing(prof, f"{kw}.smoothing_hz"), f"{kw}.smoothing_hz")
+        if "joint_margin_deg" in prof:
+            path = f"{kw}.joint_margin_deg"
+            vals["joint_margin_deg"] = (_joint_margin(prof, path), path)
+        if "keep_out" in prof:
+            ko = prof["keep_out"]
+            if not isinstance(ko, dict) or set(ko) != {"margin"}:
+                raise RetargetError(f"{kw}.keep_out: a profile sets only {{margin: m}} of keep_out")
+            if not isinstance(raw.get("keep_out"), dict):
+                raise RetargetError(f"{kw}.keep_out: {where} has no keep_out for the profile to change")
+            path = f"{kw}.keep_out.margin"
+            vals["keep_out_margin"] = (_keep_out_margin(ko, 0.0, path), path)
+        out[name] = vals
+    return out
+
+
+def parse_mapping(raw: Any, source: str, robot_joints: list[str],
+                  profile: str | None = None) -> RetargetMapping:
+    """Check a robot's ``retarget:`` section against its joint list and turn it into a mapping, with the
+    playback settings of ``profile`` (one of ``retarget.profiles``; None or ``"none"``: the section's)."""
     where = f"{source}: retarget"
     if not isinstance(raw, dict) or not raw:
         raise RetargetError(f"{where}: section missing or empty; the robot cannot be retargeted to")
@@ -291,9 +411,24 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMap
                         human_frame=str(fr.get("human", "")), robot_frame=str(fr.get("robot", "")))
         terms.append(term)
 
-    smoothing = raw.get("smoothing_hz")
-    if smoothing is not None:
-        smoothing = _number(raw, "smoothing_hz", 0.0, where, minimum=1e-6)
+    smoothing = _smoothing(raw, f"{where}.smoothing_hz")
+    amplitude = check_amplitude(raw.get("amplitude", 1.0), f"{where}.amplitude")
+    margin_deg = _joint_margin(raw, f"{where}.joint_margin_deg")
+    keys = {k: f"{where}.{k}" for k in ("amplitude", "smoothing_hz", "joint_margin_deg")}
+    keys["keep_out_margin"] = f"{where}.keep_out.margin"
+    profiles = _profiles(raw, where)
+    chosen: dict[str, tuple[Any, str]] = {}
+    if profile is not None and profile != NO_PROFILE:
+        if profile not in profiles:
+            have = ", ".join(profiles) or "none defined"
+            raise RetargetError(f"{where}.profiles: no profile {profile!r} (profiles: {have})")
+        chosen = profiles[profile]
+    else:
+        profile = None
+    amplitude = chosen.get("amplitude", (amplitude,))[0]
+    smoothing = chosen.get("smoothing_hz", (smoothing,))[0]
+    margin_deg = chosen.get("joint_margin_deg", (margin_deg,))[0]
+    keys.update({k: path for k, (_, path) in chosen.items()})
     iterations = int(_number(raw, "iterations", 4, where, minimum=1))
     keep_out = raw.get("keep_out")
     if keep_out is not None:
@@ -305,8 +440,10 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMap
                 raise RetargetError(f"{kw}.points: {pt!r} is not in {where}.points")
         keep_out = {"bodies": [str(b) for b in keep_out["bodies"]],
                     "points": [str(x) for x in keep_out["points"]],
-                    "margin": _number(keep_out, "margin", 0.02, kw),
+                    "margin": _keep_out_margin(keep_out, 0.02, f"{kw}.margin"),
                     "weight": _number(keep_out, "weight", 100.0, kw)}
+        if "keep_out_margin" in chosen:
+            keep_out["margin"] = chosen["keep_out_margin"][0]
     apart = raw.get("apart")
     if apart is not None:
         aw = f"{where}.apart"
@@ -320,7 +457,8 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMap
                  "distance": _number(apart, "distance", 0.05, aw),
                  "weight": _number(apart, "weight", 100.0, aw)}
     known_keys = {"skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
-                  "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart"}
+                  "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
+                  "amplitude", "joint_margin_deg", "profiles"}
     return RetargetMapping(
         skeleton=str(raw.get("skeleton", "twh")),
         frame_body=str(frame["body"]),
@@ -338,6 +476,11 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str]) -> RetargetMap
         smoothing_hz=smoothing,
         keep_out=keep_out,
         apart=apart,
+        amplitude=amplitude,
+        joint_margin=float(np.radians(margin_deg)),
+        profile=profile,
+        profiles=tuple(profiles),
+        keys=keys,
         source=source,
         extra={k: v for k, v in raw.items() if k not in known_keys},
     )

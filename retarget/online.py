@@ -17,16 +17,18 @@ class OnlineRetargeter:
     """``push(motion_chunk) -> (k, n)`` joint positions (rad, robot joint order) for its k frames."""
 
     def __init__(self, spec, skeleton, skeleton_map: str | None = None, smoothing_hz: float | None = None,
-                 source: str = "stream"):
+                 source: str = "stream", profile: str | None = None, amplitude: float | None = None):
+        """``profile``, ``amplitude`` and ``smoothing_hz`` as in ``retarget_motion`` (smoothing causal)."""
         self.spec = spec
         self.source = source
-        self.prep = prepare(spec, skeleton, skeleton_map, source)
+        self.prep = prepare(spec, skeleton, skeleton_map, source, profile, amplitude)
         self.fps = float(spec.rate_hz)
         self._joint_names = list(skeleton.names)
         if smoothing_hz is None:
             smoothing_hz = self.prep.mapping.smoothing_hz
         self.stepper = FrameStepper(self.prep, self.fps, smoothing_hz)
         self.frames = 0
+        self.playback = {**self.prep.mapping.playback(), "smoothing_hz": smoothing_hz or None}
 
     @property
     def names(self) -> list[str]:

@@ -63,7 +63,7 @@ class Prepared:
     human: HumanSide
     solved: np.ndarray  # (n_solved,) indices of solved joints in the robot's joint order
     hold: np.ndarray  # (n,) value for every joint (held joints keep it)
-    lower: np.ndarray  # (n,) limits used: the servo limits, narrowed by retarget.bounds
+    lower: np.ndarray  # (n,) limits used: the servo limits, narrowed by joint_margin_deg and bounds
     upper: np.ndarray
     max_velocity: np.ndarray
     max_acceleration: np.ndarray
@@ -74,22 +74,54 @@ class Prepared:
         return list(self.spec.joint_names)
 
 
-def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "motion") -> Prepared:
-    """Interpret ``spec.retarget`` against the robot's joints and MJCF and the motion's skeleton."""
+def robot_mapping(spec, profile: str | None = None, amplitude: float | None = None) -> RetargetMapping:
+    """The robot's checked ``retarget:`` section with ``profile``'s playback settings and a command-line
+    ``amplitude`` on top; every error names the YAML key path (``RetargetError``, exit 2)."""
     where = spec.path.name if getattr(spec, "path", None) else spec.name
-    mapping = parse_mapping(spec.retarget, where, list(spec.joint_names))
+    mapping = parse_mapping(spec.retarget, where, list(spec.joint_names), profile).with_overrides(amplitude)
+    retarget_limits(spec, mapping)  # a margin that leaves a joint no range fails here, before any motion
+    return mapping
+
+
+def retarget_limits(spec, mapping: RetargetMapping) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) rad the retargeter keeps to: each solved joint's servo limits moved
+    ``joint_margin_deg`` inwards, then cut to ``bounds`` (a bound is a branch choice, not a servo limit,
+    so it is not moved). Held joints keep their limits (the margin is for joints the motion drives)."""
+    where = spec.path.name if getattr(spec, "path", None) else spec.name
+    names = list(spec.joint_names)
+    lower, upper = spec.lower.copy(), spec.upper.copy()
+    m = mapping.joint_margin
+    for j in mapping.joints:
+        i = names.index(j)
+        if m > 0.0:
+            if lower[i] + m >= upper[i] - m:
+                raise RetargetError(
+                    f"{where}: {mapping.keys.get('joint_margin_deg', 'retarget.joint_margin_deg')}: "
+                    f"{np.degrees(m):g} deg leaves {j} no range (limits [{np.degrees(lower[i]):g}, "
+                    f"{np.degrees(upper[i]):g}] deg)")
+            lower[i], upper[i] = lower[i] + m, upper[i] - m
+    for j, (lo, hi) in mapping.bounds.items():
+        i = names.index(j)
+        lower[i], upper[i] = max(lower[i], lo), min(upper[i], hi)
+        if lower[i] > upper[i]:
+            what = " narrowed by joint_margin_deg" if m > 0.0 else ""
+            raise RetargetError(f"{where}: retarget.bounds.{j} lies outside the joint's limits{what}")
+    return lower, upper
+
+
+def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "motion",
+            profile: str | None = None, amplitude: float | None = None) -> Prepared:
+    """Interpret ``spec.retarget`` (with ``profile`` and ``amplitude``, see ``robot_mapping``) against the
+    robot's joints and MJCF and the motion's skeleton."""
+    where = spec.path.name if getattr(spec, "path", None) else spec.name
+    mapping = robot_mapping(spec, profile, amplitude)
     notes: list[str] = []
     skmap = SkeletonMap.load(skeleton_map or mapping.skeleton)
     if skeleton_map is None:
         skmap = _pick_skeleton(skmap, mapping, list(skeleton.names), source, notes)
     names = list(spec.joint_names)
     solved = np.array([names.index(j) for j in mapping.joints], dtype=np.int64)
-    lower, upper = spec.lower.copy(), spec.upper.copy()
-    for j, (lo, hi) in mapping.bounds.items():
-        i = names.index(j)
-        lower[i], upper[i] = max(lower[i], lo), min(upper[i], hi)
-        if lower[i] > upper[i]:
-            raise RetargetError(f"{where}: retarget.bounds.{j} lies outside the joint's limits")
+    lower, upper = retarget_limits(spec, mapping)
     pose = spec.pose() if hasattr(spec, "pose") else {n: r for n, r in zip(names, spec.rest, strict=True)}
     hold = np.clip(np.array([pose.get(n, 0.0) for n in names], dtype=np.float64), lower, upper)
     kin = RobotKinematics(spec.mjcf, mapping)
@@ -346,9 +378,21 @@ def retarget_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
     return ideal, out, active
 
 
+def scale_motion(motion, amplitude: float):
+    """The motion with every non-root joint's rotation scaled toward the rest pose (its exp-map times
+    ``amplitude``; the root's turn and path stay). Why: a motion whose strokes are full human size drives
+    a small robot's arms into their limits and into each other; a share of it stays inside."""
+    if amplitude == 1.0:
+        return motion
+    out = motion.copy()
+    out.rotations[:, 1:] *= amplitude
+    return out
+
+
 def motion_targets(prep: Prepared, motion) -> np.ndarray:
-    """(T, n_terms, 3, 3) human targets of a motion (see ``targets.human_targets``)."""
+    """(T, n_terms, 3, 3) human targets of a motion (see ``targets.human_targets``), at the mapping's
+    ``amplitude``: the one place both the offline and the online path scale the motion."""
     from embody.motion import forward_kinematics
 
-    positions, rotations = forward_kinematics(motion)
+    positions, rotations = forward_kinematics(scale_motion(motion, prep.mapping.amplitude))
     return human_targets(prep.mapping, prep.skmap, prep.human, prep.solver, positions, rotations)

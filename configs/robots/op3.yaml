@@ -144,4 +144,19 @@ retarget:
   posture_weight: 0.01         # pulls joints no term observes (none here) towards rest
   continuity_weight: 0.1       # pulls each frame towards the previous one: no jumps between IK branches
   iterations: 2                # LM steps per frame, warm-started (1-3 give the same figures after the limits)
+  # How the robot plays a motion. As written (neutral) for human mocap: the GENEA figures in
+  # docs/retarget.md are measured with these and every GENEA sample passes validation with them.
   smoothing_hz: null           # optional low-pass before the limits (--smooth HZ)
+  amplitude: 1.0               # share of the motion's rotations from the rest pose played (--amplitude)
+  joint_margin_deg: 0          # solved joints stay this far inside their servo limits (validation: real ones)
+  # Model-generated motion (`embody perform`, `embody demo`; `embody retarget --profile generated`),
+  # measured on the demo model's output (docs/demo.md): its strokes are full human size and hug the
+  # limits, where the physics-driven servos overshoot by ~4 deg (validation allows 2), and its forearms
+  # pass within 1-3 mm of the torso with the 2.5 cm keep-out. Without this profile every tried seed of
+  # the demo speech failed validation; with it seeds 0, 1 and 2 pass.
+  profiles:
+    generated:
+      amplitude: 0.75          # a quarter smaller: the OP3's short arms stay off their limits
+      smoothing_hz: 4.0        # the demo model's sampling jitter (about 4.5 kinematic beats/s) removed
+      joint_margin_deg: 6      # commanded >= 6 deg inside each limit: a 4 deg overshoot stays inside
+      keep_out: {margin: 0.04} # arms 4 cm (capsule 1.8 cm + 2.2 cm) outside the torso and legs

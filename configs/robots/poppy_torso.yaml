@@ -109,3 +109,5 @@ retarget:
   continuity_weight: 0.1
   iterations: 2
   smoothing_hz: null
+  amplitude: 1.0               # playback settings, neutral; no `generated` profile: none was measured on
+  joint_margin_deg: 0          # Poppy (`embody perform` plays the section as written)

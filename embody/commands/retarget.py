@@ -21,6 +21,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="low-pass the joint trajectories at HZ before the limits")
     p.add_argument("--causal", action="store_true",
                    help="causal smoothing, as the online path does (default zero-phase; lag is reported)")
+    p.add_argument("--profile", metavar="NAME",
+                   help="playback profile of the robot's retarget.profiles, e.g. 'generated' for model "
+                        "output (default: the retarget section as written, for human mocap)")
+    p.add_argument("--amplitude", type=float, metavar="A",
+                   help="play this share (0, 1] of the motion's rotations from the rest pose "
+                        "(default: the robot's or the profile's amplitude)")
     p.set_defaults(func=run)
 
 
@@ -29,16 +35,20 @@ def run(args: argparse.Namespace) -> int:
     from embody.motion import load_motion
     from embody.robot import load_robot
     from embody.trajectory import save_trajectory
-    from retarget import retarget_motion
+    from retarget import describe_playback, playback_settings, retarget_motion
 
     if args.smooth is not None and not args.smooth > 0:
         raise UsageError(f"retarget: --smooth must be a positive frequency in Hz, got {args.smooth}")
     if args.causal and args.smooth is None:
         raise UsageError("retarget: --causal needs --smooth HZ")
+    if args.amplitude is not None and not 0 < args.amplitude <= 1:
+        raise UsageError(f"retarget: --amplitude must be in (0, 1], got {args.amplitude}")
     spec = load_robot(args.robot)
+    playback_settings(spec, args.profile, args.amplitude)  # a bad profile fails before the motion is read
     motion = load_motion(args.input)
     traj, report = retarget_motion(motion, spec, skeleton_map=args.skeleton, smoothing_hz=args.smooth,
-                                   online_smoothing=args.causal, source=str(args.input))
+                                   online_smoothing=args.causal, source=str(args.input),
+                                   profile=args.profile, amplitude=args.amplitude)
     for note in report["notes"]:
         sys.stderr.write(f"note: {note}\n")
     save_trajectory(traj, args.output)
@@ -47,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
         Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.output}: {traj.n_frames} frames at {traj.fps:g} Hz, {len(traj.names)} joints "
           f"({len(report['solved_joints'])} retargeted) for {spec.name}")
+    print(f"  played with {describe_playback(report['playback'])}")
     for name, term in report["terms"].items():
         after = term["after_limits"]
         parts = [f"{m.replace('_deg', '')} {v['mean']:.1f}" + (" deg" if m.endswith("_deg") else "")
