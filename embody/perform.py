@@ -13,6 +13,11 @@
   (never a held stale pose); the latency from the first audio byte sent to the first servo command
   is measured and reported.
 
+Both paths retarget with the same playback settings (amplitude, smoothing, joint and keep-out margins):
+the robot file's ``retarget.profiles.generated`` where it has one, else its ``retarget:`` section as
+written; ``options.profile`` / ``options.amplitude`` override (``--profile``, ``--amplitude``).
+Validation always checks the real, un-narrowed robot.
+
 No torch here unless a local checkpoint is used (``embody.gesture`` is imported only then).
 """
 
@@ -101,6 +106,8 @@ class PerformOptions:
     ramp_speed: float = 0.25
     progress: Callable[[str], None] | None = None
     sim_record: str | Path | None = None  # with port "sim": the emulator's command record (tests)
+    profile: str | None = None  # retarget profile; None: the robot's 'generated' if any; 'none': the section
+    amplitude: float | None = None  # overrides the profile's amplitude (0, 1]
 
 
 @dataclass
@@ -113,6 +120,7 @@ class PerformResult:
     latency: dict | None = None
     video: Path | None = None
     frames_streamed: int = 0
+    playback: dict | None = None  # the retarget playback settings used (retarget_motion's "playback")
 
 
 def _say(opts: PerformOptions, text: str) -> None:
@@ -143,6 +151,17 @@ def _check_inputs(speech: Path, transcript: Path, opts: PerformOptions) -> None:
         raise UsageError("--live needs a --port to stream to")
     if opts.physics and opts.port != "sim":
         raise UsageError("--physics only applies with --port sim")
+    if opts.amplitude is not None and not 0 < opts.amplitude <= 1:
+        raise UsageError(f"--amplitude must be in (0, 1], got {opts.amplitude}")
+
+
+def playback(spec, opts: PerformOptions) -> tuple[str | None, dict]:
+    """(profile, settings) both paths retarget with; checked here so a bad robot file or ``--profile``
+    fails (exit 2) before any motion is generated."""
+    from retarget import generated_profile, playback_settings
+
+    profile = generated_profile(spec) if opts.profile is None else opts.profile
+    return profile, playback_settings(spec, profile, opts.amplitude)
 
 
 # ------------------------------------------------------------------------------------- generation
@@ -187,6 +206,8 @@ def _audio_hook(speech: Path, opts: PerformOptions) -> Callable[[], None] | None
 class _Rig:
     """The robot's sink, streamer options and (with port 'sim') the emulator process."""
 
+    playback: dict | None = None  # recorded in the telemetry header: what the trajectory was made with
+
     def __init__(self, spec, opts: PerformOptions):
         from embody.stream import DynamixelSink, StreamOptions, Thresholds
         from embody.stream.simport import start_simulator
@@ -207,8 +228,11 @@ class _Rig:
         self.StreamOptions = StreamOptions
 
     def header(self) -> dict:
-        return {"names": list(self.spec.joint_names), "rate_hz": self.rate, "robot": self.spec.name,
+        head = {"names": list(self.spec.joint_names), "rate_hz": self.rate, "robot": self.spec.name,
                 "port": self.port}  # fmt: skip
+        if self.playback is not None:
+            head["retarget_playback"] = self.playback
+        return head
 
     def streamer(self, cls, options, telemetry_path):
         from embody.stream import Telemetry
@@ -228,10 +252,11 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
     if opts.live:
         return perform_live(speech, transcript, opts)
     from embody.robot import load_robot
-    from retarget import retarget_motion
+    from retarget import describe_playback, retarget_motion
     from sim.validate import format_table, validate
 
     spec = load_robot(opts.robot)
+    profile, settings = playback(spec, opts)
     res = PerformResult()
     t = time.perf_counter()
     _say(opts, f"generating motion ({'server ' + opts.server if opts.server else 'checkpoint'}) ...")
@@ -243,13 +268,16 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
 
         Path(opts.motion_out).parent.mkdir(parents=True, exist_ok=True)
         save_motion(res.motion, opts.motion_out)
-    res.trajectory, res.retarget_report = retarget_motion(res.motion, spec, source=speech.name)
+    res.trajectory, res.retarget_report = retarget_motion(res.motion, spec, source=speech.name,
+                                                          profile=profile, amplitude=opts.amplitude)
+    res.playback = res.retarget_report["playback"]
     if opts.trajectory_out:
         from embody.trajectory import save_trajectory
 
         Path(opts.trajectory_out).parent.mkdir(parents=True, exist_ok=True)
         save_trajectory(res.trajectory, opts.trajectory_out)
-    _say(opts, f"retargeted to {spec.name}: {res.trajectory.n_frames} frames; validating in MuJoCo ...")
+    _say(opts, f"retargeted to {spec.name} ({describe_playback(res.playback)}): {res.trajectory.n_frames} "
+               "frames; validating in MuJoCo ...")  # fmt: skip
     report = validate(spec, res.trajectory, source=speech.name)
     res.validation = report.to_dict()
     _write_json(opts.report_out, res.validation)
@@ -285,6 +313,7 @@ def _stream_offline(spec, res: PerformResult, speech: Path, opts: PerformOptions
     from embody.stream import Streamer, plan_frames
 
     rig = _Rig(spec, opts)
+    rig.playback = res.playback
     try:
         frame_sinks = ()
         if opts.avatar:
@@ -437,13 +466,16 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
     from embody.client import GestureClient
     from embody.robot import load_robot
     from embody.trajectory import Trajectory
+    from retarget import describe_playback
     from retarget.online import OnlineRetargeter
+    from retarget.smoothing import causal_lag_frames
     from sim.model import build
     from sim.validate import format_table, validate
 
     spec = load_robot(opts.robot)
+    profile, settings = playback(spec, opts)
     client = GestureClient(opts.server, token=opts.token)
-    res = PerformResult()
+    res = PerformResult(playback=settings)
     feed = _Feed()
     marks: dict[str, float] = {}
     failed: dict[str, Any] = {}
@@ -460,7 +492,8 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
                                    interlocutor_transcript=opts.interlocutor_transcript, **opts.sample)
             header = stream.header(timeout=client.timeout_s)
             marks["header"] = time.monotonic()
-            rt = OnlineRetargeter(spec, header.skeleton, source="stream")
+            rt = OnlineRetargeter(spec, header.skeleton, source="stream", profile=profile,
+                                  amplitude=opts.amplitude)
             done = 0
             for chunk in stream:
                 marks.setdefault("first_chunk", time.monotonic())
@@ -487,6 +520,7 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
 
     worker = threading.Thread(target=produce, name="embody-live-feed", daemon=True)
     rig = _Rig(spec, opts)
+    rig.playback = settings
     try:
         options = rig.StreamOptions(rate_hz=rig.rate, ramp_speed=opts.ramp_speed,
                                     on_start=_audio_hook(speech, opts), thresholds=rig.thresholds)
@@ -494,6 +528,9 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
         streamer.feed = feed
         streamer.stall_timeout_s = opts.stall_timeout_s
         streamer.on_open = worker.start
+        lag = "" if not settings["smoothing_hz"] else (
+            f", causal smoothing lag {causal_lag_frames(settings['smoothing_hz'], rig.rate):.1f} frames")
+        _say(opts, f"live: retargeting each chunk ({describe_playback(settings)}{lag})")
         _say(opts, f"live: streaming from {opts.server} to {rig.port} at {rig.rate:g} Hz ...")
         try:
             res.summary = streamer.run(np.zeros((1, len(names))))

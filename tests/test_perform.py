@@ -238,3 +238,125 @@ def test_live_chunk_failing_validation_is_not_streamed(setup, tmp_path, capsys):
         assert np.allclose(goals[-1], rest, atol=1e-3)
         steps = np.diff(goals, axis=0)
         assert ((steps >= -1e-9).all(axis=0) | (steps <= 1e-9).all(axis=0)).all(), "a goal left the ramp"
+
+
+# ------------------------------------------------------------------ retarget playback (profile margins)
+MARGIN_DEG = 40.0  # the toy motion comes within 31 deg of the shoulder-roll limits: the margin must bind
+
+
+def _margin_robot(tmp_path):
+    """op3.yaml whose `generated` profile plays half the motion and keeps 40 deg inside every limit."""
+    import yaml
+
+    from embody.robot import ROBOTS_DIR
+
+    raw = yaml.safe_load((ROBOTS_DIR / "op3.yaml").read_text())
+    raw["mjcf"] = str((ROBOTS_DIR / raw["mjcf"]).resolve())
+    raw["retarget"]["profiles"]["generated"].update({"amplitude": 0.5, "joint_margin_deg": MARGIN_DEG})
+    path = tmp_path / "op3_margins.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def _narrowed(spec):
+    """The ranges the margin leaves, from the YAML's numbers: solved joints MARGIN_DEG inwards, then cut to
+    the mapping's bounds; held joints keep theirs."""
+    lower, upper = spec.lower.copy(), spec.upper.copy()
+    m = np.radians(MARGIN_DEG)
+    for j in spec.retarget["joints"]:
+        i = spec.index(j)
+        lower[i], upper[i] = lower[i] + m, upper[i] - m
+    for j, (lo, hi) in spec.retarget["bounds"].items():
+        i = spec.index(j)
+        lower[i], upper[i] = max(lower[i], np.radians(lo)), min(upper[i], np.radians(hi))
+    return lower, upper
+
+
+def _inside_and_binding(y, spec):
+    lo, hi = _narrowed(spec)
+    assert (y >= lo - 1e-9).all() and (y <= hi + 1e-9).all(), "a frame left the narrowed range"
+    assert (np.isclose(y, lo, atol=1e-6) | np.isclose(y, hi, atol=1e-6)).any(), "the margin never bound"
+
+
+def _halved(motion):
+    from embody.motion import Motion
+
+    out = Motion(motion.skeleton, motion.fps, motion.root_translation, motion.rotations.copy(),
+                 motion.translations)
+    out.rotations[:, 1:] *= 0.5
+    return out
+
+
+def test_offline_perform_plays_the_robots_generated_profile(setup, tmp_path):
+    from embody.motion import load_motion
+    from embody.perform import PerformOptions, perform
+    from retarget import retarget_motion
+
+    s = setup
+    robot = _margin_robot(tmp_path)
+    spec = load_robot(robot)
+    paths = s["paths"]
+    opts = PerformOptions(robot=str(robot), checkpoint=str(paths["calm"]), port=None, device="cpu",
+                          audio_model=str(paths["audio_model"]), text_model=str(paths["text_model"]),
+                          sample={"seed": 0, "sampler": "ddim", "steps": 3}, play_audio=False,
+                          motion_out=tmp_path / "m.npz")  # fmt: skip
+    res = perform(s["wav"], s["tsv"], opts)
+    assert res.playback == {"profile": "generated", "amplitude": 0.5, "smoothing_hz": 4.0,
+                            "joint_margin_deg": MARGIN_DEG, "keep_out_margin_m": 0.04}
+    assert res.validation["passed"] is True  # validated on the real robot, not the narrowed one
+    _inside_and_binding(res.trajectory.positions, spec)
+    # exactly: the motion's non-root rotations halved, retargeted inside the margins
+    motion = load_motion(tmp_path / "m.npz")
+    ref, _ = retarget_motion(_halved(motion), spec, profile="generated", amplitude=1.0)
+    assert np.array_equal(res.trajectory.positions, ref.positions)
+    plain, _ = retarget_motion(motion, spec, profile="none")
+    lo, hi = _narrowed(spec)
+    assert ((plain.positions < lo - 1e-6) | (plain.positions > hi + 1e-6)).any()  # without it: outside
+
+
+def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, capsys, monkeypatch):
+    import retarget.online as online
+
+    s = setup
+    robot = _margin_robot(tmp_path)
+    spec = load_robot(robot)
+    pushed = []
+    real_push = online.OnlineRetargeter.push
+
+    def spy(self, chunk):
+        out = real_push(self, chunk)
+        pushed.append((self.prep.mapping, chunk, out))
+        return out
+
+    monkeypatch.setattr(online.OnlineRetargeter, "push", spy)
+    tel, traj = tmp_path / "t.jsonl", tmp_path / "traj.npz"
+    code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", str(robot), "--live",
+                 "--server", s["server"].url, "--telemetry", str(tel), "--trajectory-out", str(traj), *FAST])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert ("live: retargeting each chunk (profile generated: amplitude 0.5, smoothing 4 Hz, joints 40 deg "
+            "inside their limits, keep-out 4 cm, causal smoothing lag 1.7 frames)") in err
+    header = json.loads(tel.read_text().splitlines()[0])["header"]
+    assert header["retarget_playback"]["profile"] == "generated"
+    assert header["retarget_playback"]["joint_margin_deg"] == MARGIN_DEG
+    with np.load(traj) as z:
+        y = z["positions"]
+    _inside_and_binding(y, spec)
+    assert len(pushed) > 1 and all(m.amplitude == 0.5 and m.keep_out["margin"] == 0.04 for m, _, _ in pushed)
+    # each chunk's rotations went in halved: a retargeter at amplitude 1 fed halved chunks agrees
+    ref = online.OnlineRetargeter(spec, pushed[0][1].skeleton, profile="generated", amplitude=1.0)
+    for _, chunk, out in pushed:
+        assert np.array_equal(real_push(ref, _halved(chunk)), out)
+    assert np.array_equal(np.concatenate([out for _, _, out in pushed]), y)
+
+
+def test_perform_profile_none_plays_the_section_as_written(setup, tmp_path):
+    from embody.perform import PerformOptions, perform
+
+    s = setup
+    spec = load_robot(_margin_robot(tmp_path))
+    opts = PerformOptions(robot=str(spec.path), server=s["server"].url, port=None, play_audio=False,
+                          sample={"seed": 0, "sampler": "ddim", "steps": 3}, profile="none", amplitude=0.8)
+    res = perform(s["wav"], s["tsv"], opts)
+    assert res.playback == {"profile": None, "amplitude": 0.8, "smoothing_hz": None, "joint_margin_deg": 0.0,
+                            "keep_out_margin_m": 0.025}

@@ -34,6 +34,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory-out", type=Path, help="write the robot trajectory (.npz)")
     p.add_argument("--report", type=Path, help="write the validation report (JSON)")
     p.add_argument("--telemetry", type=Path, help="write the stream telemetry (JSONL)")
+    p.add_argument("--profile", metavar="NAME",
+                   help="retarget playback profile of the robot (default: 'generated' where the robot "
+                        "defines it; 'none': the retarget section as written)")
+    p.add_argument("--amplitude", type=float, metavar="A",
+                   help="play this share (0, 1] of the motion's size (default: the profile's)")
     p.add_argument("--seed", type=int, default=0, help="sampling seed")
     p.add_argument("--guidance-scale", type=float, help="classifier-free guidance; 0 = conditional model")
     p.add_argument("--sampler", choices=["ddpm", "ddim"], help="ddpm (all steps) or ddim (k steps)")
@@ -69,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
                 "steps": args.steps},
         device=args.device, audio_model=args.audio_model, text_model=args.text_model,
         interlocutor_audio=args.interlocutor_audio, interlocutor_transcript=args.interlocutor_transcript,
+        profile=args.profile, amplitude=args.amplitude,
         progress=lambda text: print(text, file=sys.stderr, flush=True),
     )  # fmt: skip
     perform(args.speech, args.transcript, opts)
