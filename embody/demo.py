@@ -6,8 +6,9 @@ checkpoint -> gesture motion (BVH) -> retargeted to the OP3 -> validated in MuJo
 beside the source skeleton, with the speech. It composes the same library pieces as ``embody perform
 --checkpoint demo --port sim --physics --render`` (GestureGenerator, retarget_motion, sim.validate,
 sim.render, the Streamer on the emulator), including "never stream a trajectory that failed
-validation" (exit 1), and plays the motion at ``AMPLITUDE`` of its size, low-passed at
-``SMOOTHING_HZ``, retargeted inside safety margins (why: see ``scaled`` and ``demo_retarget_spec``).
+validation" (exit 1), and plays the motion as the OP3 file's ``retarget.profiles.generated`` says
+(``PROFILE``): at 0.75 of its size, low-passed at 4 Hz, retargeted inside safety margins (why: the
+comments there and docs/retarget.md).
 
 Outputs in OUT (default ``demo/``):
 
@@ -60,6 +61,7 @@ class DemoResult:
     tracking: dict[str, Any] | None = None
     timings: dict[str, float] = field(default_factory=dict)
     amplitude: float = 1.0
+    playback: dict[str, Any] = field(default_factory=dict)  # retarget_motion's report["playback"]
 
 
 def prepare_speech(out: Path, seconds: float | None = None) -> tuple[Path, Path]:
@@ -120,37 +122,9 @@ def tracking_error(telemetry: Path, window: int = 4) -> dict[str, Any] | None:
     }
 
 
-AMPLITUDE = 0.75  # share of the generated rotations (relative to the rest pose) that the robot plays
-SMOOTHING_HZ = 4.0  # zero-phase low-pass of the joint trajectories before the limits (retarget)
-LIMIT_MARGIN_DEG = 6.0  # the retargeter keeps this far inside each joint's range ...
-KEEP_OUT_MARGIN_M = 0.04  # ... and the arms this far outside the body (the OP3 file says 0.025)
-
-
-def demo_retarget_spec(spec):
-    """The robot as the demo retargets to it: joint ranges narrowed by ``LIMIT_MARGIN_DEG`` and a wider
-    keep-out margin. Validation still uses the real robot. Why: the demo model's strokes hug the
-    limits and pass close to the body; commanded exactly at a limit, the physics-driven servos
-    overshoot it by ~4 deg (validation's limits_achieved, 2 deg allowed), and with the file's 2.5 cm
-    keep-out the forearms graze the torso by 1-3 mm (measured on the demo model's output)."""
-    import copy
-    import dataclasses
-
-    m = math.radians(LIMIT_MARGIN_DEG)
-    joints = [dataclasses.replace(j, lower=j.lower + m, upper=j.upper - m) for j in spec.joints]
-    rt = copy.deepcopy(spec.retarget)
-    if isinstance(rt.get("keep_out"), dict):
-        rt["keep_out"]["margin"] = max(float(rt["keep_out"].get("margin", 0.0)), KEEP_OUT_MARGIN_M)
-    return dataclasses.replace(spec, joints=joints, retarget=rt)
-
-
-def scaled(motion, amplitude: float):
-    """The motion with every non-root joint's rotation scaled toward the rest pose (exp-maps times
-    ``amplitude``). Why: the synthetic corpus's strokes are full-size human ones, which drive the OP3's
-    short arms into their limits and into each other; 0.75 of them stays inside (measured on the corpus's
-    own takes, see docs/demo.md)."""
-    out = motion.copy()
-    out.rotations[:, 1:] *= amplitude
-    return out
+#: The robot file's profile for model-generated motion (amplitude, smoothing, joint and keep-out margins),
+#: the same one ``embody perform`` plays; validation still uses the real, un-narrowed robot.
+PROFILE = "generated"
 
 
 def run_demo(
@@ -158,22 +132,24 @@ def run_demo(
     seconds: float | None = None,
     say: Callable[[str], None] = print,
     seed: int = 0,
-    amplitude: float = AMPLITUDE,
+    amplitude: float | None = None,
 ) -> DemoResult:
     """The demo chain into ``out``; raises ``ValidationRejected`` (exit 1) without streaming on a failed
-    validation, after writing the motion, trajectory and report."""
+    validation, after writing the motion, trajectory and report. ``amplitude`` overrides the profile's."""
     from embody.demo_assets import DEMO_CHECKPOINT
     from embody.gesture.generate import GestureGenerator
     from embody.motion import write_bvh
     from embody.perform import ValidationRejected
     from embody.robot import load_robot
     from embody.trajectory import save_trajectory
-    from retarget import retarget_motion
+    from retarget import playback_settings, retarget_motion
     from sim import render
     from sim.validate import format_table, validate
 
-    if not (0 < amplitude <= 1):
+    if amplitude is not None and not (0 < amplitude <= 1):
         raise UsageError(f"--amplitude must be in (0, 1], got {amplitude}")
+    spec = load_robot("op3")
+    playback_settings(spec, PROFILE, amplitude)  # a bad profile fails here, before any generation
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for name in OUTPUTS.values():  # never leave a previous run's file looking like this run's
@@ -188,15 +164,15 @@ def run_demo(
     say(f"note: {DEMO_LABEL}")
     speech, transcript = prepare_speech(out, seconds)
     _threads()
-    spec = load_robot("op3")
     step("generating motion with the demo checkpoint (CPU) ...")
     gen = GestureGenerator(DEMO_CHECKPOINT, "cpu")
     motion = gen.generate_motion(speech, transcript, seed=seed)
     write_bvh(motion, files["motion"])
     step(f"motion: {motion.n_frames} frames at {motion.fps:g} fps -> {files['motion']}")
-    traj, _ = retarget_motion(scaled(motion, amplitude), demo_retarget_spec(spec), smoothing_hz=SMOOTHING_HZ)
+    traj, rt_report = retarget_motion(motion, spec, profile=PROFILE, amplitude=amplitude)
+    playback = rt_report["playback"]
     save_trajectory(traj, files["trajectory"])
-    step(f"retargeted to {spec.name} at {amplitude:g} amplitude: {traj.n_frames} frames -> "
+    step(f"retargeted to {spec.name} at {playback['amplitude']:g} amplitude: {traj.n_frames} frames -> "
          f"{files['trajectory']}; validating in MuJoCo ...")  # fmt: skip
     report = validate(spec, traj, source=files["trajectory"].name)
     files["validation"].write_text(json.dumps(report.to_dict(), indent=2) + "\n")
@@ -213,7 +189,7 @@ def run_demo(
     render.render_video(report.replay, files["video"], audio=speech, avatar=avatar)
     step(f"video -> {files['video']}")
     summary = _stream(spec, traj, files["telemetry"], step)
-    result = DemoResult(out, files, passed=True, amplitude=amplitude)
+    result = DemoResult(out, files, passed=True, amplitude=playback["amplitude"], playback=playback)
     result.stream = summary.as_dict()
     result.tracking = tracking_error(files["telemetry"])
     result.timings["total_s"] = round(time.perf_counter() - t0, 1)
@@ -262,8 +238,10 @@ def _write_summary(result: DemoResult, motion) -> None:
         "motion_frames": motion.n_frames,
         "fps": motion.fps,
         "amplitude": result.amplitude,
-        "smoothing_hz": SMOOTHING_HZ,
-        "retarget_margins": {"joint_limit_deg": LIMIT_MARGIN_DEG, "keep_out_m": KEEP_OUT_MARGIN_M},
+        "smoothing_hz": result.playback.get("smoothing_hz"),
+        "retarget_margins": {"joint_limit_deg": result.playback.get("joint_margin_deg"),
+                             "keep_out_m": result.playback.get("keep_out_margin_m")},
+        "retarget_profile": result.playback.get("profile"),
         "validation_passed": result.passed,
         "stream": result.stream,
         "tracking_error": result.tracking,

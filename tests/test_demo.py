@@ -97,6 +97,17 @@ def test_demo_end_to_end_writes_every_file(tmp_path, capsys):
     assert summary["validation_passed"] and summary["motion_frames"] == 90
     assert summary["stream"]["ticks"] >= 90 and not summary["stream"]["aborted"]
     assert summary["tracking_error"]["final_max_deg"] < 20
+    # the robot file's profile for generated motion, as the demo played it
+    from embody.robot import load_robot
+    from retarget import playback_settings
+
+    played = playback_settings(load_robot("op3"), "generated", 0.75)
+    assert summary["amplitude"] == played["amplitude"] == 0.75
+    assert summary["smoothing_hz"] == played["smoothing_hz"] == 4.0
+    assert summary["retarget_margins"] == {"joint_limit_deg": played["joint_margin_deg"],
+                                           "keep_out_m": played["keep_out_margin_m"]} == {
+        "joint_limit_deg": 6.0, "keep_out_m": 0.04}
+    assert summary["retarget_profile"] == "generated"
     traj = np.load(out / "trajectory.npz")
     assert traj["positions"].shape[0] == 90 and len(traj["names"]) == traj["positions"].shape[1]
     assert json.loads((out / "validation.json").read_text())["passed"] is True
@@ -126,6 +137,61 @@ def test_failed_validation_is_never_streamed(tmp_path, monkeypatch, capsys):
     assert "error: the trajectory failed validation" in captured.err
     assert json.loads((out / "validation.json").read_text())["passed"] is False
     assert not (out / "telemetry.jsonl").exists() and not (out / "demo.mp4").exists()
+
+
+def test_demo_plays_the_robot_files_generated_profile(tmp_path, monkeypatch):
+    """Margins, smoothing and amplitude come from op3.yaml's retarget.profiles.generated (here a copy with
+    other numbers), not from the demo's code; validation still sees the real limits."""
+    import yaml
+
+    import retarget
+    from embody.demo import run_demo
+    from embody.perform import ValidationRejected
+    from embody.robot import ROBOTS_DIR, load_robot
+
+    raw = yaml.safe_load((ROBOTS_DIR / "op3.yaml").read_text())
+    raw["mjcf"] = str((ROBOTS_DIR / raw["mjcf"]).resolve())
+    raw["retarget"]["profiles"]["generated"] = {"amplitude": 0.6, "smoothing_hz": 3.0, "joint_margin_deg": 9,
+                                                "keep_out": {"margin": 0.05}}
+    robots = tmp_path / "robots"
+    robots.mkdir()
+    (robots / "op3.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
+    monkeypatch.setenv("EMBODY_ROBOTS_DIR", str(robots))
+    real, seen = retarget.retarget_motion, {}
+
+    def capture(motion, spec, *a, **k):  # record what the demo retargeted, then fail validation (fast)
+        traj, report = real(motion, spec, *a, **k)
+        seen.update(report=report, positions=traj.positions, spec=spec)
+        from embody.trajectory import Trajectory
+
+        return Trajectory(traj.names, np.tile(spec.upper + 0.5, (traj.n_frames, 1)), traj.fps), report
+
+    monkeypatch.setattr(retarget, "retarget_motion", capture)
+    with pytest.raises(ValidationRejected):
+        run_demo(tmp_path / "out", seconds=1.5, say=lambda _: None)
+    assert seen["report"]["playback"] == {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 3.0,
+                                          "joint_margin_deg": 9.0, "keep_out_margin_m": 0.05}
+    spec = seen["spec"]
+    assert spec.path == (robots / "op3.yaml").resolve()
+    assert np.array_equal(spec.lower, load_robot("op3").lower)  # the robot itself is not narrowed
+    solved = [spec.index(j) for j in spec.retarget["joints"]]
+    y = seen["positions"][:, solved]
+    m = np.radians(9.0)
+    assert (y >= spec.lower[solved] + m - 1e-9).all() and (y <= spec.upper[solved] - m + 1e-9).all()
+
+
+def test_summary_records_the_playback_used(tmp_path):
+    from embody.demo import DemoResult, _write_summary
+
+    files = {"summary": tmp_path / "summary.json"}
+    playback = {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 3.0, "joint_margin_deg": 9.0,
+                "keep_out_margin_m": 0.05}
+    motion = type("M", (), {"n_frames": 3, "fps": 30.0})()
+    _write_summary(DemoResult(tmp_path, files, True, amplitude=0.6, playback=playback), motion)
+    data = json.loads(files["summary"].read_text())
+    assert data["amplitude"] == 0.6 and data["smoothing_hz"] == 3.0
+    assert data["retarget_profile"] == "generated"
+    assert data["retarget_margins"] == {"joint_limit_deg": 9.0, "keep_out_m": 0.05}
 
 
 @pytest.mark.parametrize("seconds", ["0.5", "nan"])
