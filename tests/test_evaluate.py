@@ -225,3 +225,27 @@ def test_generated_takes_find_their_speech_in_the_reference_split(twh, tmp_path,
     bc = json.loads(capsys.readouterr().out)["metrics"]["beat_consistency"]
     assert bc["files_generated"] == 1 and bc["files_reference"] == 1
     assert bc["generated"] < bc["reference"]
+
+
+def test_fgd_training_leaves_out_the_excluded_takes(twh, tmp_path, capsys):
+    """`embody train fgd --exclude exclude.txt` trains on the other takes only, records which were left
+    out, and a named list that is missing, or that excludes everything, is a clear error (exit 2)."""
+    import torch
+
+    from embody.cli import main
+    from embody.gesture.fgd import FGDError, train_fgd
+
+    stems = sorted(p.stem for p in twh.rglob("*.bvh"))
+    ex = tmp_path / "exclude.txt"
+    ex.write_text(f"# popping joints\n{stems[0]}  # reason\n\n")
+    path = train_fgd("configs/model/fgd.yaml", twh, tmp_path / "a", max_steps=2, exclude=ex)
+    ck = torch.load(path, weights_only=True)
+    assert ck["excluded"] == [stems[0]] and ck["train_files"] == len(stems) - 1
+    ex.write_text("\n".join(stems) + "\n")
+    with pytest.raises(FGDError, match="all .* in the exclusion list"):
+        train_fgd("configs/model/fgd.yaml", twh, tmp_path / "b", max_steps=1, exclude=ex)
+    missing = str(tmp_path / "nope.txt")
+    code = main(["train", "fgd", "--config", "configs/model/fgd.yaml", "--data", str(twh),
+                 "--out", str(tmp_path / "c"), "--max-steps", "1", "--exclude", missing])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "nope.txt: exclusion list not found" in err and "Traceback" not in err

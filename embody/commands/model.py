@@ -24,6 +24,11 @@ def register(subparsers) -> None:
     p.add_argument("--csmp", type=Path, help="gesture: the CSMP checkpoint (default: OUT/csmp.pt)")
     p.add_argument("--device", help="cpu, cuda, cuda:1 ... (default: cuda when available)")
     p.add_argument(
+        "--exclude",
+        type=Path,
+        help="fgd: takes to leave out, one stem per line (e.g. the exclude.txt `embody prepare` wrote)",
+    )
+    p.add_argument(
         "--no-progress", action="store_true", help="no progress bar (the loss log is still written)"
     )
     p.set_defaults(func=run_train)
@@ -79,11 +84,16 @@ def run_train(args: argparse.Namespace) -> int:
             ) from None
         if args.data is None:
             raise UsageError("embody train fgd needs --data DIR")
-        path = train_fgd(args.config, args.data, args.out, args.max_steps)
+        path = train_fgd(args.config, args.data, args.out, args.max_steps, exclude=args.exclude)
         print(f"wrote {path}")
         return 0
     if args.data is None:
         raise UsageError(f"embody train {args.kind} needs --data DIR (a cache from `embody prepare`)")
+    if args.exclude is not None:
+        raise UsageError(
+            f"--exclude is for `embody train fgd`; {args.kind} trains on a cache, which already "
+            "leaves the excluded takes out"
+        )
     from embody.gesture.config import load_config
 
     cfg = load_config(args.config)

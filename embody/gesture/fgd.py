@@ -127,8 +127,12 @@ def bvh_positions(path: Path) -> np.ndarray:
         raise FGDError(f"{path}: {exc}") from None
 
 
-def training_bvhs(data_dir: str | Path, split: str = "trn", role: str = "main-agent") -> list[Path]:
-    """BVHs to train on: ``DIR/<split>/<role>/bvh/*.bvh`` of a GENEA download, else every BVH under DIR."""
+def training_bvhs(
+    data_dir: str | Path, split: str = "trn", role: str = "main-agent", exclude: set[str] | None = None
+) -> list[Path]:
+    """BVHs to train on: ``DIR/<split>/<role>/bvh/*.bvh`` of a GENEA download, else every BVH under DIR,
+    less the takes whose stem is in ``exclude`` (``embody prepare``'s exclude.txt: popping joints and
+    other broken mocap would teach the feature extractor that they are normal motion)."""
     root = Path(data_dir)
     if not root.is_dir():
         raise FGDError(f"{root}: training data folder not found")
@@ -136,7 +140,21 @@ def training_bvhs(data_dir: str | Path, split: str = "trn", role: str = "main-ag
     files = sorted(genea.glob("*.bvh")) if genea.is_dir() else sorted(root.rglob("*.bvh"))
     if not files:
         raise FGDError(f"{root}: no BVH files (expected {split}/{role}/bvh/*.bvh or *.bvh)")
-    return files
+    kept = [f for f in files if f.stem not in (exclude or set())]
+    if not kept:
+        raise FGDError(f"{root}: all {len(files)} BVH file(s) are in the exclusion list")
+    return kept
+
+
+def read_exclusion_file(path: str | Path) -> set[str]:
+    """Stems of an exclude.txt (``#`` comments, blank lines ignored); a missing file is an error here,
+    since the user named it."""
+    from embody.data.prepare import read_exclusions
+
+    path = Path(path)
+    if not path.is_file():
+        raise FGDError(f"{path}: exclusion list not found")
+    return read_exclusions(path)
 
 
 def make_windows(seqs: list[np.ndarray], n_frames: int, stride: int) -> np.ndarray:
@@ -213,9 +231,14 @@ def _device(name: str):
 
 
 def train_fgd(
-    config_path: str | Path, data_dir: str | Path, out_dir: str | Path, max_steps: int | None = None
+    config_path: str | Path,
+    data_dir: str | Path,
+    out_dir: str | Path,
+    max_steps: int | None = None,
+    exclude: str | Path | None = None,
 ) -> Path:
-    """Train the FGD autoencoder on the BVHs of ``data_dir``; returns the checkpoint path (``fgd.pt``)."""
+    """Train the FGD autoencoder on the BVHs of ``data_dir`` (less the takes listed in the ``exclude``
+    file, e.g. ``embody prepare``'s exclude.txt); returns the checkpoint path (``fgd.pt``)."""
     import torch
 
     cfg = FGDConfig.from_yaml(config_path)
@@ -223,7 +246,8 @@ def train_fgd(
         if max_steps < 1:
             raise ConfigError(f"--max-steps {max_steps}: expected at least 1")
         cfg.max_steps = max_steps
-    files = training_bvhs(data_dir, cfg.split, cfg.role)
+    excluded = read_exclusion_file(exclude) if exclude is not None else set()
+    files = training_bvhs(data_dir, cfg.split, cfg.role, excluded)
     seqs = [bvh_positions(f) for f in files]
     windows = make_windows(seqs, cfg.n_frames, cfg.stride)
     if len(windows) < 2:
@@ -278,6 +302,7 @@ def train_fgd(
         "std": torch.from_numpy(std.astype(np.float64)),
         "steps": step,
         "train_windows": len(data),
+        "excluded": sorted(excluded),
         "train_files": len(files),
         "final_loss": sum(recon) / len(data),
         "first_loss": losses[0],
