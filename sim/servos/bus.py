@@ -168,13 +168,17 @@ class Bus:
         self.received.append(Received(now, pkt.id, pkt.instruction, pkt.params, pkt.ok))
         replies = self._handle2(pkt, now) if self.protocol >= 2.0 else self._handle1(pkt, now)
         self._rekey()
-        return [self._faulted(r, now) for r in replies]
+        out = [self._faulted(r, now) for r in replies]
+        return [r for r in out if r is not None]
 
-    def _faulted(self, r: Reply, now: float) -> Reply:
+    def _faulted(self, r: Reply, now: float) -> Reply | None:
+        """The reply as the faults shape it; None when a ``drop`` fault loses it."""
         if not self.faults.faults:
             return r
         t = self.rel(now)
         ids = r.chain or (r.servo_id,)
+        if self.faults.drop(ids, t):
+            return None
 
         def window(kind: str):
             # a fault on any servo of a fast-read chain shapes the whole packet

@@ -11,6 +11,8 @@ Kinds::
 
     silent:IDS@T1-T2     the servos drop off the bus (neither act nor answer), back at T2
     late:IDS=MS@T1-T2    replies come MS milliseconds late
+    drop:IDS=N@T1-T2     the next N status packets (default 1) of each servo are lost on the wire; the
+                         servos still act on the instructions (a reply destroyed by noise)
     crc:IDS@T1-T2        replies carry a wrong CRC / checksum
     length:IDS=N@T1-T2   replies' length field is off by N bytes (default +1)
     garbage=N@T1-T2      N random bytes go on the wire before each reply (default 8)
@@ -27,12 +29,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from embody.errors import EmbodyError
 from embody.servo import tables as T
 
-WINDOW_KINDS = ("silent", "late", "crc", "length", "garbage")
+WINDOW_KINDS = ("silent", "late", "crc", "length", "garbage", "drop")
 EVENT_KINDS = ("hwerror", "voltage", "vanish")
 KINDS = WINDOW_KINDS + EVENT_KINDS
 HW_BITS = {
@@ -56,6 +58,7 @@ class Fault:
     end: float | None = None
     value: float | None = None
     fired: bool = False
+    dropped: dict[int, int] = field(default_factory=dict)  # drop: status packets lost so far, by servo
 
     def active(self, t: float) -> bool:
         return self.start <= t and (self.end is None or t < self.end)
@@ -150,13 +153,14 @@ def parse_faults(spec: str | None) -> list[Fault]:
             if vtext is None:
                 raise FaultSpecError(f"fault {item!r}: late needs a delay, e.g. late:3=20@1-2 (ms)")
             value = _seconds(vtext.removesuffix("ms"), item, "delay") / 1000.0
-        elif kind in ("length", "garbage"):
-            default = 1 if kind == "length" else 8
+        elif kind in ("length", "garbage", "drop"):
+            default = 8 if kind == "garbage" else 1
             try:
                 value = float(int(vtext)) if vtext is not None else float(default)
             except ValueError:
                 raise FaultSpecError(f"fault {item!r}: {kind} takes an integer, got {vtext!r}") from None
-            if kind == "length" and value == 0 or kind == "garbage" and not 0 < value <= 4096:
+            if kind == "length" and value == 0 or kind == "garbage" and not 0 < value <= 4096 \
+                    or kind == "drop" and value < 1:
                 raise FaultSpecError(f"fault {item!r}: {kind} value out of range")
         elif kind == "hwerror":
             if vtext is None:
@@ -206,6 +210,18 @@ class FaultSet:
 
     def silent(self, dxl_id: int, t: float) -> bool:
         return self.window("silent", dxl_id, t) is not None
+
+    def drop(self, ids: tuple[int, ...], t: float) -> bool:
+        """Whether a status packet from these servos (a fast read's chain: all of them) is lost; counts
+        it against the first ``drop`` fault that still has packets to lose for one of them."""
+        for f in self.faults:
+            if f.kind != "drop" or not f.active(t):
+                continue
+            for i in ids:
+                if (f.ids is None or i in f.ids) and f.dropped.get(i, 0) < int(f.value or 1):
+                    f.dropped[i] = f.dropped.get(i, 0) + 1
+                    return True
+        return False
 
     def due_events(self, t: float) -> list[Fault]:
         """Instantaneous faults whose time has come (each returned once)."""

@@ -300,7 +300,9 @@ class SimulatedBus:
                     last_byte = t_in
                     self._on_bytes(data, t_in)
             now = time.monotonic()
-            if self._parser.pending and now - last_byte > IDLE_EXPIRE_S:
+            # The firmware's receive timeout counts from the last byte *on the wire*: bytes already in
+            # the pty (arrived while this process was not scheduled) are not a gap, so read them first.
+            if self._parser.pending and now - last_byte > IDLE_EXPIRE_S and not _readable(self._master):
                 with self.lock:
                     for pkt in self._parser.expire():
                         self._dispatch(pkt, now, len(pkt.raw))
