@@ -24,7 +24,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="sampling seed (same seed, same motion)")
     p.add_argument(
-        "--amplitude", type=float, default=0.75, help="share of the motion's size the robot plays (0.75)"
+        "--amplitude",
+        type=float,
+        default=None,
+        help="share of the motion's size the robot plays (default: op3.yaml's retarget.profiles.generated)",
     )
     p.set_defaults(func=run)
 
