@@ -15,6 +15,12 @@ Read modes, best first: ``fast`` (Fast Sync Read 0x8A, one status packet for all
 (Sync Read, one status packet per servo), ``bulk`` (Bulk Read, servos with different layouts or
 Protocol 1.0 MX), ``single`` (one Read per servo: AX-12A and other Protocol 1.0 models without bulk
 read). :meth:`open` probes them in that order.
+
+Set-up transfers (ping, named register read/write, reboot, and state reads outside the 30 Hz clock)
+wait at least ``Latency.setup_reply_ms`` for a reply (the emulator's pty: its answer comes when the
+kernel schedules it) and are retried; before a retry the driver waits for the bus to go quiet and
+discards what arrives, so a late answer to the abandoned try is never taken for the retry's answer (a
+status packet carries no sequence number: a stale one would pass, with another register's value).
 """
 
 from __future__ import annotations
@@ -153,8 +159,10 @@ def _p1_sign_magnitude(raw: int) -> int:
 class DynamixelBus:
     """One serial bus of Dynamixel servos (ids -> model names), spoken to through dynamixel-sdk.
 
-    ``retries`` bounds every set-up transfer (ping, register read/write); streaming reads are not
-    retried inside a tick (the next tick is the retry; the streamer's monitor bounds how many may fail).
+    ``retries`` bounds every set-up transfer (ping, register read/write): each failed try is followed
+    by a drain (see the module docstring) and another try; the last failure names the servo. Streaming
+    reads are retried inside a tick only while there is time before the next deadline (the next tick is
+    the retry; the streamer's monitor bounds how many may fail).
     """
 
     def __init__(
@@ -183,7 +191,9 @@ class DynamixelBus:
         self._degraded = 0  # ticks left reading with plain sync read after a fast read failed
         self._pending: str | None = None
         self._blocks = {i: _state_block(t) for i, t in self.tables.items()}
-        self.stats = {"reads": 0, "failed_reads": 0, "retries": 0, "corrupt": 0, "writes": 0}
+        self.stats = {
+            "reads": 0, "failed_reads": 0, "retries": 0, "corrupt": 0, "writes": 0, "setup_retries": 0,
+        }
 
     # ---- port ------------------------------------------------------------------------------
     def open(self, probe: bool = True) -> Latency:
@@ -245,17 +255,60 @@ class DynamixelBus:
             return f"servo {servo_id}: {what}: {self.ph.getRxPacketError(error).split('] ')[-1]}"
         return None
 
+    # ---- set-up transfers ----------------------------------------------------------------------
+    def _setup_floor_ms(self) -> float:
+        return self.latency.setup_reply_ms if self.latency is not None else 0.0
+
+    @contextlib.contextmanager
+    def _setup_transfer(self):
+        """While inside: no reply timeout is shorter than the set-up floor (see the module docstring)."""
+        port = self._require_port()
+        port.reply_floor_ms = self._setup_floor_ms()
+        try:
+            yield port
+        finally:
+            port.reply_floor_ms = 0.0
+
+    def _setup_try(self, fn, *args):
+        """One set-up transfer through the SDK, with the set-up reply floor."""
+        with self._setup_transfer():
+            return self._io(fn, *args)
+
+    def _before_retry(self, drain: bool) -> None:
+        """A try failed. Unless the servo did answer (``drain`` False: an error status), wait until the
+        bus is quiet for one reply timeout, discarding what comes (a late status packet to the failed
+        try), so the retry reads only its own reply."""
+        self.stats["setup_retries"] += 1
+        if not drain:
+            return
+        port = self._require_port()
+        quiet_ms = max(self._setup_floor_ms(), port.tx_time_per_byte * 11 + 2 * port.latency_ms + 2.0)
+        deadline = time.monotonic() + 4 * quiet_ms / 1000.0  # a babbling bus cannot hold set-up forever
+        try:
+            port.setPacketTimeoutMillis(quiet_ms)
+            while time.monotonic() < deadline:
+                if port.readPort(4096):
+                    port.setPacketTimeoutMillis(quiet_ms)  # something came: quiet again from now
+                elif port.isPacketTimeout():
+                    return
+        except (serial.SerialException, OSError, termios.error) as exc:
+            port.is_using = False
+            raise PortLost(f"{self.port_name}: serial port lost ({exc})") from None
+
     # ---- ping / scan / models ----------------------------------------------------------------
     def ping(self, servo_id: int) -> int | None:
         """Model number of ``servo_id``, or None if it does not answer (after the retries)."""
-        for _ in range(self.retries + 1):
-            model, result, _err = self._io(self.ph.ping, servo_id)
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self._before_retry(drain=True)
+            model, result, _err = self._setup_try(self.ph.ping, servo_id)
             if result == COMM_SUCCESS:
                 return int(model)
         return None
 
     def scan(self, ids: Iterable[int] = range(253)) -> dict[int, int]:
-        """Ping each id once: {id: model number} of those that answer."""
+        """Ping each id once: {id: model number} of those that answer. Most ids are absent, so this
+        keeps the SDK's own reply timeout (no set-up floor): a pty scan of 253 ids stays seconds."""
         found = {}
         for servo_id in ids:
             model, result, _err = self._io(self.ph.ping, servo_id)
@@ -290,11 +343,14 @@ class DynamixelBus:
     def read(self, servo_id: int, name: str) -> int:
         """Read one register by name (signed where the table says so), with bounded retries."""
         item = self.tables[servo_id][name]
-        failure = ""
-        for _ in range(self.retries + 1):
-            data, result, error = self._io(self.ph.readTxRx, servo_id, item.address, item.size)
+        failure, answered = "", True
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self._before_retry(drain=not answered)
+            data, result, error = self._setup_try(self.ph.readTxRx, servo_id, item.address, item.size)
             failure = self._result(result, error, servo_id, f"read {name}")
-            if failure is None and len(data) == item.size:
+            answered = result == COMM_SUCCESS and len(data) == item.size  # a short one is another's
+            if failure is None and answered:
                 value = int.from_bytes(bytes(data), "little")
                 return _signed(value, item.size) if item.signed else value
         raise ServoError(f"{self.port_name}: {failure or f'servo {servo_id}: read {name}: short reply'}")
@@ -305,9 +361,11 @@ class DynamixelBus:
         item = table[name]
         if not item.writable:
             raise EmbodyError(f"servo {servo_id}: {name} is read-only")
-        failure = ""
-        for _ in range(self.retries + 1):
-            result, error = self._io(
+        failure, result = "", COMM_SUCCESS
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self._before_retry(drain=result != COMM_SUCCESS)
+            result, error = self._setup_try(
                 self.ph.writeTxRx, servo_id, item.address, item.size, _le(int(value), item.size)
             )
             failure = self._result(result, error, servo_id, f"write {name}={value}")
@@ -365,7 +423,7 @@ class DynamixelBus:
 
     def reboot(self, servo_id: int) -> None:
         """Clear a latched hardware error (P2.0 only); the servo comes back with torque off."""
-        result, error = self._io(self.ph.reboot, servo_id)
+        result, error = self._setup_try(self.ph.reboot, servo_id)
         failure = self._result(result, error, servo_id, "reboot")
         if failure:
             raise ServoError(f"{self.port_name}: {failure}")
@@ -459,20 +517,28 @@ class DynamixelBus:
 
         ``reply_by`` (monotonic seconds): while a read comes back incomplete and there is still time for
         another one before that instant, the request is sent again (at most ``retries`` times). The
-        streamer passes a moment just before its next deadline, so retries never delay a goal.
+        streamer passes a moment just before its next deadline, so retries never delay a goal. Without
+        it (set-up, abort paths) the wait is a set-up transfer's (at least ``Latency.setup_reply_ms``).
         """
-        if reply_by is not None:
-            # A reply that is merely late (a busy host, a descheduled emulator) still counts: wait for it
-            # up to half the time left when that leaves room for one more request, else all of it; never
-            # past ``reply_by``, never less than the SDK's own timeout allows within it.
-            port = self._require_port()
-            left = reply_by - time.monotonic()
-            wait = 0.5 * left if left >= 2.0 * self._read_time_s() else left
-            wait = min(left, max(wait, port.remaining_s()))
-            port.setPacketTimeoutMillis(max(0.0, wait) * 1000.0)
+        port = self._require_port()
+        if reply_by is None:
+            with self._setup_transfer():
+                # the floor counts from when the request was sent, as the SDK's own timeout does
+                port.packet_timeout = max(port.packet_timeout, port.reply_floor_ms)
+                return self._collect_once()
+        # A reply that is merely late (a busy host, a descheduled emulator) still counts: wait for it
+        # up to half the time left when that leaves room for one more request, else all of it; and
+        # never less than the SDK's own timeout for the request, counted from when it was sent, even
+        # past ``reply_by``: until then its replies may be on the wire, and a goal written over them
+        # would collide (half duplex). So a tick that starts late (its request went out late) does not
+        # report servos as silent that were given no time to answer.
+        left = reply_by - time.monotonic()
+        wait = 0.5 * left if left >= 2.0 * self._read_time_s() else left
+        wait = max(wait, port.remaining_s())
+        port.setPacketTimeoutMillis(max(0.0, wait) * 1000.0)
         state = self._collect_once()
         tries = 0
-        while state.missing and reply_by is not None and tries < self.retries:
+        while state.missing and tries < self.retries:
             if reply_by - time.monotonic() < self._read_time_s():
                 break
             tries += 1

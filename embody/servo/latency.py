@@ -5,6 +5,12 @@ default) before sending them up the USB. The SDK's packet timeout is ``wire + 2 
 if LATENCY_TIMER is smaller than the adapter's value, replies time out; if it is larger, a missing servo
 costs a whole 30 Hz frame. So we read the adapter's value, use it, and warn when it is the 16 ms default.
 A pseudo-terminal (the emulator) has no latency timer: we skip the lookup and use a small fixed value.
+
+Set-up transfers (ping, register read/write: not on the 30 Hz clock) on a pty also get a reply floor,
+``PTY_SETUP_REPLY_MS``: the emulator is an ordinary process on the same CPUs, so its answer comes when
+the kernel runs it, not after a wire time. Waiting longer costs nothing when it answers (the wait ends
+at the first byte); only an absent servo costs the floor, once per try. A real adapter keeps the SDK's
+formula: a servo answers within its return delay, and the adapter's latency timer is in the formula.
 """
 
 from __future__ import annotations
@@ -18,6 +24,10 @@ SYSFS_USB_SERIAL = Path("/sys/bus/usb-serial/devices")
 FTDI_DEFAULT_MS = 16
 #: Latency used on a pty: no USB frames, but the emulator is another process on a shared CPU.
 PTY_LATENCY_MS = 5.0
+#: The least a set-up transfer waits for its reply on a pty. Ping round trips to the emulator process
+#: on this project's 2-core VM with both cores busy: p50 0.9 ms, p99 17 ms, p99.9 110 ms (one try in a
+#: thousand); the retries (after draining a late reply, see DynamixelBus) cover that tail.
+PTY_SETUP_REPLY_MS = 100.0
 
 UDEV_RULE = 'ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1"'
 
@@ -36,6 +46,7 @@ class Latency:
     ms: float
     source: str  # "sysfs", "pty", "default", "override"
     warning: str | None = None
+    setup_reply_ms: float = 0.0  # least wait for a set-up transfer's reply (pty); 0 = the SDK's formula
 
 
 def is_pty(device: str) -> bool:
@@ -62,10 +73,11 @@ def detect_latency(device: str, override_ms: float | None = None, root: Path = S
     Never raises: a pty or an adapter without the attribute just gets a sensible value and, for a
     real adapter whose timer cannot be read, a warning.
     """
+    pty = is_pty(device)
     if override_ms is not None:
-        return Latency(float(override_ms), "override")
-    if is_pty(device):
-        return Latency(PTY_LATENCY_MS, "pty")
+        return Latency(float(override_ms), "override", setup_reply_ms=PTY_SETUP_REPLY_MS if pty else 0.0)
+    if pty:
+        return Latency(PTY_LATENCY_MS, "pty", setup_reply_ms=PTY_SETUP_REPLY_MS)
     path = sysfs_latency_path(device, root)
     if path is None:
         return Latency(

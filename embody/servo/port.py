@@ -6,6 +6,8 @@ while waiting for every reply. This subclass changes only how a read waits: when
 blocks in ``select()`` on the fd until bytes arrive or the SDK's own packet deadline passes, then lets
 pyserial read as before. Packet framing, CRC and timeouts stay the SDK's. It also uses the monotonic
 clock (the SDK uses wall time, which can jump) and a per-port latency instead of the module global.
+``reply_floor_ms``, while set, is the least any packet timeout may be (set-up transfers on a pty, whose
+responder is a process that answers when it is scheduled; see ``embody.servo.latency``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ class PolledPortHandler(PortHandler):
         super().__init__(port_name)
         self.latency_ms = float(latency_ms)
         self.waits = 0  # select() calls that actually slept: a cheap measure of waiting without spinning
+        self.reply_floor_ms = 0.0  # while > 0: no packet timeout is shorter (DynamixelBus set-up transfers)
 
     def getCurrentTime(self) -> float:  # noqa: N802 - SDK naming
         return time.monotonic_ns() / 1_000_000.0
@@ -31,7 +34,9 @@ class PolledPortHandler(PortHandler):
     def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802
         # The SDK's formula, with the adapter's latency timer instead of the LATENCY_TIMER global.
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + self.latency_ms * 2.0 + 2.0
+        self.packet_timeout = max(
+            self.tx_time_per_byte * packet_length + self.latency_ms * 2.0 + 2.0, self.reply_floor_ms
+        )
 
     def remaining_s(self) -> float:
         """Seconds until the SDK's current packet deadline (0 when passed)."""
