@@ -25,10 +25,6 @@ from embody.trajectory import Trajectory, save_trajectory
 
 pytest.importorskip("sim.servos.runner")
 
-# Real-time races with the emulator process: a descheduled vCPU can drop one status packet; rerun
-# at most twice (a consistent failure still fails).
-pytestmark = pytest.mark.flaky(reruns=2)
-
 ROBOT = load_robot("op3")
 RATE = ROBOT.rate_hz
 NAMES = ROBOT.joint_names
@@ -101,12 +97,21 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
     assert header == {"names": NAMES, "rate_hz": RATE, "robot": "op3", "port": header["port"]}
     assert set(ticks[0]) == {"tick", "t_sched", "t_sent", "late_ms", "goal", "present"}
     assert set(summary) == {"ticks", "missed_deadlines", "jitter_ms", "clamps", "aborted", "reason"}
-    assert summary["aborted"] is False and summary["reason"] is None and summary["clamps"] == 0
-    assert summary["ticks"] == len(ticks) >= 2 * RATE
+    assert summary["aborted"] is False and summary["reason"] is None
+    # Every frame was played or, on a busy host, skipped (counted): none is lost silently.
+    assert summary["ticks"] == len(ticks) and len(ticks) + summary["missed_deadlines"] >= 2 * RATE
     assert "stream completed" in capsys.readouterr().out
-    # Deadlines are absolute: t_sched advances by exactly one period within a phase.
-    sched = np.array([t["t_sched"] for t in ticks[5:40]])
-    assert np.allclose(np.diff(sched), 1 / RATE, atol=2e-6)
+    # Deadlines are absolute: within a phase (soft start, trajectory, ramp to rest) tick k is due at
+    # t0 + k / RATE, so a skipped tick leaves a gap in the tick numbers and never shifts the clock.
+    offsets = np.array([t["t_sched"] - t["tick"] / RATE for t in ticks])
+    new_phase = np.abs(np.diff(offsets)) > 1e-5
+    assert new_phase.sum() <= 2
+    assert all(np.ptp(p) <= 2e-6 for p in np.split(offsets, np.flatnonzero(new_phase) + 1))
+    # The clip moves at most half the velocity limit per tick: the gate changes nothing unless a tick
+    # was skipped, and then only the catch-up steps (two moving joints, at most one per tick skipped).
+    numbers = [t["tick"] for t in ticks]
+    skipped = sum(b - a - 1 for a, b in zip(numbers, numbers[1:], strict=False))
+    assert summary["clamps"] <= 2 * 2 * skipped
     assert_bus_side_safe(cmds)
 
 

@@ -29,11 +29,6 @@ from embody.trajectory import Trajectory, save_trajectory
 
 # --- registers ---------------------------------------------------------------------------------------
 
-# Real-time races with the emulator process: a descheduled vCPU can drop one status packet; rerun
-# at most twice (a consistent failure still fails).
-pytestmark = pytest.mark.flaky(reruns=2)
-
-
 
 def test_op3_gets_a_time_based_profile_of_one_tick_and_feedforward_from_validation():
     robot = load_robot("op3")
@@ -153,17 +148,30 @@ def _emulator_tracking(tel_path, traj, lag_s: dict[str, float], profile_s):
     assert not [x for x in lines if "summary" in x][0]["summary"]["aborted"]
     t_sent = np.array([x["t_sent"] for x in ticks])
     goal = np.array([x["goal"] for x in ticks])
-    # --no-ramp: the trajectory's frames are the last ticks (tick numbers count skipped ones too).
-    k0 = ticks[-1]["tick"] - (traj.n_frames - 1)
-    frame_of = {i: x["tick"] - k0 for i, x in enumerate(ticks) if x["tick"] >= k0}
-    # After a skipped tick (a descheduled host) the gate legitimately clamps the catch-up step for a few
-    # ticks, so the alignment check uses the frames with no skipped tick among the 5 before them.
-    numbers = [x["tick"] for x in ticks]
-    skips = {numbers[i] for i in range(1, len(numbers)) if numbers[i] - numbers[i - 1] > 1}
-    settled = {i: f for i, f in frame_of.items() if not any(ticks[i]["tick"] - d in skips for d in range(6))}
-    same = [np.allclose(goal[i], traj.positions[f], atol=1e-5) for i, f in settled.items()]
-    assert len(settled) >= 0.5 * len(frame_of), "too many skipped ticks to check the alignment"
-    assert np.mean(same) >= 0.9, "the streamed goals are not the trajectory's frames"
+    # Two phases, each on its own absolute clock (tick k due at t0 + k * dt; tick numbers count skipped
+    # ticks too): the soft start, which ends on a tick that ran (it holds until the gate is at frame 0),
+    # and the trajectory, whose frame f is tick k0 + f (--no-ramp: nothing after it).
+    rate = traj.fps
+    numbers = np.array([x["tick"] for x in ticks])
+    offsets = np.array([x["t_sched"] - x["tick"] / rate for x in ticks])
+    (start,) = np.flatnonzero(np.abs(np.diff(offsets)) > 1e-5) + 1
+    assert np.ptp(offsets[:start]) <= 2e-6 and np.ptp(offsets[start:]) <= 2e-6, "deadlines not absolute"
+    k0 = numbers[start - 1] + 1
+    assert numbers[-1] - k0 < traj.n_frames
+    frame_of = {i: int(numbers[i] - k0) for i in range(start, len(ticks))}
+    # Frame alignment on every tick that ran: each goal is exactly what the safety gate makes of that
+    # tick's frame from the goal sent before it (a skipped tick does not move the gate, so the next
+    # one's catch-up step may be clamped to max_velocity * dt). A goal from the wrong frame fails this.
+    robot = load_robot("op3")
+    lower = np.array([j.lower for j in robot.joints])
+    upper = np.array([j.upper for j in robot.joints])
+    max_step = np.asarray(robot.max_velocity) / rate
+    for i in frame_of:
+        want = np.clip(traj.positions[frame_of[i]], lower, upper)
+        want = goal[i - 1] + np.clip(want - goal[i - 1], -max_step, max_step)
+        assert np.allclose(goal[i], want, atol=1e-5), f"tick {numbers[i]}: not the gated frame"
+    same = [np.allclose(goal[i], traj.positions[f], atol=1e-5) for i, f in frame_of.items()]
+    assert np.mean(same) >= 0.5, "the streamed goals are mostly not the trajectory's frames"
     cols = [traj.names.index(n) for n in lag_s]
     lags = list(lag_s.values())
     errs = []
@@ -247,6 +255,12 @@ def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_cl
     with start_process(robot="op3", physics=True, registers=old) as proc:
         rc = main(["stream", str(path), "--robot", "op3", "--port", proc.port, "--no-ramp",
                    "--no-configure", "--telemetry", str(tel)])
+    if rc == 1:
+        # The servo lags so far behind that the streamer's monitor may stop it first (seen when a loaded
+        # host delayed a few ticks: 0.353 rad for 3 ticks): the same verdict, from the safety side.
+        summary = json.loads(tel.read_text().splitlines()[-1])["summary"]
+        assert summary["reason"].startswith("tracking error on servo"), summary["reason"]
+        return
     assert rc == 0
     rms, worst = _emulator_tracking(tel, traj, lag, 34e-3)
     print(f"old velocity-based profile, worst joint RMS / max deg: emulator {rms:.2f} / {worst:.2f}")
