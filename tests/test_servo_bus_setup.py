@@ -131,3 +131,16 @@ def test_a_packet_split_while_the_emulator_was_not_scheduled_is_still_answered(m
         finally:
             os.close(fd)
     assert reply[:9] == bytes([0xFF, 0xFF, 0xFD, 0x00, 1, 7, 0, 0x55, 0])  # ping status from servo 1
+
+
+def test_only_a_pty_gets_the_set_up_floor(tmp_path):
+    from embody.servo.latency import detect_latency
+
+    with sim_with() as sim:
+        assert detect_latency(sim.port).setup_reply_ms == PTY_SETUP_REPLY_MS
+        assert detect_latency(sim.port, override_ms=2.0).setup_reply_ms == PTY_SETUP_REPLY_MS
+    adapter = tmp_path / "ttyUSB0"
+    adapter.mkdir()
+    (adapter / "latency_timer").write_text("1\n")
+    lat = detect_latency("/dev/ttyUSB0", root=tmp_path)
+    assert lat.ms == 1.0 and lat.setup_reply_ms == 0.0  # a real adapter keeps the SDK's formula
