@@ -520,3 +520,40 @@ def test_x0_model_trains_on_the_clean_motion_and_generates(tmp_path):
     with pytest.raises(ConfigError, match="prediction"):
         raw["diffusion"]["prediction"] = "v"
         config_from_dict(raw, "x").validate()
+
+
+def test_velocity_loss_penalises_jitter_more_than_an_equally_large_smooth_error(tmp_path):
+    """train.velocity_loss_weight adds MSE of frame differences: a per-frame alternating error and a
+    constant offset of the same size cost the same plain MSE, but the jitter costs 1 + 4w times as much
+    with the velocity term (its differences are twice its size), the offset nothing extra. Needs x0."""
+    import yaml
+
+    from embody.gesture.train import DenoiserLoss
+
+    d = GaussianDiffusion(10, 1e-3, 0.2)
+    x0 = torch.randn(2, 40, 3)
+    sign = (-1.0) ** torch.arange(40).view(1, 40, 1)
+
+    class Fixed(torch.nn.Module):
+        def __init__(self, out):
+            super().__init__()
+            self.out = out
+
+        def forward(self, x, t, c, dr):
+            return self.out
+
+    args = (x0, None, torch.tensor([1, 8]), torch.randn(2, 40, 3), None)
+    jitter, offset = Fixed(x0 + 0.1 * sign), Fixed(x0 + 0.1)
+    plain = [float(DenoiserLoss(m, d, "x0")(*args)) for m in (jitter, offset)]
+    assert plain[0] == pytest.approx(plain[1]) == pytest.approx(0.01)
+    vel = [float(DenoiserLoss(m, d, "x0", velocity=2.0)(*args)) for m in (jitter, offset)]
+    assert vel[0] == pytest.approx(0.01 * (1 + 2.0 * 4), rel=1e-4) and vel[1] == pytest.approx(0.01)
+    raw = yaml.safe_load(TINY.read_text())
+    raw["train"]["velocity_loss_weight"] = 1.0
+    with pytest.raises(ConfigError, match="velocity_loss_weight needs diffusion.prediction: x0"):
+        config_from_dict(raw, "x")
+    raw["diffusion"]["prediction"] = "x0"
+    assert config_from_dict(raw, "x").train.velocity_loss_weight == 1.0
+    raw["train"]["velocity_loss_weight"] = -1.0
+    with pytest.raises(ConfigError, match="velocity_loss_weight must be >= 0"):
+        config_from_dict(raw, "x")

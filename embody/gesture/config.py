@@ -110,6 +110,10 @@ class TrainConfig:
     # length and linearly resampled (speech and motion alike); root-delta channels scale with it
     time_stretch_p: float = 0.1
     time_stretch_range: float = 0.1
+    # x0 models only: + weight * MSE of the frame-to-frame differences of the predicted clean motion
+    # (MDM's velocity loss). Per-frame jitter is doubled in the differences while smooth error is not,
+    # so this trains the denoiser to remove high-frequency noise first; 0 = off (the paper)
+    velocity_loss_weight: float = 0.0
 
 
 @dataclass
@@ -172,6 +176,11 @@ class ModelConfig:
             (c.train.window >= 2, "train.window must be >= 2"),
             (0 <= c.train.time_stretch_p <= 1, "train.time_stretch_p must be in [0, 1]"),
             (0 <= c.train.time_stretch_range < 1, "train.time_stretch_range must be in [0, 1)"),
+            (c.train.velocity_loss_weight >= 0, "train.velocity_loss_weight must be >= 0"),
+            (
+                c.train.velocity_loss_weight == 0 or c.diffusion.prediction == "x0",
+                "train.velocity_loss_weight needs diffusion.prediction: x0",
+            ),
             (
                 all(d >= 0 for d in c.denoiser.dilation_cycle) and c.denoiser.dilation_cycle,
                 "bad dilation_cycle",

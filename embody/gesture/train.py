@@ -95,16 +95,22 @@ class DenoiserLoss(nn.Module):
     """L_simple for the batch (the MSE to the noise, or to the clean motion for an x0 model); t, noise
     and the guidance drop mask are drawn outside (seeded)."""
 
-    def __init__(self, denoiser: Denoiser, diffusion: GaussianDiffusion, prediction: str = "eps"):
+    def __init__(
+        self, denoiser: Denoiser, diffusion: GaussianDiffusion, prediction: str = "eps", velocity: float = 0.0
+    ):
         super().__init__()
         self.denoiser = denoiser
         self.diffusion = diffusion
         self.prediction = prediction
+        self.velocity = velocity  # x0 models: weight of the frame-difference (velocity) term
 
     def forward(self, x0, cond, t, noise, drop) -> torch.Tensor:
-        out = self.denoiser(self.diffusion.q_sample(x0, t, noise), t, cond, drop)
-        target = x0 if self.prediction == "x0" else noise
-        return torch.mean((out.float() - target.float()) ** 2)
+        out = self.denoiser(self.diffusion.q_sample(x0, t, noise), t, cond, drop).float()
+        target = (x0 if self.prediction == "x0" else noise).float()
+        loss = torch.mean((out - target) ** 2)
+        if self.velocity > 0:
+            loss = loss + self.velocity * torch.mean((out.diff(dim=1) - target.diff(dim=1)) ** 2)
+        return loss
 
 
 # ------------------------------------------------------------------------------------------ the loop
@@ -497,7 +503,7 @@ def train_gesture(
         ckpt = _checkpoint("gesture", cfg, model, norms, opt, sched, rng, meta, step, csmp=csmp_ckpt)
         save_checkpoint(ckpt, path)
 
-    loss_module = DenoiserLoss(model, diffusion, cfg.diffusion.prediction)
+    loss_module = DenoiserLoss(model, diffusion, cfg.diffusion.prediction, t.velocity_loss_weight)
     validate = None
     if _has_split(data_dir, "val"):
         # a fixed set of windows, steps and noise, so val_loss is comparable across saves
