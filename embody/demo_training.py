@@ -139,7 +139,10 @@ def rebuild(work: Path, csmp_steps: int | None = None, gesture_steps: int | None
     steps = ["--max-steps", str(gesture_steps)] if gesture_steps else []
     _embody("train", "gesture", "--config", _rel(CONFIG), "--data", str(cache), "--out", str(runs),
             "--device", "cpu", "--no-progress", *steps)  # fmt: skip
-    slim(runs / "gesture.pt", DEMO_CHECKPOINT, cache)
+    # the checkpoint with the lowest validation loss (early stopping: on 48 takes the denoiser starts to
+    # overfit after ~3000 steps; measured val loss 0.063 at 3000, 0.072 at 8000)
+    best = runs / "gesture-best.pt"
+    slim(best if best.is_file() else runs / "gesture.pt", DEMO_CHECKPOINT, cache)
     print(f"wrote {DEMO_CHECKPOINT} ({DEMO_CHECKPOINT.stat().st_size / 1e6:.2f} MB) "
           f"in {time.monotonic() - t0:.0f} s", flush=True)  # fmt: skip
     return DEMO_CHECKPOINT

@@ -157,6 +157,6 @@ retarget:
   profiles:
     generated:
       amplitude: 0.75          # a quarter smaller: the OP3's short arms stay off their limits
-      smoothing_hz: 4.0        # the demo model's sampling jitter (about 4.5 kinematic beats/s) removed
+      smoothing_hz: 4.0        # the demo model's residual fast motion (~2 kinematic beats/s; corpus 0.9)
       joint_margin_deg: 6      # commanded >= 6 deg inside each limit: a 4 deg overshoot stays inside
       keep_out: {margin: 0.04} # arms 4 cm (capsule 1.8 cm + 2.2 cm) outside the torso and legs
