@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from retarget_helpers import random_motion
+from robot_yaml import op3_raw, write_robot
 
 from embody.cli import main
 from embody.motion import Motion, save_motion
-from embody.robot import ROBOTS_DIR, load_robot
+from embody.robot import load_robot
 from retarget import (
     OnlineRetargeter,
     RetargetError,
@@ -28,24 +28,14 @@ from retarget import (
 )
 from retarget.pipeline import prepare, retarget_limits, robot_mapping
 
-OP3_YAML = ROBOTS_DIR / "op3.yaml"
-
 
 @pytest.fixture(scope="module")
 def op3():
     return load_robot("op3")
 
 
-def op3_raw() -> dict:
-    raw = yaml.safe_load(OP3_YAML.read_text())
-    raw["mjcf"] = str((OP3_YAML.parent / raw["mjcf"]).resolve())
-    return raw
-
-
-def write_robot(tmp_path: Path, raw: dict, name: str = "op3.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
-    return path
+def write_op3(tmp_path: Path, raw: dict) -> Path:
+    return write_robot(tmp_path, raw, "op3.yaml")
 
 
 def narrowed(spec, margin_deg: float) -> tuple[np.ndarray, np.ndarray]:
@@ -119,7 +109,7 @@ def _set(raw: dict, path: str, value) -> None:
 def test_bad_playback_values_name_the_key_path(tmp_path, key, value, message):
     raw = op3_raw()
     _set(raw, key, value)
-    spec = load_robot(write_robot(tmp_path, raw))
+    spec = load_robot(write_op3(tmp_path, raw))
     for profile in ("generated", None):  # every profile is checked, also when another is played
         with pytest.raises(RetargetError) as exc:
             playback_settings(spec, profile)
@@ -136,7 +126,7 @@ def test_bad_playback_values_name_the_key_path(tmp_path, key, value, message):
 def test_a_margin_that_leaves_a_joint_no_range_is_refused_where_played(tmp_path, key, profile, message):
     raw = op3_raw()
     _set(raw, key, 80)
-    spec = load_robot(write_robot(tmp_path, raw))
+    spec = load_robot(write_op3(tmp_path, raw))
     other = None if profile else "generated"
     assert playback_settings(spec, other)  # where another margin is played, the range is not emptied
     with pytest.raises(RetargetError) as exc:
@@ -147,7 +137,7 @@ def test_a_margin_that_leaves_a_joint_no_range_is_refused_where_played(tmp_path,
 def test_a_profile_cannot_widen_a_keep_out_that_is_not_there(tmp_path):
     raw = op3_raw()
     del raw["retarget"]["keep_out"]
-    spec = load_robot(write_robot(tmp_path, raw))
+    spec = load_robot(write_op3(tmp_path, raw))
     with pytest.raises(RetargetError, match=r"retarget.profiles.generated.keep_out: op3.yaml: retarget has "
                                             r"no keep_out"):
         playback_settings(spec)
@@ -178,7 +168,7 @@ def test_cli_retarget_profile_errors_exit_2_writing_nothing(tmp_path, capsys):
     assert "--amplitude must be in (0, 1], got 0.0" in _run_bad([*base, "--amplitude", "0"], capsys)
     raw = op3_raw()
     raw["retarget"]["profiles"]["generated"]["amplitude"] = 2
-    bad = write_robot(tmp_path, raw)
+    bad = write_op3(tmp_path, raw)
     err = _run_bad(["retarget", str(src), "--robot", str(bad), "-o", str(out)], capsys)
     assert ("op3.yaml: retarget.profiles.generated.amplitude: must be in (0, 1] (the share of the motion's "
             "size played), got 2") in err
@@ -197,7 +187,7 @@ def test_cli_perform_refuses_bad_playback_before_generating(tmp_path, capsys):
     assert "no profile 'calm'" in _run_bad([*base, "--robot", "op3", "--profile", "calm"], capsys)
     raw = op3_raw()
     raw["retarget"]["profiles"]["generated"]["joint_margin_deg"] = "six"
-    err = _run_bad([*base, "--robot", str(write_robot(tmp_path, raw))], capsys)
+    err = _run_bad([*base, "--robot", str(write_op3(tmp_path, raw))], capsys)
     assert "op3.yaml: retarget.profiles.generated.joint_margin_deg: expected a number, got 'six'" in err
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from robot_yaml import op3_raw, write_robot
 
 from embody.cli import main
 from embody.robot import ROBOTS_DIR, RobotSpecError, load_robot, resolve_robot_path
@@ -18,21 +18,9 @@ from embody.robot import ROBOTS_DIR, RobotSpecError, load_robot, resolve_robot_p
 OP3_YAML = ROBOTS_DIR / "op3.yaml"
 
 
-def _op3_raw() -> dict:
-    raw = yaml.safe_load(OP3_YAML.read_text())
-    raw["mjcf"] = str((OP3_YAML.parent / raw["mjcf"]).resolve())
-    return raw
-
-
-def _write(tmp_path: Path, raw: dict, name: str = "robot.yaml") -> Path:
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
-    return path
-
-
 def _problems(tmp_path: Path, raw: dict) -> list[str]:
     with pytest.raises(RobotSpecError) as exc:
-        load_robot(_write(tmp_path, raw))
+        load_robot(write_robot(tmp_path, raw))
     return exc.value.problems
 
 
@@ -112,7 +100,7 @@ def test_top_level_must_be_a_mapping(tmp_path):
 
 
 def test_limit_outside_mjcf_range(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["joints"][3]["limits"] = [-200, 96]
     problems = _problems(tmp_path, raw)
     assert problems == [
@@ -121,7 +109,7 @@ def test_limit_outside_mjcf_range(tmp_path):
 
 
 def test_every_problem_is_reported_at_once(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["base"] = "wheeled"
     raw["joints"][0]["name"] = "r_shoulder_pitch"      # not in the MJCF
     raw["joints"][1]["id"] = 1                          # duplicate of joints[0]
@@ -155,7 +143,7 @@ def test_every_problem_is_reported_at_once(tmp_path):
 
 
 def test_model_must_speak_the_bus_protocol(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["joints"][0]["model"] = "AX-12A"
     problems = _problems(tmp_path, raw)
     msg = "robot.yaml: joints[0] (r_sho_pitch).model: AX-12A cannot speak the bus's Protocol 2.0"
@@ -163,13 +151,13 @@ def test_model_must_speak_the_bus_protocol(tmp_path):
 
 
 def test_model_aliases_are_canonicalised(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["joints"][0]["model"] = "XM430-W350-R"
-    assert load_robot(_write(tmp_path, raw)).joints[0].model == "XM430-W350"
+    assert load_robot(write_robot(tmp_path, raw)).joints[0].model == "XM430-W350"
 
 
 def test_missing_mjcf_file(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["mjcf"] = "nowhere/robot.xml"
     problems = _problems(tmp_path, raw)
     assert len(problems) == 1 and problems[0].startswith("robot.yaml: mjcf: no such file ")
@@ -177,7 +165,7 @@ def test_missing_mjcf_file(tmp_path):
 
 def test_mjcf_that_mujoco_cannot_load(tmp_path):
     (tmp_path / "broken.xml").write_text("<mujoco><worldbody><body><joint type='hinge'/></worldbody>")
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["mjcf"] = "broken.xml"
     problems = _problems(tmp_path, raw)
     assert len(problems) == 1 and "mjcf: MuJoCo cannot load" in problems[0]
@@ -186,7 +174,7 @@ def test_mjcf_that_mujoco_cannot_load(tmp_path):
 def test_menagerie_source_needs_the_environment_variable(tmp_path, monkeypatch):
     monkeypatch.delenv("MENAGERIE_ROOT", raising=False)
     monkeypatch.setattr("embody.robot._packaged_menagerie", lambda: None)
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["mjcf"] = "menagerie:robotis_op3/op3.xml"
     problems = _problems(tmp_path, raw)
     assert problems == [
@@ -196,7 +184,7 @@ def test_menagerie_source_needs_the_environment_variable(tmp_path, monkeypatch):
 
 
 def test_floating_base_needs_a_standing_pose(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["standing_pose"] = {}
     assert _problems(tmp_path, raw) == [
         "robot.yaml: standing_pose: a floating base needs the standing pose of the joints "
@@ -205,7 +193,7 @@ def test_floating_base_needs_a_standing_pose(tmp_path):
 
 
 def test_standing_pose_outside_limits(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["standing_pose"]["l_knee"] = 170
     assert _problems(tmp_path, raw) == [
         "robot.yaml: standing_pose.l_knee: 170 deg outside the joint's limits [-10, 153] deg"
@@ -213,7 +201,7 @@ def test_standing_pose_outside_limits(tmp_path):
 
 
 def test_empty_joint_list_and_bad_bus(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["joints"] = []
     raw["standing_pose"] = {"l_knee": 10}
     raw["bus"] = {"port": "", "baudrate": "fast", "protocol": 2.0}
@@ -224,22 +212,22 @@ def test_empty_joint_list_and_bad_bus(tmp_path):
 
 
 def test_duplicate_joint_names(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["joints"][1]["name"] = "r_sho_pitch"
     problems = _problems(tmp_path, raw)
     assert "robot.yaml: joints[1] (r_sho_pitch).name: duplicate joint name, also joints[0]" in problems
 
 
 def test_sections_must_be_mappings(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["retarget"] = [1, 2]
     assert _problems(tmp_path, raw) == ["robot.yaml: retarget: expected a mapping, got list"]
 
 
 def test_retarget_section_passes_through_raw(tmp_path):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["retarget"] = {"map": {"l_sho_pitch": {"bone": "b_l_arm", "gain": 0.5}}, "anything": [1, 2]}
-    spec = load_robot(_write(tmp_path, raw))
+    spec = load_robot(write_robot(tmp_path, raw))
     assert spec.retarget == raw["retarget"]
 
 
@@ -248,10 +236,10 @@ def test_unlimited_mjcf_joints_accept_any_limits(tmp_path):
     xml = (ROBOTS_DIR / "op3" / "op3.xml").read_text()
     xml = re.sub(r' range="[^"]*"', "", xml).replace('inheritrange="1"', 'ctrlrange="-3.14 3.14"')
     (tmp_path / "free.xml").write_text(xml)
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["mjcf"] = "free.xml"
     raw["joints"][0]["limits"] = [-175, 175]
-    assert load_robot(_write(tmp_path, raw)).joints[0].upper == pytest.approx(math.radians(175))
+    assert load_robot(write_robot(tmp_path, raw)).joints[0].upper == pytest.approx(math.radians(175))
 
 
 # --- CLI ---------------------------------------------------------------------------------------
@@ -273,10 +261,10 @@ def test_cli_table(capsys):
 
 
 def test_cli_bad_description_exits_2_with_one_line(tmp_path, capsys):
-    raw = _op3_raw()
+    raw = op3_raw()
     raw["joints"][3]["limits"] = [-200, 96]
     raw["joints"][2]["model"] = "XM999"
-    path = _write(tmp_path, copy.deepcopy(raw))
+    path = write_robot(tmp_path, copy.deepcopy(raw))
     assert main(["robot", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: robot.yaml: 2 problems: ")
