@@ -58,25 +58,6 @@ class GaussianDiffusion:
 
         return fn
 
-    def training_loss(
-        self,
-        model: Callable[..., torch.Tensor],
-        x0: torch.Tensor,
-        cond: torch.Tensor | None,
-        p_uncond: float = 0.0,
-        generator: torch.Generator | None = None,
-    ) -> torch.Tensor:
-        """L_simple: MSE(eps, eps_hat) with t ~ U{0..N-1}; conditioning dropped with probability p."""
-        b = x0.shape[0]
-        dev = x0.device
-        t = torch.randint(0, self.steps, (b,), generator=generator, device="cpu").to(dev)
-        noise = torch.randn(x0.shape, generator=generator, device="cpu").to(dev, x0.dtype)
-        drop = None
-        if cond is not None and p_uncond > 0:
-            drop = (torch.rand(b, generator=generator, device="cpu") < p_uncond).to(dev)
-        eps_hat = model(self.q_sample(x0, t, noise), t, cond, drop)
-        return torch.mean((eps_hat.float() - noise.float()) ** 2)
-
     # ------------------------------------------------------------------------------------ samplers
     @torch.no_grad()
     def sample(
