@@ -141,6 +141,23 @@ def test_train_bad_inputs_exit_2(capsys, tmp_path):
     assert code == 2 and "--max-steps must be >= 1" in err
     code, _, err = _run(capsys, "model-info", str(tmp_path / "none.yaml"))
     assert code == 2 and "not found" in err
+    code, _, err = _run(
+        capsys, "train", "gesture", "--config", TINY, "--data", str(tmp_path), "--exclude", str(tmp_path)
+    )
+    assert code == 2 and "--exclude is for `embody train fgd`" in err
+    import yaml
+
+    for change, message in (
+        ({"diffusion": {"prediction": "v"}}, "diffusion.prediction must be 'eps' or 'x0'"),
+        ({"train": {"velocity_loss_weight": 1.0}}, "velocity_loss_weight needs diffusion.prediction: x0"),
+    ):
+        raw = yaml.safe_load(Path(TINY).read_text())
+        for section, values in change.items():
+            raw[section].update(values)
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(yaml.safe_dump(raw))
+        code, _, err = _run(capsys, "train", "gesture", "--config", str(bad), "--data", str(tmp_path))
+        assert code == 2 and message in err and err.startswith("error:") and "Traceback" not in err, err
 
 
 def test_generate_motion_from_arrays(setup):
