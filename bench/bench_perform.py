@@ -36,7 +36,7 @@ RUNS = int(os.environ.get("BENCH_RUNS", "3"))
 
 def checkpoint(tmp: Path) -> tuple[str, list[str], str]:
     """(--checkpoint value, extra serve args, label)."""
-    from embody.demo_assets import DEMO_CHECKPOINT
+    from embody.demo.assets import DEMO_CHECKPOINT
 
     if DEMO_CHECKPOINT.is_file():
         return "demo", [], "the bundled demo checkpoint (`--checkpoint demo`)"
@@ -90,9 +90,9 @@ def relaxed_robot(tmp: Path) -> Path:
 
 
 def main() -> int:
-    from embody.client import GestureClient
-    from embody.demo_assets import DEMO_SPEECH, DEMO_TRANSCRIPT
+    from embody.demo.assets import DEMO_SPEECH, DEMO_TRANSCRIPT
     from embody.perform import PerformOptions, ValidationRejected, checkpoint_sources, perform
+    from embody.serve.client import GestureClient
 
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     tmp = Path(tempfile.mkdtemp(prefix="bench-perform-"))

@@ -51,9 +51,9 @@ class ValidationRejected(CheckFailed):
 
 def resolve_checkpoint(name_or_path: str | Path) -> Path:
     """``demo`` -> the bundled demo checkpoint; anything else is a path (the demo engineer's resolver
-    ``embody.demo_assets.resolve_checkpoint`` is used when it exists)."""
+    ``embody.demo.assets.resolve_checkpoint`` is used when it exists)."""
     try:
-        from embody.demo_assets import resolve_checkpoint as resolver  # type: ignore[import-not-found]
+        from embody.demo.assets import resolve_checkpoint as resolver  # type: ignore[import-not-found]
     except ImportError:
         resolver = None
     if resolver is not None:
@@ -71,7 +71,7 @@ def checkpoint_sources(name_or_path, audio_model=None, text_model=None) -> tuple
     path = resolve_checkpoint(name_or_path)
     if str(name_or_path) == "demo":
         try:
-            from embody import demo_assets
+            from embody.demo import assets as demo_assets
         except ImportError:
             return path, audio_model, text_model
         audio_model = audio_model or str(getattr(demo_assets, "DEMO_AUDIO_MODEL", "")) or None
@@ -167,7 +167,7 @@ def playback(spec, opts: PerformOptions) -> tuple[str | None, dict]:
 # ------------------------------------------------------------------------------------- generation
 def generate_motion(speech: Path, transcript: Path, opts: PerformOptions):
     if opts.server is not None:
-        from embody.client import GestureClient
+        from embody.serve.client import GestureClient
 
         client = GestureClient(opts.server, token=opts.token)
         return client.generate(speech, transcript, interlocutor_audio=opts.interlocutor_audio,
@@ -463,8 +463,8 @@ def _live_streamer_class():
 
 
 def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> PerformResult:
-    from embody.client import GestureClient
     from embody.robot import load_robot
+    from embody.serve.client import GestureClient
     from embody.trajectory import Trajectory
     from retarget import describe_playback
     from retarget.online import OnlineRetargeter

@@ -9,4 +9,4 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 command -v espeak-ng >/dev/null || { echo "error: espeak-ng is needed to synthesise the corpus (scripts/setup.sh installs it)" >&2; exit 2; }
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
-exec .venv/bin/python -m embody.demo_training "$@"
+exec .venv/bin/python -m embody.demo.training "$@"

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from embody import demo_assets
 from embody.cli import main
-from embody.demo import OUTPUTS
-from embody.demo_assets import DEMO_CHECKPOINT, resolve_checkpoint
+from embody.demo import assets as demo_assets
+from embody.demo.assets import DEMO_CHECKPOINT, resolve_checkpoint
+from embody.demo.run import OUTPUTS
 from embody.errors import EmbodyError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -73,7 +73,7 @@ def test_encoders_load_from_any_working_directory(tmp_path, monkeypatch):
 
 
 def test_feature_models_are_rebuilt_bit_for_bit(tmp_path):
-    from embody.demo_training import build_feature_models
+    from embody.demo.training import build_feature_models
 
     build_feature_models(tmp_path)
     for part in ("audio_encoder", "text_encoder"):
@@ -145,7 +145,7 @@ def test_demo_plays_the_robot_files_generated_profile(tmp_path, monkeypatch):
     import yaml
 
     import retarget
-    from embody.demo import run_demo
+    from embody.demo.run import run_demo
     from embody.perform import ValidationRejected
     from embody.robot import ROBOTS_DIR, load_robot
 
@@ -181,7 +181,7 @@ def test_demo_plays_the_robot_files_generated_profile(tmp_path, monkeypatch):
 
 
 def test_summary_records_the_playback_used(tmp_path):
-    from embody.demo import DemoResult, _write_summary
+    from embody.demo.run import DemoResult, _write_summary
 
     files = {"summary": tmp_path / "summary.json"}
     playback = {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 3.0, "joint_margin_deg": 9.0,
@@ -209,7 +209,7 @@ def test_out_that_is_a_file_exit_2(tmp_path, capsys):
 
 
 def test_demo_help_is_fast_and_torch_free():
-    code = "import sys, embody.cli, embody.commands.demo, embody.demo_assets; print('torch' in sys.modules)"
+    code = "import sys, embody.cli, embody.commands.demo, embody.demo.assets; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ}).stdout  # fmt: skip
     assert out.strip() == "False"

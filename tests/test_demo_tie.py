@@ -1,4 +1,4 @@
-"""The tie-to-speech measurement of docs/demo.md (``embody.demo_eval``): on freshly synthesised held-out
+"""The tie-to-speech measurement of docs/demo.md (``embody.demo.eval``): on freshly synthesised held-out
 clips (a corpus seed training never used), beat consistency separates motion that follows its speech
 (the corpus's own gestures) from the same motion scored against another clip's speech, and the bundled
 demo model's motion follows its own speech more than mismatched speech (issue 9's "measurably tied").
@@ -22,13 +22,13 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def clips(tmp_path_factory):
-    from embody.demo_eval import held_out_clips
+    from embody.demo.eval import held_out_clips
 
-    return held_out_clips(tmp_path_factory.mktemp("held_out"), 8)  # as `python -m embody.demo_eval`
+    return held_out_clips(tmp_path_factory.mktemp("held_out"), 8)  # as `python -m embody.demo.eval`
 
 
 def test_metric_separates_own_from_mismatched_speech(clips):
-    from embody.demo_eval import reference_tie
+    from embody.demo.eval import reference_tie
 
     tie = reference_tie(clips)
     assert tie["clips"] == 8
@@ -39,8 +39,8 @@ def test_metric_separates_own_from_mismatched_speech(clips):
 def test_demo_model_motion_follows_its_own_speech(clips):
     import torch
 
-    from embody.demo_assets import DEMO_CHECKPOINT
-    from embody.demo_eval import tie_to_speech
+    from embody.demo.assets import DEMO_CHECKPOINT
+    from embody.demo.eval import tie_to_speech
     from embody.gesture.generate import GestureGenerator
 
     torch.set_num_threads(1)

@@ -17,8 +17,8 @@ from conftest import SHARED_DATA  # noqa: E402
 from serve_toy import cached_checkpoint, speech_clip  # noqa: E402
 
 from embody.cli import main  # noqa: E402
-from embody.client import GestureClient, ServerError, ServerUnavailable  # noqa: E402
 from embody.serve.app import WORKER, BackgroundServer, make_app  # noqa: E402
+from embody.serve.client import GestureClient, ServerError, ServerUnavailable  # noqa: E402
 from embody.serve.engine import Engine  # noqa: E402
 from embody.serve.limits import Limits  # noqa: E402
 
@@ -200,7 +200,7 @@ def test_the_robot_side_of_perform_never_imports_torch():
     import subprocess
     import sys
 
-    code = ("import sys, embody.perform, embody.client, embody.commands.perform, embody.serve, retarget, "
+    code = ("import sys, embody.perform, embody.serve.client, embody.commands.perform, retarget, "
             "sim.validate, embody.stream; assert 'torch' not in sys.modules, 'torch imported'")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr

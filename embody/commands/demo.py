@@ -1,4 +1,4 @@
-"""``embody demo [--out DIR]``: the embedded default, end to end on this computer (see embody/demo.py)."""
+"""``embody demo [--out DIR]``: the embedded default, end to end on this computer (see embody/demo/run.py)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import logging
 
-    from embody.demo import run_demo
+    from embody.demo.run import run_demo
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s", stream=sys.stderr)
     if args.out.exists() and not args.out.is_dir():

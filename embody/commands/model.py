@@ -166,7 +166,7 @@ def model_info(source: Path) -> dict:
 
 
 def run_model_info(args: argparse.Namespace) -> int:
-    from embody.demo_assets import resolve_checkpoint
+    from embody.demo.assets import resolve_checkpoint
 
     info = model_info(resolve_checkpoint(args.source))
     if args.json:
@@ -214,7 +214,7 @@ def run_generate(args: argparse.Namespace) -> int:
             **opts,
         )  # fmt: skip
     else:
-        from embody.demo_assets import resolve_checkpoint
+        from embody.demo.assets import resolve_checkpoint
         from embody.gesture.generate import GestureGenerator
 
         checkpoint = resolve_checkpoint(args.checkpoint)

@@ -4,7 +4,7 @@
 Modules: ``limits`` (upload size, speech duration, queue), ``auth`` (loopback rule, bearer token),
 ``worker`` (one GPU job at a time, bounded queue), ``engine`` (uploads -> features -> motion; the only
 module that imports torch), ``app`` (routes, errors, the server). The runtime's client is
-``embody.client`` (no torch), so ``perform --server`` runs on a robot computer.
+``embody.serve.client`` (no torch), so ``perform --server`` runs on a robot computer.
 
 This package's ``__init__`` imports nothing heavy: ``embody generate --server`` uses
 ``remote_generate`` from here.
@@ -28,8 +28,8 @@ def remote_generate(
     **sample_options,
 ) -> Path:
     """``embody generate --server URL``: the motion for ``speech`` from a server, written as BVH."""
-    from embody.client import GestureClient
     from embody.motion import write_bvh
+    from embody.serve.client import GestureClient
 
     client = GestureClient(server, token=token)
     motion = client.generate(

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from embody.demo_assets import DEMO_LABEL, DEMO_SPEECH, DEMO_TRANSCRIPT
+from embody.demo.assets import DEMO_LABEL, DEMO_SPEECH, DEMO_TRANSCRIPT
 from embody.errors import UsageError
 
 OUTPUTS = {
@@ -136,7 +136,7 @@ def run_demo(
 ) -> DemoResult:
     """The demo chain into ``out``; raises ``ValidationRejected`` (exit 1) without streaming on a failed
     validation, after writing the motion, trajectory and report. ``amplitude`` overrides the profile's."""
-    from embody.demo_assets import DEMO_CHECKPOINT
+    from embody.demo.assets import DEMO_CHECKPOINT
     from embody.gesture.generate import GestureGenerator
     from embody.motion import write_bvh
     from embody.perform import ValidationRejected

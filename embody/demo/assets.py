@@ -17,7 +17,7 @@ from pathlib import Path
 from embody.errors import EmbodyError
 
 DEMO_NAME = "demo"
-ASSETS = Path(__file__).resolve().parent / "assets"
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
 DEMO_MODEL_DIR = ASSETS / "demo_model"
 DEMO_CHECKPOINT = DEMO_MODEL_DIR / "gesture.pt"
 DEMO_AUDIO_MODEL = DEMO_MODEL_DIR / "audio_encoder"

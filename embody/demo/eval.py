@@ -6,7 +6,7 @@ speech onsets) of motion generated from clip i is computed against clip i's own 
 every other clip's speech (both cropped to the shorter of the two, so the mismatched speech is an
 utterance of the same length). If the motion follows the speech, own > mismatched.
 
-Run: ``python -m embody.demo_eval [--clips N]`` (held-out takes of a freshly synthesised corpus with a
+Run: ``python -m embody.demo.eval [--clips N]`` (held-out takes of a freshly synthesised corpus with a
 seed the training corpus never used, or ``--corpus DIR`` for an existing one's val split).
 """
 
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 ARM_JOINTS = ("b_l_forearm", "b_r_forearm", "b_l_wrist", "b_r_wrist")
-HELD_OUT_SEED = 777  # never the training corpus's seed (embody.demo_training.SEED)
+HELD_OUT_SEED = 777  # never the training corpus's seed (embody.demo.training.SEED)
 
 
 @dataclass
@@ -123,10 +123,10 @@ def tie_of(motions: list, clips: list[Clip]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from embody.demo_assets import resolve_checkpoint
+    from embody.demo.assets import resolve_checkpoint
     from embody.gesture.generate import GestureGenerator
 
-    p = argparse.ArgumentParser(prog="python -m embody.demo_eval", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m embody.demo.eval", description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", default="demo")
     p.add_argument("--clips", type=int, default=8, help="held-out takes to synthesise")
     p.add_argument("--corpus", type=Path, help="use this corpus's val split instead")

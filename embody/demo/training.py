@@ -11,7 +11,7 @@ end responds to loudness and spectrum) and word identity (each word has its own 
 what the synthetic gestures depend on. They do not understand speech: the demo shows the machinery,
 not human-likeness.
 
-Run: ``scripts/train_demo_model.sh`` (or ``python -m embody.demo_training --work DIR``). The feature
+Run: ``scripts/train_demo_model.sh`` (or ``python -m embody.demo.training --work DIR``). The feature
 models' paths are written into the cache (and so into the checkpoint) relative to the repository
 root, e.g. ``embody/assets/demo_model/audio_encoder``, which ``embody.gesture.features`` resolves
 against the installed package, so a fresh clone finds them from any working directory.
@@ -28,9 +28,9 @@ import sys
 import time
 from pathlib import Path
 
-from embody.demo_assets import DEMO_AUDIO_MODEL, DEMO_CHECKPOINT, DEMO_MODEL_DIR, DEMO_TEXT_MODEL
+from embody.demo.assets import DEMO_AUDIO_MODEL, DEMO_CHECKPOINT, DEMO_MODEL_DIR, DEMO_TEXT_MODEL
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "configs" / "model" / "demo.yaml"
 FEATURE_DIM = 64  # must equal features.dim in configs/model/demo.yaml
 SEED = 20231
@@ -177,7 +177,7 @@ def slim(src: Path, dst: Path, cache: Path | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m embody.demo_training", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m embody.demo.training", description=__doc__.split("\n")[0])
     p.add_argument("--work", type=Path, default=REPO / "build" / "demo_model", help="corpus, cache, runs")
     p.add_argument("--fresh", action="store_true", help="delete WORK first (regenerate the corpus)")
     p.add_argument("--csmp-steps", type=int, help="override csmp.max_steps")
