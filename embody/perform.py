@@ -8,7 +8,8 @@
   streamer with the speech started on the same clock as frame 0 (and optional VMC avatar).
 - live (``options.live``): the server's WebSocket stream; each chunk is retargeted online
   (``OnlineRetargeter``, the offline stages run causally) and validated with the frames before it as
-  context, then queued for the streamer, which starts as soon as the first validated frames exist.
+  context, then queued (``embody.stream.live.Feed``) for the same ``Streamer``, playing them through
+  ``LiveFrames`` as soon as the first validated frames exist.
   A chunk that fails validation, or a stream that breaks, stops the robot with a ramp to rest
   (never a held stale pose); the latency from the first audio byte sent to the first servo command
   is measured and reported.
@@ -38,9 +39,6 @@ from embody.errors import CheckFailed, EmbodyError, SafeAbort, UsageError
 
 log = logging.getLogger(__name__)
 
-DEMO_CHECKPOINT = Path(__file__).resolve().parent / "assets" / "demo_model" / "checkpoint.pt"
-
-
 class ValidationRejected(CheckFailed):
     """The trajectory failed validation in MuJoCo, so nothing was streamed (exit 1)."""
 
@@ -49,33 +47,15 @@ class ValidationRejected(CheckFailed):
         self.report = report
 
 
-def resolve_checkpoint(name_or_path: str | Path) -> Path:
-    """``demo`` -> the bundled demo checkpoint; anything else is a path (the demo engineer's resolver
-    ``embody.demo.assets.resolve_checkpoint`` is used when it exists)."""
-    try:
-        from embody.demo.assets import resolve_checkpoint as resolver  # type: ignore[import-not-found]
-    except ImportError:
-        resolver = None
-    if resolver is not None:
-        return Path(resolver(name_or_path))
-    if str(name_or_path) == "demo":
-        if not DEMO_CHECKPOINT.is_file():
-            raise UsageError(f"--checkpoint demo: the bundled demo checkpoint {DEMO_CHECKPOINT} is missing")
-        return DEMO_CHECKPOINT
-    return Path(name_or_path)
-
-
 def checkpoint_sources(name_or_path, audio_model=None, text_model=None) -> tuple[Path, object, object]:
-    """(checkpoint path, audio model, text model): for ``demo``, its bundled speech encoders unless
-    given, so the name works from any working directory."""
-    path = resolve_checkpoint(name_or_path)
-    if str(name_or_path) == "demo":
-        try:
-            from embody.demo import assets as demo_assets
-        except ImportError:
-            return path, audio_model, text_model
-        audio_model = audio_model or str(getattr(demo_assets, "DEMO_AUDIO_MODEL", "")) or None
-        text_model = text_model or str(getattr(demo_assets, "DEMO_TEXT_MODEL", "")) or None
+    """(checkpoint path, audio model, text model): for ``demo``, the bundled checkpoint and its bundled
+    speech encoders unless given, so the name works from any working directory."""
+    from embody.demo import assets as demo_assets
+
+    path = demo_assets.resolve_checkpoint(name_or_path)
+    if demo_assets.is_demo(name_or_path):
+        audio_model = audio_model or str(demo_assets.DEMO_AUDIO_MODEL)
+        text_model = text_model or str(demo_assets.DEMO_TEXT_MODEL)
     return path, audio_model, text_model
 
 
@@ -204,12 +184,12 @@ def _audio_hook(speech: Path, opts: PerformOptions) -> Callable[[], None] | None
 
 
 class _Rig:
-    """The robot's sink, streamer options and (with port 'sim') the emulator process."""
+    """The robot's sink, streamer options and (with port 'sim') the emulator process. ``playback`` (the
+    retarget settings the trajectory was made with) is recorded in the telemetry header."""
 
-    playback: dict | None = None  # recorded in the telemetry header: what the trajectory was made with
-
-    def __init__(self, spec, opts: PerformOptions):
-        from embody.stream import DynamixelSink, StreamOptions, Thresholds
+    def __init__(self, spec, opts: PerformOptions, playback: dict | None = None):
+        self.playback = playback
+        from embody.stream import DynamixelSink, Thresholds
         from embody.stream.simport import start_simulator
 
         self.spec = spec
@@ -225,7 +205,6 @@ class _Rig:
             raise
         self.rate = float(spec.rate_hz)
         self.thresholds = Thresholds.from_mapping(spec.monitoring)
-        self.StreamOptions = StreamOptions
 
     def header(self) -> dict:
         head = {"names": list(self.spec.joint_names), "rate_hz": self.rate, "robot": self.spec.name,
@@ -234,10 +213,12 @@ class _Rig:
             head["retarget_playback"] = self.playback
         return head
 
-    def streamer(self, cls, options, telemetry_path):
-        from embody.stream import Telemetry
+    def streamer(self, telemetry_path, **options):
+        """The one ``Streamer`` for this robot at its rate and thresholds; ``options``: StreamOptions."""
+        from embody.stream import Streamer, StreamOptions, Telemetry
 
-        return cls.for_robot(self.sink, self.spec, options, Telemetry(telemetry_path, self.header()))
+        opts = StreamOptions(rate_hz=self.rate, thresholds=self.thresholds, **options)
+        return Streamer.for_robot(self.sink, self.spec, opts, Telemetry(telemetry_path, self.header()))
 
     def close(self) -> None:
         if self.sim is not None:
@@ -310,20 +291,17 @@ def _render(report, motion, speech: Path, opts: PerformOptions) -> Path:
 
 
 def _stream_offline(spec, res: PerformResult, speech: Path, opts: PerformOptions):
-    from embody.stream import Streamer, plan_frames
+    from embody.stream import plan_frames
 
-    rig = _Rig(spec, opts)
-    rig.playback = res.playback
+    rig = _Rig(spec, opts, res.playback)
     try:
         frame_sinks = ()
         if opts.avatar:
             from embody.avatar.streaming import avatar_sink
 
             frame_sinks = (avatar_sink(res.motion, opts.avatar, rig.rate, audio=speech),)
-        options = rig.StreamOptions(rate_hz=rig.rate, ramp_speed=opts.ramp_speed,
-                                    on_start=_audio_hook(speech, opts), frame_sinks=frame_sinks,
-                                    thresholds=rig.thresholds)  # fmt: skip
-        streamer = rig.streamer(Streamer, options, opts.telemetry)
+        streamer = rig.streamer(opts.telemetry, ramp_speed=opts.ramp_speed,
+                                on_start=_audio_hook(speech, opts), frame_sinks=frame_sinks)
         frames = plan_frames(res.trajectory, spec.joint_names, spec.rest, rig.rate)
         _say(opts, f"streaming {len(frames)} frames to {rig.port} at {rig.rate:g} Hz ...")
         try:
@@ -339,132 +317,10 @@ def _stream_offline(spec, res: PerformResult, speech: Path, opts: PerformOptions
 
 
 # -------------------------------------------------------------------------------------------- live
-class _Feed:
-    """Validated frames from the network thread to the streamer's loop (never blocks the loop)."""
-
-    def __init__(self) -> None:
-        self.frames: list[np.ndarray] = []
-        self.lock = threading.Lock()
-        self.done = False
-        self.error: BaseException | None = None
-        self.first = threading.Event()  # first frames, the end, or an error
-        self.last_arrival = time.monotonic()
-
-    def push(self, block: np.ndarray) -> None:
-        with self.lock:
-            self.frames.extend(block)
-            self.last_arrival = time.monotonic()
-        self.first.set()
-
-    def finish(self, error: BaseException | None = None) -> None:
-        with self.lock:
-            self.error = error
-            self.done = True
-        self.first.set()
-
-    def get(self, i: int):
-        with self.lock:
-            return self.frames[i] if i < len(self.frames) else None
-
-    def count(self) -> int:
-        with self.lock:
-            return len(self.frames)
-
-
-def _live_streamer_class():
-    from embody.stream import Streamer
-    from embody.stream.schedule import Schedule, now, sleep_until
-    from embody.stream.streamer import _Abort, ramp
-
-    class LiveStreamer(Streamer):
-        """The streamer playing frames as they arrive: frame i is due at t0 + i dt on the audio's clock;
-        a frame not there in time holds the last goal (the frame is dropped when it comes late), so
-        speech and motion stay together; an error from the feed, or a stall, aborts with the ramp."""
-
-        feed: _Feed
-        stall_timeout_s: float = 10.0
-        first_timeout_s: float = 120.0
-        on_open: Callable[[], None] | None = None
-        t_first_command: float | None = None
-        t_frame0: float | None = None
-        held_ticks: int = 0
-
-        def _send_hook(self):
-            orig = self.sink.send
-
-            def send(goal):
-                t = orig(goal)
-                if self.t_first_command is None:
-                    self.t_first_command = t
-                return t
-
-            return send
-
-        def _run(self, frames):  # frames unused: they come from the feed
-            try:
-                present = self.sink.open()
-            except BaseException as exc:
-                from embody.servo.bus import PortLost, ServoError
-
-                if isinstance(exc, PortLost):
-                    raise _Abort(str(exc), port_lost=True) from None
-                if isinstance(exc, ServoError):
-                    raise _Abort(str(exc)) from None
-                self.sink.close(torque_off=False)
-                raise
-            self.last_reading = present
-            bad = self.gate.outside_limits(present.position)
-            if bad:
-                raise _Abort(f"present pose outside the joint limits or unknown for {', '.join(bad)}: "
-                             "not moving (move them inside with torque off)")  # fmt: skip
-            self.gate.reset(present.position)
-            self.monitor.sent(present.position)
-            if self.on_open is not None:
-                self.on_open()  # the request goes out now: the bus is ready
-            feed = self.feed
-            if not feed.first.wait(self.first_timeout_s):
-                raise _Abort(f"no motion from the server within {self.first_timeout_s:g} s")
-            self._check_feed(0)
-            first = feed.get(0)
-            self.sink.send = self._send_hook()
-            speed = self.max_velocity * self.opt.ramp_speed
-            self._play(ramp(present.position, first, speed, self.dt), Schedule(now() + self.dt, self.dt))
-            t0 = now() + self.dt
-            self.t_frame0 = t0
-            sched = Schedule(t0, self.dt)
-            hook = self.opt.on_start
-            i = 0
-            while True:
-                self._check_feed(i)
-                if feed.done and i >= feed.count():
-                    break
-                target = feed.get(i)
-                if target is None:  # not here yet: hold, unless the stream stalled
-                    if time.monotonic() - feed.last_arrival > self.stall_timeout_s:
-                        raise _Abort(f"no motion from the server for {self.stall_timeout_s:g} s")
-                    target = self.gate.last
-                    self.held_ticks += 1
-                if hook is not None:
-                    sleep_until(t0)
-                    hook()
-                    hook = None
-                self._tick(target, sched.at(i), frame=i if feed.get(i) is not None else None)
-                i += 1
-            if self.opt.end_ramp:
-                back = ramp(self.gate.last, self.rest, speed, self.dt)
-                self._play(back, Schedule(now() + self.dt, self.dt))
-
-        def _check_feed(self, i: int) -> None:
-            err = self.feed.error
-            if err is not None and i >= self.feed.count():  # frames already validated still play
-                raise _Abort(str(err).splitlines()[0])
-
-    return LiveStreamer
-
-
 def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> PerformResult:
     from embody.robot import load_robot
     from embody.serve.client import GestureClient
+    from embody.stream.live import Feed, LiveFrames
     from embody.trajectory import Trajectory
     from retarget import describe_playback
     from retarget.online import OnlineRetargeter
@@ -476,7 +332,7 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
     profile, settings = playback(spec, opts)
     client = GestureClient(opts.server, token=opts.token)
     res = PerformResult(playback=settings)
-    feed = _Feed()
+    feed = Feed()
     marks: dict[str, float] = {}
     failed: dict[str, Any] = {}
     context = 3  # frames before a chunk replayed with it: velocity/acceleration across the seam
@@ -519,21 +375,17 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
                 stream.close()
 
     worker = threading.Thread(target=produce, name="embody-live-feed", daemon=True)
-    rig = _Rig(spec, opts)
-    rig.playback = settings
+    rig = _Rig(spec, opts, settings)
     try:
-        options = rig.StreamOptions(rate_hz=rig.rate, ramp_speed=opts.ramp_speed,
-                                    on_start=_audio_hook(speech, opts), thresholds=rig.thresholds)
-        streamer = rig.streamer(_live_streamer_class(), options, opts.telemetry)
-        streamer.feed = feed
-        streamer.stall_timeout_s = opts.stall_timeout_s
-        streamer.on_open = worker.start
+        streamer = rig.streamer(opts.telemetry, ramp_speed=opts.ramp_speed,
+                                on_start=_audio_hook(speech, opts))
+        source = LiveFrames(feed, stall_timeout_s=opts.stall_timeout_s, on_open=worker.start)
         lag = "" if not settings["smoothing_hz"] else (
             f", causal smoothing lag {causal_lag_frames(settings['smoothing_hz'], rig.rate):.1f} frames")
         _say(opts, f"live: retargeting each chunk ({describe_playback(settings)}{lag})")
         _say(opts, f"live: streaming from {opts.server} to {rig.port} at {rig.rate:g} Hz ...")
         try:
-            res.summary = streamer.run(np.zeros((1, len(names))))
+            res.summary = streamer.run(source)
         except SafeAbort as exc:
             _say(opts, streamer.tel.summary.human(rig.rate))
             res.latency = _latency(marks, streamer)

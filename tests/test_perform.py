@@ -188,9 +188,9 @@ def test_dropped_connection_mid_live_stream_ramps_to_rest(setup, tmp_path, capsy
     real_rig = perform_mod._Rig
 
     class RecordingRig(real_rig):
-        def __init__(self, spec, opts):
+        def __init__(self, spec, opts, *rest):
             opts.sim_record = record
-            super().__init__(spec, opts)
+            super().__init__(spec, opts, *rest)
 
     monkeypatch.setattr(perform_mod, "_Rig", RecordingRig)
     tel = tmp_path / "t.jsonl"

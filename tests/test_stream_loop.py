@@ -14,6 +14,8 @@ import pytest
 
 from embody.errors import SafeAbort
 from embody.stream import Reading, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames, ramp
+from embody.stream.live import Feed, LiveFrames
+from embody.stream.schedule import SkippingClock
 from embody.trajectory import Trajectory, TrajectoryError
 
 NAMES = ("a", "b")
@@ -94,6 +96,33 @@ def test_run_soft_start_frames_and_ramp_to_rest(tmp_path):
     assert [x["tick"] for x in lines[1:-1]] == list(range(len(sent)))
 
 
+def test_live_and_offline_start_one_tick_past_a_limit_the_same_way():
+    """One start check and one soft start for both frame sources: a joint resting one encoder tick past
+    its limit (quantisation) starts from the limit, clipped, instead of refusing to move."""
+    tick = 0.0051  # one AX-12A encoder tick, rad
+    frames = wave()
+    frames[0, 1] = math.nan  # a NaN first frame: that joint holds during the soft start
+
+    def play(source):
+        sink = FakeSink(start=(UPPER[0] + tick, 0.05))
+        streamer = make(sink, clock=SkippingClock())  # no sleeps: no skipped tick can tell them apart
+        summary = streamer.run(source)
+        return np.array(sink.sent), summary
+
+    offline, s_off = play(frames)
+    feed = Feed()
+    feed.push(frames)
+    feed.finish()
+    live, s_live = play(LiveFrames(feed))
+    assert not s_off.aborted and not s_live.aborted
+    assert s_off.missed_deadlines == s_live.missed_deadlines == 0
+    np.testing.assert_array_equal(live, offline)  # the same soft start, frames and ramp, goal for goal
+    # The soft start begins at the limit (not past it) and goes to frame 0; the NaN joint stays put.
+    assert offline[0, 0] <= UPPER[0] and offline[0, 0] > frames[0, 0]
+    soft = offline[: np.flatnonzero(np.isclose(offline[:, 0], frames[0, 0]))[0] + 1]
+    assert (np.diff(soft[:, 0]) < 0).all() and np.allclose(soft[:, 1], 0.05)
+
+
 def test_torque_off_policy_and_no_ramp():
     sink = FakeSink()
     make(sink, end_ramp=False, soft_start=False, torque_off_at_exit=True).run(wave())
@@ -167,12 +196,14 @@ def test_start_at_in_the_past_skips_frames_and_on_start_fires_once():
     assert summary.missed_deadlines >= 5 and summary.ticks <= 10
 
 
-def test_sigterm_aborts_safely():
+def test_sigterm_aborts_safely_and_the_previous_handlers_come_back():
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     streamer = make(FakeSink(), soft_start=False)
     threading.Timer(0.15, os.kill, (os.getpid(), signal.SIGTERM)).start()
     with pytest.raises(SafeAbort, match="SIGTERM received"):
         streamer.run(np.zeros((60, 2)))
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL or callable(signal.getsignal(signal.SIGTERM))
+    # The streamer's own handler must not outlive the run (a later SIGINT would be swallowed).
+    assert {sig: signal.getsignal(sig) for sig in before} == before
 
 
 def test_thresholds_from_robot_yaml_units():

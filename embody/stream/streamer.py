@@ -5,20 +5,25 @@ One tick, in this order (the ROBOTIS pipelining rule: no write between a read re
     collect the read requested last tick (select, no CPU) -> monitor -> gate -> sleep until t_sched
     -> write goal -> request the next read -> telemetry
 
-A run is: open the sink (present pose) -> soft start to the first frame -> the trajectory on the shared
-clock -> ramp to rest. A monitoring breach, SIGINT/SIGTERM or a lost port aborts: the servos hold the last
-gated goal, a ramp to rest runs if the bus still answers, the torque policy is applied, and
+A run is: open the sink (present pose) -> the start check -> soft start to the first frame -> the frames
+on the shared clock -> ramp to rest. The frames come from a ``FrameSource``: ``PlannedFrames`` (a whole
+trajectory, ``embody stream`` and offline ``perform``) or ``embody.stream.live.LiveFrames`` (frames
+arriving while playing, ``perform --live``); both go through this one loop, start check and ramp.
+A monitoring breach, SIGINT/SIGTERM, a lost port or a source's ``StreamAbort`` aborts: the servos hold
+the last gated goal, a ramp to rest runs if the bus still answers, the torque policy is applied, and
 ``SafeAbort`` (exit 1) carries the reason.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import signal
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -26,7 +31,7 @@ from embody.errors import EmbodyError, SafeAbort
 from embody.servo.bus import PortLost, ServoError
 from embody.stream.gate import SafetyGate
 from embody.stream.monitor import Monitor, Thresholds
-from embody.stream.schedule import Schedule, now, sleep_until, wall_to_monotonic
+from embody.stream.schedule import MONOTONIC, MonotonicClock, Schedule
 from embody.stream.sinks import Reading, Sink
 from embody.stream.telemetry import Summary, Telemetry
 from embody.trajectory import Trajectory, TrajectoryError
@@ -55,6 +60,7 @@ class StreamOptions:
     # t_frame, goal) right after each trajectory frame's write, close() at the end. They never block.
     frame_sinks: Sequence = ()
     thresholds: Thresholds = field(default_factory=Thresholds)
+    clock: MonotonicClock = MONOTONIC  # embody.stream.schedule: the loop's deadlines and sleeps (tests skip)
 
 
 def plan_frames(traj: Trajectory, names: Sequence[str], rest: np.ndarray, rate_hz: float) -> np.ndarray:
@@ -109,15 +115,63 @@ def _call_start_hook(hook: Callable[[], None]) -> None:
         log.error("start hook failed (%s); motion continues without it", exc)
 
 
-class _Abort(Exception):
+class StreamAbort(Exception):
+    """Stop the run safely (hold, ramp to rest if the bus answers): raised inside the loop, by a frame
+    source too; ``Streamer.run`` turns it into ``SafeAbort`` (exit 1)."""
+
     def __init__(self, reason: str, port_lost: bool = False) -> None:
         super().__init__(reason)
         self.reason = reason
         self.port_lost = port_lost
 
 
+@contextlib.contextmanager
+def bus_errors() -> Iterator[None]:
+    """A sink's ``PortLost`` / ``ServoError`` as an abort (after a lost port no ramp is tried)."""
+    try:
+        yield
+    except PortLost as exc:
+        raise StreamAbort(str(exc), port_lost=True) from None
+    except ServoError as exc:
+        raise StreamAbort(str(exc)) from None
+
+
+class FrameSource(Protocol):
+    """Where a run's frames come from. Any method may raise ``StreamAbort``."""
+
+    def start(self) -> np.ndarray:
+        """Called once the sink holds the present pose: the first frame, which the soft start reaches
+        (NaN joints stay where they are). May wait for it."""
+        ...
+
+    def done(self, i: int) -> bool:
+        """True when there is no frame ``i`` and none will come."""
+        ...
+
+    def frame(self, i: int) -> np.ndarray | None:
+        """Frame ``i`` (due at frame 0's instant + i dt), or None when it is not there yet: the loop holds
+        the last goal for that tick and the frame is dropped if it comes later."""
+        ...
+
+
+class PlannedFrames:
+    """A whole (K, n) trajectory, known before the run."""
+
+    def __init__(self, frames: np.ndarray) -> None:
+        self.frames = frames
+
+    def start(self) -> np.ndarray:
+        return self.frames[0]
+
+    def done(self, i: int) -> bool:
+        return i >= len(self.frames)
+
+    def frame(self, i: int) -> np.ndarray:
+        return self.frames[i]
+
+
 class Streamer:
-    """Plays (K, n) targets to a Sink at ``options.rate_hz``; see the module docstring."""
+    """Plays a frame source to a Sink at ``options.rate_hz``; see the module docstring."""
 
     @classmethod
     def for_robot(cls, sink, robot, options: StreamOptions, telemetry: Telemetry):
@@ -144,6 +198,7 @@ class Streamer:
         if not options.rate_hz > 0:
             raise StreamError(f"rate must be positive, got {options.rate_hz}")
         self.dt = 1.0 / options.rate_hz
+        self.clock = options.clock
         self.gate = SafetyGate(names, lower, upper, max_velocity, self.dt)
         self.max_velocity = np.asarray(max_velocity, float)
         self.rest = np.clip(np.asarray(rest, float), self.gate.lower, self.gate.upper)
@@ -154,6 +209,9 @@ class Streamer:
         self._signals_seen = 0
         self._monitoring = True
         self.last_reading: Reading | None = None
+        self.t_first_command: float | None = None  # when the first goal went out (on self.clock)
+        self.t_frame0: float | None = None  # frame 0's instant (on self.clock)
+        self.held_ticks = 0  # ticks that held the last goal because the source had no frame yet
 
     # ---- signals -----------------------------------------------------------------------------
     def _on_signal(self, signum, _frame) -> None:
@@ -169,26 +227,24 @@ class Streamer:
     def _check_stop(self) -> None:
         if len(self._signals) > self._signals_seen:
             self._signals_seen = len(self._signals)
-            raise _Abort(f"{self._signals[-1]} received")
+            raise StreamAbort(f"{self._signals[-1]} received")
 
     # ---- one tick ----------------------------------------------------------------------------
     def _read(self, reply_by: float | None = None) -> Reading | None:
-        try:
-            reading = self.sink.read_present(reply_by)
-        except PortLost as exc:
-            raise _Abort(str(exc), port_lost=True) from None
-        except ServoError as exc:
-            raise _Abort(str(exc)) from None
+        with bus_errors():
+            reading = self.sink.read_present(None if reply_by is None else self.clock.to_monotonic(reply_by))
         if reading is not None:
             self.last_reading = reading
         return reading
 
-    def _tick(self, target: np.ndarray, t_sched: float, frame: int | None = None) -> None:
-        """One period. The reply to the previous read is taken and the goal computed *before* the
-        deadline (waiting in select, no CPU), so at the deadline only the write remains."""
+    def _tick(self, target: np.ndarray, sched: Schedule, k_sched: int, frame: int | None = None) -> None:
+        """One period, due at ``sched.at(k_sched)``. The reply to the previous read is taken and the goal
+        computed *before* the deadline (waiting in select, no CPU), so at the deadline only the write
+        remains."""
         k = self._tick_no
         self._tick_no += 1
-        if now() > t_sched + self.dt:  # a whole period behind: skip rather than burst
+        t_sched = sched.at(k_sched)
+        if self.clock.now() > t_sched + self.dt:  # a whole period behind: skip rather than burst
             self.tel.skipped()
             return
         self._check_stop()
@@ -196,16 +252,14 @@ class Streamer:
         if self._monitoring:
             reason = self.monitor.check(reading)
             if reason:
-                raise _Abort(reason)
+                raise StreamAbort(reason)
         goal = self.gate(target)
-        sleep_until(t_sched)
+        sched.wait(k_sched)
         self._check_stop()
-        try:
-            t_sent = self.sink.send(goal)
-        except PortLost as exc:
-            raise _Abort(str(exc), port_lost=True) from None
-        except ServoError as exc:
-            raise _Abort(str(exc)) from None
+        with bus_errors():
+            t_sent = self.clock.from_monotonic(self.sink.send(goal))
+        if self.t_first_command is None:
+            self.t_first_command = t_sent
         self.monitor.sent(goal)
         present = None if reading is None else reading.position
         self.tel.tick(k, t_sched, t_sent, goal, present, self.dt)
@@ -213,36 +267,36 @@ class Streamer:
             for fs in self.opt.frame_sinks:  # after the bus write: an avatar never delays the robot
                 fs.send(frame, frame * self.dt, goal)
 
-    def _play(self, targets: np.ndarray, schedule: Schedule, start_k: int = 0) -> None:
-        for i in range(start_k, len(targets)):
-            self._tick(targets[i], schedule.at(i))
-
     def _ramp_to(self, end: np.ndarray) -> None:
         """Soft start / ramp to ``end``, then hold ``end`` until the gate reaches it: a tick skipped on a
         busy host must not leave the robot short of the pose (the gate bounds every step anyway)."""
         speed = self.max_velocity * self.opt.ramp_speed
         end = np.clip(end, self.gate.lower, self.gate.upper)  # where the gate will let it go
         targets = ramp(self.gate.last, end, speed, self.dt)
-        sched = Schedule(now() + self.dt, self.dt)
-        self._play(targets, sched)
+        sched = Schedule(self.clock.now() + self.dt, self.dt, self.clock)
+        for i, target in enumerate(targets):
+            self._tick(target, sched, i)
         extra = len(targets)
         while not np.allclose(self.gate.last, end, atol=1e-9) and extra < 2 * len(targets) + 30:
-            self._tick(end, sched.at(extra))
+            self._tick(end, sched, extra)
             extra += 1
 
     # ---- a run -------------------------------------------------------------------------------
-    def run(self, frames: np.ndarray) -> Summary:
-        """Play ``frames`` (K, n). Returns the summary; raises SafeAbort (exit 1) after a safe abort."""
-        frames = np.asarray(frames, dtype=np.float64)
-        if frames.ndim != 2 or frames.shape[1] != len(self.names) or frames.shape[0] == 0:
-            raise StreamError(f"frames must be (K>0, {len(self.names)}), got {frames.shape}")
+    def run(self, frames: np.ndarray | FrameSource) -> Summary:
+        """Play ``frames`` ((K, n) targets, or a FrameSource). Returns the summary; raises SafeAbort
+        (exit 1) after a safe abort."""
+        if isinstance(frames, np.ndarray) or not hasattr(frames, "frame"):
+            frames = np.asarray(frames, dtype=np.float64)
+            if frames.ndim != 2 or frames.shape[1] != len(self.names) or frames.shape[0] == 0:
+                raise StreamError(f"frames must be (K>0, {len(self.names)}), got {frames.shape}")
+            frames = PlannedFrames(frames)
         old = self._install_signals()
         try:
             try:
                 for fs in self.opt.frame_sinks:  # a bad avatar target fails before anything moves
                     fs.open()
                 self._run(frames)
-            except _Abort as abort:
+            except StreamAbort as abort:
                 self._abort(abort)
             except BaseException as exc:  # not a fault we handle: servos hold their goal, port released
                 self.tel.summary.aborted = True
@@ -260,54 +314,63 @@ class Streamer:
             self.tel.close()
         return self.tel.summary
 
-    def _run(self, frames: np.ndarray) -> None:
-        try:
+    def _start(self) -> Reading:
+        """Open the sink and start the gate from the present pose, or refuse to move."""
+        with bus_errors():
             present = self.sink.open()
-        except PortLost as exc:
-            raise _Abort(str(exc), port_lost=True) from None
-        except ServoError as exc:
-            raise _Abort(str(exc)) from None
-        except BaseException:  # bad configuration (exit 2): nothing moved; release the port
-            self.sink.close(torque_off=False)
-            raise
         self.last_reading = present
         # A joint resting on a limit reads up to an encoder tick or two past it (AX-12A: 0.3 deg/tick):
         # that is on the limit, not outside it; start the gate from the clipped value (a sub-degree step).
         bad = self.gate.outside_limits(present.position, tol=PRESENT_TOLERANCE_RAD)
         if bad:
-            raise _Abort(
+            raise StreamAbort(
                 f"present pose outside the joint limits or unknown for {', '.join(bad)}: "
                 "not moving (move them inside with torque off)"
             )
         start = np.clip(present.position, self.gate.lower, self.gate.upper)
         self.gate.reset(start)
         self.monitor.sent(start)
+        return present
+
+    def _run(self, source: FrameSource) -> None:
+        present = self._start()
+        first = np.asarray(source.start(), dtype=np.float64)
         if self.opt.soft_start:
-            self._ramp_to(np.where(np.isfinite(frames[0]), frames[0], present.position))
-        # The trajectory on the shared clock: frame i is due at t0 + i*dt - latency_offset.
+            self._ramp_to(np.where(np.isfinite(first), first, present.position))
+        # The frames on the shared clock: frame i is due at t0 + i*dt - latency_offset.
         if self.opt.start_at is not None:
-            t0 = wall_to_monotonic(self.opt.start_at)
+            t0 = self.clock.from_wall(self.opt.start_at)
         else:
-            t0 = now() + self.dt + max(0.0, self.opt.latency_offset)
-        sched = Schedule(t0 - self.opt.latency_offset, self.dt)
-        first_k = sched.first_due_after(now())
-        for _ in range(min(first_k, len(frames))):  # frames whose time already passed
+            t0 = self.clock.now() + self.dt + max(0.0, self.opt.latency_offset)
+        self.t_frame0 = t0
+        sched = Schedule(t0 - self.opt.latency_offset, self.dt, self.clock)
+        i = 0
+        for _ in range(sched.first_due_after(self.clock.now())):  # frames whose time already passed
+            if source.done(i):
+                break
             self._tick_no += 1
             self.tel.skipped()
+            i += 1
         hook = self.opt.on_start
-        for i in range(first_k, len(frames)):
+        while not source.done(i):
+            target = source.frame(i)
+            held = target is None
+            if held:
+                target = self.gate.last
+                self.held_ticks += 1
             if hook is not None and t0 <= sched.at(i):
-                sleep_until(t0)
+                self.clock.sleep_until(t0)
                 _call_start_hook(hook)
                 hook = None
-            self._tick(frames[i], sched.at(i), frame=i)
+            self._tick(target, sched, i, frame=None if held else i)
+            i += 1
         if hook is not None:
-            sleep_until(t0)
+            self.clock.sleep_until(t0)
             _call_start_hook(hook)
         if self.opt.end_ramp:
             self._ramp_to(self.rest)
 
-    def _abort(self, abort: _Abort) -> None:
+    def _abort(self, abort: StreamAbort) -> None:
         summary = self.tel.summary
         summary.aborted, summary.reason = True, abort.reason
         log.error("aborting: %s", abort.reason)
@@ -319,7 +382,7 @@ class Streamer:
                 reading = self._read()
                 if reading is not None and len(reading.missing) < len(self.names):
                     self._ramp_to(self.rest)
-            except _Abort as again:
+            except StreamAbort as again:
                 port_ok = not again.port_lost
                 log.error("abort ramp stopped: %s", again.reason)
         if port_ok:
