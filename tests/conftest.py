@@ -27,3 +27,89 @@ def shared_path(*parts: str) -> Path:
 @pytest.fixture
 def shared_file():
     return shared_path
+
+
+# ------------------------------------------------------------------------------ the slow marker
+def pytest_addoption(parser):
+    parser.addoption("--run-slow", action="store_true", default=False,
+                     help="also run the tests marked slow (real-time end-to-end runs); CI passes it")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--run-slow"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with --run-slow (CI and ./scripts/test.sh do)")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+# ------------------------------------------------------------------------------ shared fixtures
+@pytest.fixture(scope="session")
+def op3():
+    """The OP3 robot description (configs/robots/op3.yaml), loaded once."""
+    from embody.robot import load_robot
+
+    return load_robot("op3")
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing listens on right now."""
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Loopback:
+    """The servo emulator in this process behind ``sim.servos.loopback.LoopbackPort``, with the streaming
+    loop's clock skipping its sleeps (``embody.stream.schedule.SkippingClock``) and the emulator on that
+    same clock: ``embody stream --port loopback`` (or any ``DynamixelSink`` on port ``loopback``) plays
+    seconds of motion in its computing time, every byte through dynamixel-sdk, faults at their times.
+    ``commands()``: every write the servos received (the emulator's record, as ``--record`` writes it)."""
+
+    port = "loopback"
+
+    def __init__(self, monkeypatch) -> None:
+        import types
+
+        import embody.servo.bus as driver
+        from embody.stream import schedule
+
+        self.clock = schedule.MONOTONIC
+        monkeypatch.setattr(self.clock, "offset", 0.0)  # teardown puts the real clock back at 0
+        monkeypatch.setattr(self.clock, "sleep_until",
+                            types.MethodType(schedule.SkippingClock.sleep_until, self.clock))
+        real = driver.PolledPortHandler
+        self.sim = None
+
+        def make_port(name, latency_ms):
+            if name != self.port:
+                return real(name, latency_ms)
+            from sim.servos.loopback import LoopbackPort
+
+            assert self.sim is not None, "Loopback.start() first"
+            return LoopbackPort(self.sim.bus, name, latency_ms)
+
+        monkeypatch.setattr(driver, "PolledPortHandler", make_port)
+
+    def start(self, robot, faults: str | None = None, physics: bool = False) -> Loopback:
+        from embody.robot import load_robot
+        from sim.servos.server import SimulatedBus
+
+        spec = robot if hasattr(robot, "joints") else load_robot(robot)
+        self.sim = SimulatedBus.from_robot(spec, faults=faults, physics=physics, clock=self.clock.now)
+        return self
+
+    def commands(self) -> list[dict]:
+        from sim.servos.runner import record_lines
+
+        return record_lines(self.sim)
+
+
+@pytest.fixture
+def loopback(monkeypatch):
+    return Loopback(monkeypatch)

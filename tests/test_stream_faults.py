@@ -1,8 +1,12 @@
-"""Faults against the emulator in its own process: behaviour, exit code, telemetry, and the bus side.
+"""Faults injected by the emulator: behaviour, exit code, telemetry, and the bus side.
 
-Each test streams through the real CLI and dynamixel-sdk to ``sim.servos`` on a pty, with the fault
-injected by the emulator, and then checks from the emulator's record that no Goal_Position outside
-the joint limits and no step above max_velocity * dt ever reached a servo.
+Each test runs the real CLI (``embody stream``) and dynamixel-sdk against ``sim.servos``, then checks
+from the emulator's record that no Goal_Position outside the joint limits and no step above
+max_velocity * dt ever reached a servo. The emulator runs in this process behind a loopback port, on
+the streaming loop's clock, which skips its sleeps (the ``loopback`` fixture, tests/conftest.py): the
+same bytes and fault times as on a pty, seconds of motion in a fraction of a second. One real-time smoke
+test (SIGINT to ``python -m embody stream`` with the emulator in its own process, on a pty) keeps the
+whole path honest.
 """
 
 from __future__ import annotations
@@ -77,21 +81,17 @@ def assert_bus_side_safe(commands):
         assert steps.max(initial=0) <= max_step, f"{j.name}: step {steps.max()} > {max_step:.1f} ticks"
 
 
-def stream(tmp_path, traj, faults=None, extra=(), physics=False):
-    rec = tmp_path / "record.jsonl"
+def stream(tmp_path, loopback, traj, faults=None, extra=()):
+    """``embody stream`` to the in-process emulator on the skipping clock: (exit code, telemetry, record)."""
     tel = tmp_path / "tel.jsonl"
-    sim = start_simulator("op3", faults=faults, record=rec, physics=physics)
-    try:
-        rc = main(
-            ["stream", str(traj), "--robot", "op3", "--port", sim.port, "--telemetry", str(tel), *extra]
-        )
-    finally:
-        sim.close()
-    return rc, tel, sim.commands()
+    loopback.start("op3", faults=faults)
+    rc = main(["stream", str(traj), "--robot", "op3", "--port", loopback.port, "--latency-ms", "1",
+               "--telemetry", str(tel), *extra])
+    return rc, tel, loopback.commands()
 
 
-def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz", seconds=2.0))
+def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys, loopback):
+    rc, tel, cmds = stream(tmp_path, loopback, write_traj(tmp_path / "t.npz", seconds=2.0))
     assert rc == 0
     header, ticks, summary = read_telemetry(tel)
     assert header == {"names": NAMES, "rate_hz": RATE, "robot": "op3", "port": header["port"]}
@@ -115,8 +115,8 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
     assert_bus_side_safe(cmds)
 
 
-def test_servo_stops_answering_mid_stream_aborts_safely(tmp_path, capsys):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="silent:5@2.0")
+def test_servo_stops_answering_mid_stream_aborts_safely(tmp_path, capsys, loopback):
+    rc, tel, cmds = stream(tmp_path, loopback, write_traj(tmp_path / "t.npz"), faults="silent:5@2.0")
     assert rc == 1
     _, ticks, summary = read_telemetry(tel)
     assert (
@@ -134,9 +134,9 @@ def test_servo_stops_answering_mid_stream_aborts_safely(tmp_path, capsys):
     assert_bus_side_safe(cmds)
 
 
-def test_brief_silence_and_corrupt_replies_degrade_and_continue(tmp_path):
+def test_brief_silence_and_corrupt_replies_degrade_and_continue(tmp_path, loopback):
     rc, tel, cmds = stream(
-        tmp_path, write_traj(tmp_path / "t.npz"), faults="silent:3@1.8-1.9,crc:all@2.4-2.5"
+        tmp_path, loopback, write_traj(tmp_path / "t.npz"), faults="silent:3@1.8-1.9,crc:all@2.4-2.5"
     )
     assert rc == 0
     _, ticks, summary = read_telemetry(tel)
@@ -145,8 +145,9 @@ def test_brief_silence_and_corrupt_replies_degrade_and_continue(tmp_path):
     assert_bus_side_safe(cmds)
 
 
-def test_hardware_error_aborts_with_the_servo_and_bits(tmp_path):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="hwerror:5=overload@2.0")
+def test_hardware_error_aborts_with_the_servo_and_bits(tmp_path, loopback):
+    traj = write_traj(tmp_path / "t.npz")
+    rc, tel, cmds = stream(tmp_path, loopback, traj, faults="hwerror:5=overload@2.0")
     assert rc == 1
     _, ticks, summary = read_telemetry(tel)
     assert len(ticks) > 10  # the fault came mid-stream
@@ -155,8 +156,8 @@ def test_hardware_error_aborts_with_the_servo_and_bits(tmp_path):
     assert_bus_side_safe(cmds)
 
 
-def test_port_vanishing_aborts_without_a_traceback(tmp_path, capsys):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz"), faults="vanish@2.0")
+def test_port_vanishing_aborts_without_a_traceback(tmp_path, capsys, loopback):
+    rc, tel, cmds = stream(tmp_path, loopback, write_traj(tmp_path / "t.npz"), faults="vanish@2.0")
     assert rc == 1
     _, ticks, summary = read_telemetry(tel)
     assert len(ticks) > 10  # the port went mid-stream
@@ -166,17 +167,17 @@ def test_port_vanishing_aborts_without_a_traceback(tmp_path, capsys):
     assert_bus_side_safe(cmds)
 
 
-def test_jump_and_out_of_limit_targets_are_clamped_on_the_bus(tmp_path):
+def test_jump_and_out_of_limit_targets_are_clamped_on_the_bus(tmp_path, loopback):
     traj = write_traj(tmp_path / "t.npz", seconds=2.0, jump=True, beyond=True)
-    rc, tel, cmds = stream(tmp_path, traj, extra=("--ramp-speed", "1"))
+    rc, tel, cmds = stream(tmp_path, loopback, traj, extra=("--ramp-speed", "1"))
     assert rc == 0
     _, _, summary = read_telemetry(tel)
     assert summary["clamps"] > 0 and not summary["aborted"]
     assert_bus_side_safe(cmds)
 
 
-def test_nan_trajectory_is_refused_before_the_bus(tmp_path, capsys):
-    rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz", nan=True))
+def test_nan_trajectory_is_refused_before_the_bus(tmp_path, capsys, loopback):
+    rc, tel, cmds = stream(tmp_path, loopback, write_traj(tmp_path / "t.npz", nan=True))
     assert rc == 2
     err = capsys.readouterr().err
     assert "non-finite value nan at frame 10, joint 'r_sho_roll'" in err
@@ -184,7 +185,9 @@ def test_nan_trajectory_is_refused_before_the_bus(tmp_path, capsys):
     assert not [c for c in cmds if c.get("item") == "Goal_Position"]
 
 
+@pytest.mark.slow
 def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
+    """The real-time smoke test: the CLI in its own process, the emulator in another, on a pty."""
     traj = write_traj(tmp_path / "t.npz", seconds=6.0)
     rec, tel = tmp_path / "record.jsonl", tmp_path / "tel.jsonl"
     sim = start_simulator("op3", record=rec)
@@ -222,9 +225,10 @@ def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
     assert_bus_side_safe(sim.commands())
 
 
-def test_torque_off_dry_run_and_gains_reach_the_servos(tmp_path):
+def test_torque_off_dry_run_and_gains_reach_the_servos(tmp_path, loopback):
     rc, tel, cmds = stream(
         tmp_path,
+        loopback,
         write_traj(tmp_path / "t.npz", seconds=1.0),
         extra=("--torque-off", "--gains", "640,10,5", "--no-ramp"),
     )
