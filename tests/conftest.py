@@ -53,8 +53,7 @@ def op3():
     return load_robot("op3")
 
 
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing listens on right now."""
+def _free_udp_port() -> int:
     import socket
 
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -62,6 +61,20 @@ def free_udp_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+@pytest.fixture
+def free_udp_port():
+    """``free_udp_port()``: a UDP port on 127.0.0.1 that nothing listens on right now (a dead receiver)."""
+    return _free_udp_port
+
+
+@pytest.fixture(scope="session")
+def tiny_models(tmp_path_factory):
+    """(audio, text): tiny random-weight data2vec models saved in the Hugging Face layout, made once."""
+    from embody.gesture.toy import make_tiny_data2vec
+
+    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
 
 
 class Loopback:

@@ -43,17 +43,7 @@ class _Timed:
         self.sink.close()
 
 
-def _dead_port() -> int:
-    import socket
-
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
-def test_robot_and_avatars_share_the_loop_and_the_robot_goes_first(tmp_path):
+def test_robot_and_avatars_share_the_loop_and_the_robot_goes_first(tmp_path, free_udp_port):
     robot = load_robot("op3")
     rate = robot.rate_hz
     motion = shared_path("genea2023", "welcome.bvh")
@@ -63,7 +53,7 @@ def test_robot_and_avatars_share_the_loop_and_the_robot_goes_first(tmp_path):
     tel_path = tmp_path / "tel.jsonl"
     with VMCRecorder() as rec, start_simulator("op3") as sim:
         live = _Timed(avatar_sink(motion, f"127.0.0.1:{rec.port}", rate, audio=motion.with_suffix(".wav")))
-        gone = _Timed(avatar_sink(motion, f"127.0.0.1:{_dead_port()}", rate))
+        gone = _Timed(avatar_sink(motion, f"127.0.0.1:{free_udp_port()}", rate))
         options = StreamOptions(rate_hz=rate, frame_sinks=(live, gone), soft_start=False, end_ramp=False)
         header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": sim.port}
         streamer = Streamer(

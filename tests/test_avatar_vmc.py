@@ -36,14 +36,6 @@ def clip():
     return motion, retarget_vrm(motion)
 
 
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _angle_deg(u, v):
     u = u / np.linalg.norm(u, axis=-1, keepdims=True)
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
@@ -169,10 +161,10 @@ def test_fast_bundle_is_byte_for_byte_what_python_osc_builds(clip):
             assert sink.bundle(k, t) == sink.reference_bundle(k, t)
 
 
-def test_vanished_receiver_does_not_stall_the_stream(clip, tmp_path):
+def test_vanished_receiver_does_not_stall_the_stream(clip, tmp_path, free_udp_port):
     """Nothing listens: the kernel's ECONNREFUSED is counted, never waited on; every tick still runs."""
     _, anim = clip
-    sink = VMCSink(anim, "127.0.0.1", _free_udp_port())
+    sink = VMCSink(anim, "127.0.0.1", free_udp_port())
     summary = stream_avatars([sink], 20, 60.0)
     st = sink.stats
     # Ticks skipped because this shared machine fell a period behind count as missed deadlines too.

@@ -14,13 +14,6 @@ pytest.importorskip("torch")
 pytest.importorskip("transformers")
 tokenizers = pytest.importorskip("tokenizers")
 
-@pytest.fixture(scope="module")
-def tiny_models(tmp_path_factory):
-    from embody.gesture.toy import make_tiny_data2vec
-
-    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
-
-
 def test_prepare_with_features_writes_the_training_cache(tmp_path, tiny_models):
     from embody.gesture import dataset
 

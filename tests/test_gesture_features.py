@@ -26,13 +26,6 @@ from embody.gesture.features import (  # noqa: E402
 )
 
 
-@pytest.fixture(scope="session")
-def tiny_models(tmp_path_factory):
-    from embody.gesture.toy import make_tiny_data2vec
-
-    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
-
-
 def _wav(path, seconds=1.0, rate=44100, channels=1, fmt=None):
     t = np.arange(int(seconds * rate)) / rate
     x = 0.3 * np.sin(2 * np.pi * 220 * t)

@@ -29,11 +29,6 @@ from retarget import (
 from retarget.pipeline import prepare, retarget_limits, robot_mapping
 
 
-@pytest.fixture(scope="module")
-def op3():
-    return load_robot("op3")
-
-
 def write_op3(tmp_path: Path, raw: dict) -> Path:
     return write_robot(tmp_path, raw, "op3.yaml")
 

@@ -16,11 +16,6 @@ from sim.validate import ValidationInputError, format_table, validate
 FPS = 30.0
 
 
-@pytest.fixture(scope="module")
-def op3():
-    return load_robot("op3")
-
-
 def gentle(spec, seconds: float = 3.0) -> np.ndarray:
     """A slow in-limit arm and head gesture around the rest pose (legs at the standing pose)."""
     t = np.arange(int(seconds * FPS)) / FPS
