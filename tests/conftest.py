@@ -38,7 +38,7 @@ def pytest_addoption(parser):
 def pytest_collection_modifyitems(config, items):
     if config.getoption("--run-slow"):
         return
-    skip = pytest.mark.skip(reason="slow: run with --run-slow (CI and ./scripts/test.sh do)")
+    skip = pytest.mark.skip(reason="slow: run with --run-slow (CI does)")
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
@@ -78,24 +78,20 @@ def tiny_models(tmp_path_factory):
 
 
 class Loopback:
-    """The servo emulator in this process behind ``sim.servos.loopback.LoopbackPort``, with the streaming
-    loop's clock skipping its sleeps (``embody.stream.schedule.SkippingClock``) and the emulator on that
-    same clock: ``embody stream --port loopback`` (or any ``DynamixelSink`` on port ``loopback``) plays
-    seconds of motion in its computing time, every byte through dynamixel-sdk, faults at their times.
-    ``commands()``: every write the servos received (the emulator's record, as ``--record`` writes it)."""
+    """The servo emulator in this process behind ``sim.servos.loopback.LoopbackPort``, on a simulated
+    clock (``embody.stream.schedule.SimulatedClock``) that the streaming loop shares: ``embody stream
+    --port loopback`` (or any ``DynamixelSink`` on port ``loopback``) plays seconds of motion in its
+    computing time, every byte through dynamixel-sdk, faults at their times, and no tick is ever late
+    however busy the machine. ``commands()``: every write the servos received (as ``--record`` writes)."""
 
     port = "loopback"
 
     def __init__(self, monkeypatch) -> None:
-        import types
-
         import embody.servo.bus as driver
         from embody.stream import schedule
 
-        self.clock = schedule.MONOTONIC
-        monkeypatch.setattr(self.clock, "offset", 0.0)  # teardown puts the real clock back at 0
-        monkeypatch.setattr(self.clock, "sleep_until",
-                            types.MethodType(schedule.SkippingClock.sleep_until, self.clock))
+        self.clock = schedule.SimulatedClock()
+        monkeypatch.setattr(schedule, "CLOCK", self.clock)
         real = driver.PolledPortHandler
         self.sim = None
 
@@ -109,12 +105,14 @@ class Loopback:
 
         monkeypatch.setattr(driver, "PolledPortHandler", make_port)
 
-    def start(self, robot, faults: str | None = None, physics: bool = False) -> Loopback:
+    def start(self, robot, faults: str | None = None, physics: bool = False,
+              registers: dict[str, int] | None = None) -> Loopback:
         from embody.robot import load_robot
         from sim.servos.server import SimulatedBus
 
         spec = robot if hasattr(robot, "joints") else load_robot(robot)
-        self.sim = SimulatedBus.from_robot(spec, faults=faults, physics=physics, clock=self.clock.now)
+        self.sim = SimulatedBus.from_robot(spec, faults=faults, physics=physics, registers=registers,
+                                           clock=self.clock.now)
         return self
 
     def commands(self) -> list[dict]:

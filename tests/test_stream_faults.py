@@ -3,7 +3,7 @@
 Each test runs the real CLI (``embody stream``) and dynamixel-sdk against ``sim.servos``, then checks
 from the emulator's record that no Goal_Position outside the joint limits and no step above
 max_velocity * dt ever reached a servo. The emulator runs in this process behind a loopback port, on
-the streaming loop's clock, which skips its sleeps (the ``loopback`` fixture, tests/conftest.py): the
+a simulated clock the streaming loop shares (the ``loopback`` fixture, tests/conftest.py): the
 same bytes and fault times as on a pty, seconds of motion in a fraction of a second. One real-time smoke
 test (SIGINT to ``python -m embody stream`` with the emulator in its own process, on a pty) keeps the
 whole path honest.

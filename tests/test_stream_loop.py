@@ -15,7 +15,7 @@ import pytest
 from embody.errors import SafeAbort
 from embody.stream import Reading, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames, ramp
 from embody.stream.live import Feed, LiveFrames
-from embody.stream.schedule import SkippingClock
+from embody.stream.schedule import SimulatedClock
 from embody.trajectory import Trajectory, TrajectoryError
 
 NAMES = ("a", "b")
@@ -64,7 +64,9 @@ class FakeSink:
 
 
 def make(sink, tmp_path=None, **opt):
+    """A streamer on a simulated clock (no sleeping, no late tick) unless ``clock=None`` (the real one)."""
     th = opt.pop("thresholds", Thresholds())
+    opt.setdefault("clock", SimulatedClock())
     tel = Telemetry(
         None if tmp_path is None else tmp_path / "tel.jsonl",
         {"names": list(NAMES), "rate_hz": 30.0, "robot": "fake", "port": "mem"},
@@ -105,7 +107,7 @@ def test_live_and_offline_start_one_tick_past_a_limit_the_same_way():
 
     def play(source):
         sink = FakeSink(start=(UPPER[0] + tick, 0.05))
-        streamer = make(sink, clock=SkippingClock())  # no sleeps: no skipped tick can tell them apart
+        streamer = make(sink)  # simulated clock: no skipped tick can tell the two runs apart
         summary = streamer.run(source)
         return np.array(sink.sent), summary
 
@@ -176,7 +178,7 @@ def test_missed_replies_abort_after_the_threshold():
 
 
 def test_a_tick_late_by_whole_periods_is_skipped_and_counted():
-    streamer = make(FakeSink(slow_tick=3), soft_start=False, end_ramp=False)
+    streamer = make(FakeSink(slow_tick=3), soft_start=False, end_ramp=False, clock=None)  # real time
     summary = streamer.run(wave(20))
     assert summary.missed_deadlines >= 1
     assert summary.ticks < 20  # skipped rather than sent in a burst
@@ -198,7 +200,7 @@ def test_start_at_in_the_past_skips_frames_and_on_start_fires_once():
 
 def test_sigterm_aborts_safely_and_the_previous_handlers_come_back():
     before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    streamer = make(FakeSink(), soft_start=False)
+    streamer = make(FakeSink(), soft_start=False, clock=None)  # real time: the signal comes mid-stream
     threading.Timer(0.15, os.kill, (os.getpid(), signal.SIGTERM)).start()
     with pytest.raises(SafeAbort, match="SIGTERM received"):
         streamer.run(np.zeros((60, 2)))

@@ -4,10 +4,11 @@ The loop sleeps (``time.sleep`` -> ``clock_nanosleep``) until each deadline; it 
 starts more than one period late is skipped (counted as missed) rather than sent in a burst, so the
 motion stays on the shared clock that the audio follows.
 
-The clock is injectable: ``MonotonicClock`` is the real one; ``SkippingClock`` (tests) runs with it but
-jumps over every sleep instead of waiting, so a 6 s stream costs only its computing time while the work
-in a tick still takes its real time (a slow tick is late exactly as on a real host). Sinks and the bus
-keep the real monotonic clock; the streamer converts with ``to_monotonic`` / ``from_monotonic``.
+The clock is injectable (``StreamOptions.clock``; else ``CLOCK``): ``MonotonicClock`` is the real one;
+``SimulatedClock`` (tests) moves only when the loop sleeps, to the deadline at once, so seconds of motion
+cost only their computing time and a loaded host cannot make a tick late. Sinks and the bus keep the real
+monotonic clock (their reply deadlines are real waits); the streamer converts with ``to_monotonic`` /
+``from_monotonic``.
 """
 
 from __future__ import annotations
@@ -34,16 +35,13 @@ def wall_to_monotonic(wall_time: float) -> float:
 
 
 class MonotonicClock:
-    """The streaming loop's clock: ``time.monotonic`` plus ``offset`` (0 here, grown by SkippingClock)."""
-
-    def __init__(self) -> None:
-        self.offset = 0.0
+    """The streaming loop's clock: ``time.monotonic``, sleeping in ``time.sleep``."""
 
     def now(self) -> float:
-        return time.monotonic() + self.offset
+        return time.monotonic()
 
     def sleep_until(self, deadline: float) -> None:
-        sleep_until(self.to_monotonic(deadline))
+        sleep_until(deadline)
 
     def from_wall(self, wall_time: float) -> float:
         """A ``time.time()`` instant on this clock."""
@@ -51,22 +49,33 @@ class MonotonicClock:
 
     def to_monotonic(self, t: float) -> float:
         """An instant of this clock on ``time.monotonic`` (what sinks and the bus read)."""
-        return t - self.offset
+        return t
 
     def from_monotonic(self, t: float) -> float:
-        return t + self.offset
+        return t
 
 
-class SkippingClock(MonotonicClock):
-    """A test clock: every sleep returns at once and moves this clock to the deadline instead."""
+class SimulatedClock(MonotonicClock):
+    """A test clock that stands still while the loop computes and jumps to each deadline it sleeps to.
+    Real waits (a servo that does not answer) take real time but no simulated time."""
+
+    def __init__(self, start: float | None = None) -> None:
+        self.t = time.monotonic() if start is None else float(start)
+
+    def now(self) -> float:
+        return self.t
 
     def sleep_until(self, deadline: float) -> None:
-        left = deadline - self.now()
-        if left > 0:
-            self.offset += left
+        self.t = max(self.t, deadline)
+
+    def to_monotonic(self, t: float) -> float:
+        return time.monotonic() + (t - self.t)
+
+    def from_monotonic(self, t: float) -> float:
+        return self.t + (t - time.monotonic())
 
 
-MONOTONIC = MonotonicClock()
+CLOCK = MonotonicClock()  # the clock of every Streamer whose options name none
 
 
 @dataclass
@@ -75,7 +84,7 @@ class Schedule:
 
     t0: float
     dt: float
-    clock: MonotonicClock = field(default=MONOTONIC, repr=False)
+    clock: MonotonicClock = field(default=CLOCK, repr=False)
 
     def at(self, k: int) -> float:
         return self.t0 + k * self.dt

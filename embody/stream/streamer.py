@@ -29,9 +29,10 @@ import numpy as np
 
 from embody.errors import EmbodyError, SafeAbort
 from embody.servo.bus import PortLost, ServoError
+from embody.stream import schedule
 from embody.stream.gate import SafetyGate
 from embody.stream.monitor import Monitor, Thresholds
-from embody.stream.schedule import MONOTONIC, MonotonicClock, Schedule
+from embody.stream.schedule import MonotonicClock, Schedule
 from embody.stream.sinks import Reading, Sink
 from embody.stream.telemetry import Summary, Telemetry
 from embody.trajectory import Trajectory, TrajectoryError
@@ -60,7 +61,7 @@ class StreamOptions:
     # t_frame, goal) right after each trajectory frame's write, close() at the end. They never block.
     frame_sinks: Sequence = ()
     thresholds: Thresholds = field(default_factory=Thresholds)
-    clock: MonotonicClock = MONOTONIC  # embody.stream.schedule: the loop's deadlines and sleeps (tests skip)
+    clock: MonotonicClock | None = None  # the loop's deadlines and sleeps; None: embody.stream.schedule.CLOCK
 
 
 def plan_frames(traj: Trajectory, names: Sequence[str], rest: np.ndarray, rate_hz: float) -> np.ndarray:
@@ -198,7 +199,7 @@ class Streamer:
         if not options.rate_hz > 0:
             raise StreamError(f"rate must be positive, got {options.rate_hz}")
         self.dt = 1.0 / options.rate_hz
-        self.clock = options.clock
+        self.clock = options.clock if options.clock is not None else schedule.CLOCK
         self.gate = SafetyGate(names, lower, upper, max_velocity, self.dt)
         self.max_velocity = np.asarray(max_velocity, float)
         self.rest = np.clip(np.asarray(rest, float), self.gate.lower, self.gate.upper)

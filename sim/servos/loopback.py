@@ -4,8 +4,9 @@
 are the driver's) whose wire is a :class:`~sim.servos.bus.Bus`: every byte the SDK writes is parsed and
 handled at once, on the bus's own clock, and the status packets wait to be read. No thread, no pty,
 no wire timing: the bus's clock alone sets the servos' time (their motion, timed faults), so a test can
-run it on the streamer's clock (``embody.stream.schedule.SkippingClock``) and stream seconds of motion
-in a fraction of that. Faults work as on the pty server except ``late`` (no reply is ever late here).
+run it on the streamer's simulated clock (``embody.stream.schedule.SimulatedClock``) and stream seconds
+of motion in a fraction of that. Faults work as on the pty server except ``late`` (no reply is late
+here).
 For timing (jitter, wire time, a separate process) use :class:`~sim.servos.server.SimulatedBus` or
 ``sim.servos.runner.start_process``.
 """
