@@ -1,4 +1,7 @@
-"""Streaming to the emulator coupled to MuJoCo: the servos end where the trajectory ends."""
+"""Streaming to the emulator coupled to MuJoCo: the servos end where the trajectory ends.
+
+The emulator runs in this process on the loop's simulated clock (the ``loopback`` fixture, conftest.py):
+the physics advances exactly as far as the stream's time, whatever else the machine is doing."""
 
 from __future__ import annotations
 
@@ -11,13 +14,12 @@ from embody.cli import main
 from embody.robot import load_robot
 from embody.servo.units import decode
 from embody.stream import DynamixelSink
-from embody.stream.simport import start_simulator
 from embody.trajectory import Trajectory, save_trajectory
 
 pytest.importorskip("sim.servos.physics")
 
 
-def test_present_positions_end_within_2_degrees_of_the_final_pose(tmp_path):
+def test_present_positions_end_within_2_degrees_of_the_final_pose(tmp_path, loopback):
     robot = load_robot("op3")
     names = robot.joint_names
     rate = robot.rate_hz
@@ -41,17 +43,15 @@ def test_present_positions_end_within_2_degrees_of_the_final_pose(tmp_path):
     pos[-15:] = pos[-15]  # hold the final pose for half a second, as a gesture's end would
     traj = tmp_path / "t.npz"
     save_trajectory(Trajectory(names, pos, rate), traj)
-    sim = start_simulator("op3", physics=True)
-    try:
-        rc = main(["stream", str(traj), "--robot", "op3", "--port", sim.port, "--no-ramp"])
-        assert rc == 0
-        # Ask the emulator (through the protocol, as any program on the port would) where servos are.
-        sink = DynamixelSink(robot, sim.port)
-        sink.bus.open()
-        state = sink.bus.read_state_retry()
-        sink.bus.close()
-    finally:
-        sim.close()
+    loopback.start("op3", physics=True)
+    rc = main(["stream", str(traj), "--robot", "op3", "--port", loopback.port, "--latency-ms", "1",
+               "--no-ramp"])
+    assert rc == 0
+    # Ask the emulator (through the protocol, as any program on the port would) where servos are.
+    sink = DynamixelSink(robot, loopback.port, latency_ms=1.0)
+    sink.bus.open()
+    state = sink.bus.read_state_retry()
+    sink.bus.close()
     present = decode(sink.codecs, state.position)
     for j, q, p in zip(robot.joints, pos[-1], present, strict=True):
         assert abs(math.degrees(p - q)) <= 2.0, (

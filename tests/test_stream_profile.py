@@ -5,7 +5,9 @@ interpolated over one frame and the XM430's velocity feedforward as a target lea
 time-based profile of one tick and Feedforward_1st_Gain so the servo does the same
 (``embody.servo.profile``); here a retargeted GENEA clip is streamed to the emulator with ``--physics``,
 the registers are read back through the protocol, and the present positions are compared with the
-streamed goals the way validation compares achieved with commanded positions.
+streamed goals the way validation compares achieved with commanded positions. The emulator runs in this
+process on the loop's simulated clock (the ``loopback`` fixture, conftest.py), so the comparison does not
+depend on how busy the machine is.
 """
 
 from __future__ import annotations
@@ -149,12 +151,17 @@ def _emulator_tracking(tel_path, traj, lag_s: dict[str, float], profile_s):
     t_sent = np.array([x["t_sent"] for x in ticks])
     goal = np.array([x["goal"] for x in ticks])
     # Two phases, each on its own absolute clock (tick k due at t0 + k * dt; tick numbers count skipped
-    # ticks too): the soft start, which ends on a tick that ran (it holds until the gate is at frame 0),
-    # and the trajectory, whose frame f is tick k0 + f (--no-ramp: nothing after it).
+    # ticks too): the soft start, which ends on the first tick that sent frame 0 (it holds until the gate
+    # is there), and the trajectory, whose frame f is tick k0 + f (--no-ramp: nothing after it).
+    robot = load_robot("op3")
+    lower = np.array([j.lower for j in robot.joints])
+    upper = np.array([j.upper for j in robot.joints])
     rate = traj.fps
+    max_step = np.asarray(robot.max_velocity) / rate
     numbers = np.array([x["tick"] for x in ticks])
     offsets = np.array([x["t_sched"] - x["tick"] / rate for x in ticks])
-    (start,) = np.flatnonzero(np.abs(np.diff(offsets)) > 1e-5) + 1
+    frame0 = np.clip(traj.positions[0], lower, upper)
+    start = int(np.flatnonzero(np.isclose(goal, frame0, atol=1e-5).all(axis=1))[0]) + 1
     assert np.ptp(offsets[:start]) <= 2e-6 and np.ptp(offsets[start:]) <= 2e-6, "deadlines not absolute"
     k0 = numbers[start - 1] + 1
     assert numbers[-1] - k0 < traj.n_frames
@@ -162,10 +169,6 @@ def _emulator_tracking(tel_path, traj, lag_s: dict[str, float], profile_s):
     # Frame alignment on every tick that ran: each goal is exactly what the safety gate makes of that
     # tick's frame from the goal sent before it (a skipped tick does not move the gate, so the next
     # one's catch-up step may be clamped to max_velocity * dt). A goal from the wrong frame fails this.
-    robot = load_robot("op3")
-    lower = np.array([j.lower for j in robot.joints])
-    upper = np.array([j.upper for j in robot.joints])
-    max_step = np.asarray(robot.max_velocity) / rate
     for i in frame_of:
         want = np.clip(traj.positions[frame_of[i]], lower, upper)
         want = goal[i - 1] + np.clip(want - goal[i - 1], -max_step, max_step)
@@ -190,7 +193,7 @@ def _emulator_tracking(tel_path, traj, lag_s: dict[str, float], profile_s):
 
 
 def _read_back(robot, port, names):
-    sink = DynamixelSink(robot, port)
+    sink = DynamixelSink(robot, port, latency_ms=1.0)
     sink.bus.open()
     try:
         return {sid: {n: sink.bus.read(sid, n) for n in names} for sid in sink.ids}
@@ -198,63 +201,49 @@ def _read_back(robot, port, names):
         sink.bus.close()
 
 
-def _stream_genea(path, tel, capsys):
-    from embody.stream.simport import start_simulator
-
-    robot = load_robot("op3")
-    sim = start_simulator("op3", physics=True)
-    try:
-        rc = main(["stream", str(path), "--robot", "op3", "--port", sim.port, "--no-ramp",
-                   "--telemetry", str(tel)])
-        err = capsys.readouterr().err
-        regs = _read_back(robot, sim.port, ("Drive_Mode", "Profile_Velocity", "Profile_Acceleration",
-                                            "Feedforward_1st_Gain", "Feedforward_2nd_Gain"))
-    finally:
-        sim.close()
-    return rc, err, regs
+def _stream_genea(path, tel, capsys, loopback, *extra):
+    rc = main(["stream", str(path), "--robot", "op3", "--port", loopback.port, "--latency-ms", "1",
+               "--no-ramp", "--telemetry", str(tel), *extra])
+    return rc, capsys.readouterr().err
 
 
-def test_streamed_genea_clip_tracks_on_the_physics_emulator_like_validation(genea_clip, tmp_path, capsys):
+def test_streamed_genea_clip_tracks_on_the_physics_emulator_like_validation(genea_clip, tmp_path, capsys,
+                                                                           loopback):
     path, traj, report, lag = genea_clip
     robot = load_robot("op3")
     v_rms, v_max = report.check("tracking_rms").worst, report.check("tracking_max").worst
-    runs = []
-    for attempt in range(2):
-        tel = tmp_path / f"tel{attempt}.jsonl"
-        rc, err, regs = _stream_genea(path, tel, capsys)
-        assert rc == 0
-        assert "profile: time-based profile 34 ms, acceleration 0 ms, Feedforward_1st_Gain 14" in err
-        for sid, r in regs.items():
-            assert r == {"Drive_Mode": 4, "Profile_Velocity": 34, "Profile_Acceleration": 0,
-                         "Feedforward_1st_Gain": 14, "Feedforward_2nd_Gain": 0}, f"servo {sid}: {r}"
-        runs.append(_emulator_tracking(tel, traj, lag, 34e-3))
-        print(f"tracking, worst joint RMS / max deg: emulator {runs[-1][0]:.2f} / {runs[-1][1]:.2f}, "
-              f"validate {v_rms:.2f} / {v_max:.2f}")
-        # Comparable: within 1.5 deg of RMS and inside validation's own limit; the old profile (next
-        # test) is ~5 deg worse. The emulator runs in real time in its own process: on a shared test
-        # machine a descheduled emulator can spoil one run, so a second run is allowed; both must be
-        # spoiled for a pass to turn into a failure, and a systematic lag spoils every run.
-        if runs[-1][0] <= v_rms + 1.5 and runs[-1][1] <= robot.validation.get("tracking_max_deg", 15.0):
-            break
-    rms, worst = min(runs)
-    assert rms <= v_rms + 1.5, runs
-    assert worst <= robot.validation.get("tracking_max_deg", 15.0), runs
+    tel = tmp_path / "tel.jsonl"
+    loopback.start("op3", physics=True)
+    rc, err = _stream_genea(path, tel, capsys, loopback)
+    assert rc == 0
+    assert "profile: time-based profile 34 ms, acceleration 0 ms, Feedforward_1st_Gain 14" in err
+    regs = _read_back(robot, loopback.port, ("Drive_Mode", "Profile_Velocity", "Profile_Acceleration",
+                                             "Feedforward_1st_Gain", "Feedforward_2nd_Gain"))
+    for sid, r in regs.items():
+        assert r == {"Drive_Mode": 4, "Profile_Velocity": 34, "Profile_Acceleration": 0,
+                     "Feedforward_1st_Gain": 14, "Feedforward_2nd_Gain": 0}, f"servo {sid}: {r}"
+    rms, worst = _emulator_tracking(tel, traj, lag, 34e-3)
+    print(f"tracking, worst joint RMS / max deg: emulator {rms:.2f} / {worst:.2f}, "
+          f"validate {v_rms:.2f} / {v_max:.2f}")
+    # Comparable: within 1.5 deg of RMS and inside validation's own limit; the old profile (next test)
+    # is ~5 deg worse. The emulator shares the loop's simulated clock, so no descheduled process can
+    # spoil the run: one run decides.
+    assert rms <= v_rms + 1.5, (rms, v_rms)
+    assert worst <= robot.validation.get("tracking_max_deg", 15.0), worst
 
 
-def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_clip, tmp_path):
+def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_clip, tmp_path, capsys,
+                                                                      loopback):
     """The same check against the profile written before (Profile_Velocity = max_velocity, Profile_
     Acceleration = max_acceleration, no feedforward): the servo plans to stop at every goal, the error
     grows well beyond validation's. Proves the check above can fail."""
-    from sim.servos.runner import start_process
-
     path, traj, report, lag = genea_clip
     table = T.table_for("XM430-W350", 2.0)
     old = {"Profile_Velocity": table.rad_s_to_velocity(3.6),
            "Profile_Acceleration": round(40.0 / (214.577 * 2 * math.pi / 3600.0)), "Return_Delay_Time": 0}
     tel = tmp_path / "tel.jsonl"
-    with start_process(robot="op3", physics=True, registers=old) as proc:
-        rc = main(["stream", str(path), "--robot", "op3", "--port", proc.port, "--no-ramp",
-                   "--no-configure", "--telemetry", str(tel)])
+    loopback.start("op3", physics=True, registers=old)
+    rc, _ = _stream_genea(path, tel, capsys, loopback, "--no-configure")
     if rc == 1:
         # The servo lags so far behind that the streamer's monitor may stop it first (seen when a loaded
         # host delayed a few ticks: 0.353 rad for 3 ticks): the same verdict, from the safety side.
