@@ -8,13 +8,12 @@ import pytest
 from embody.cli import main
 from embody.robot import load_robot
 from embody.stream import DynamixelSink
-from embody.stream.simport import start_simulator
 from embody.trajectory import Trajectory, save_trajectory
 
 pytest.importorskip("sim.servos.runner")
 
 
-def test_poppy_torso_streams_on_protocol_1(tmp_path):
+def test_poppy_torso_streams_on_protocol_1(tmp_path, loopback):
     robot = load_robot("poppy_torso")
     sink = DynamixelSink(robot, "unused")  # limits narrowed where offsets push them past the seam
     assert (sink.lower >= robot.lower).all() and (sink.upper <= robot.upper).all()
@@ -24,13 +23,10 @@ def test_poppy_torso_streams_on_protocol_1(tmp_path):
     k = robot.joint_names.index("head_z")
     pos[:, k] = 0.3 * np.sin(2 * np.pi * t)
     traj = save_trajectory(Trajectory(robot.joint_names, pos, 30.0), tmp_path / "p.npz")
-    sim = start_simulator("poppy_torso", record=tmp_path / "rec.jsonl")
-    try:
-        rc = main(["stream", str(traj), "--robot", "poppy_torso", "--port", sim.port])
-    finally:
-        sim.close()
+    loopback.start("poppy_torso")  # the emulator in this process, on the loop's simulated clock
+    rc = main(["stream", str(traj), "--robot", "poppy_torso", "--port", loopback.port, "--latency-ms", "1"])
     assert rc == 0
-    goals = [c for c in sim.commands() if c.get("item") == "Goal_Position"]
+    goals = [c for c in loopback.commands() if c.get("item") == "Goal_Position"]
     head = [c["value"] for c in goals if c["id"] == robot.joint("head_z").servo_id]
     assert len(head) >= 45 and max(head) - min(head) > 100  # the AX-12A head really moved
     for c in goals:  # every goal within the servo's narrowed limits, seen from the bus

@@ -36,6 +36,7 @@ def test_child_gets_sched_fifo_when_permitted():
         assert granted == "True" and "SCHED_FIFO priority 20" in out
 
 
+@pytest.mark.slow  # real time: the CLI and the emulator each in its own process
 @pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root here")
 def test_cli_streams_under_sched_fifo(tmp_path):
     robot = load_robot("op3")
