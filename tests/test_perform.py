@@ -1,6 +1,8 @@
-"""``embody perform`` end to end against the emulator (``--port sim``) with a tiny checkpoint: local and
-server generation, a failed validation never streamed, live mode, and a connection dropped mid-stream
-stopping with a ramp (checked from the emulator's own record of what the servos received)."""
+"""``embody perform`` end to end against the emulator with a tiny checkpoint: local and server generation,
+a failed validation never streamed, live mode, and a connection dropped mid-stream stopping with a ramp
+(checked from the emulator's own record of what the servos received). The offline runs stream to the
+emulator in this process on a simulated clock (the ``loopback`` fixture); live runs follow a server that
+streams in real time, so they use ``--port sim`` (the emulator in its own process) on the real clock."""
 
 from __future__ import annotations
 
@@ -48,11 +50,12 @@ def _telemetry(path):
     return [x for x in lines if "tick" in x], lines[-1]["summary"]
 
 
-def test_perform_with_a_local_checkpoint_streams_to_the_emulator(setup, tmp_path, capsys):
+def test_perform_with_a_local_checkpoint_streams_to_the_emulator(setup, tmp_path, capsys, loopback):
     s = setup
     tel, traj, report = tmp_path / "t.jsonl", tmp_path / "traj.npz", tmp_path / "report.json"
+    loopback.start("op3")  # the emulator in this process, on the streaming loop's simulated clock
     code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
-                 "--checkpoint", str(s["paths"]["calm"]), "--port", "sim", "--telemetry", str(tel),
+                 "--checkpoint", str(s["paths"]["calm"]), "--port", loopback.port, "--telemetry", str(tel),
                  "--trajectory-out", str(traj), "--report", str(report), "--device", "cpu", *s["models"],
                  "--render", str(tmp_path / "v.mp4"), "--motion-out", str(tmp_path / "m.bvh"), *FAST])
     err = capsys.readouterr().err
@@ -63,18 +66,20 @@ def test_perform_with_a_local_checkpoint_streams_to_the_emulator(setup, tmp_path
     ticks, summary = _telemetry(tel)
     assert not summary["aborted"] and len(ticks) >= 60
     assert json.loads(report.read_text())["passed"] is True
+    assert [c for c in loopback.commands() if c.get("item") == "Goal_Position"]  # the servos got the goals
     with np.load(traj) as z:
         assert z["positions"].shape == (60, len(ROBOT.joints))
 
 
-def test_perform_through_the_server_with_an_avatar(setup, tmp_path, capsys):
+def test_perform_through_the_server_with_an_avatar(setup, tmp_path, capsys, loopback):
     from embody.avatar.receiver import VMCRecorder
 
     s = setup
     tel = tmp_path / "t.jsonl"
+    loopback.start("op3")
     with VMCRecorder() as rec:
         code = main(["perform", str(s["wav"]), "--transcript", str(s["tsv"]), "--robot", "op3",
-                     "--server", s["server"].url, "--telemetry", str(tel),
+                     "--server", s["server"].url, "--telemetry", str(tel), "--port", loopback.port,
                      "--avatar", f"127.0.0.1:{rec.port}", *FAST])
         err = capsys.readouterr().err
         assert code == 0, err
@@ -113,6 +118,7 @@ def test_bad_usage_is_exit_2(setup, tmp_path, capsys):
     assert "--avatar needs the whole motion first" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # live: the server streams in real time, the robot follows on the real clock
 def test_live_perform_measures_first_command_latency(setup, tmp_path, capsys):
     s = setup
     tel = tmp_path / "t.jsonl"
@@ -164,6 +170,7 @@ class CuttingProxy:
         self.listener.close()
 
 
+@pytest.mark.slow  # live: the server streams in real time, the robot follows on the real clock
 def test_dropped_connection_mid_live_stream_ramps_to_rest(setup, tmp_path, capsys, monkeypatch):
     from embody.servo.tables import table_for
     from embody.servo.units import JointCodec
@@ -314,6 +321,7 @@ def test_offline_perform_plays_the_robots_generated_profile(setup, tmp_path):
     assert ((plain.positions < lo - 1e-6) | (plain.positions > hi + 1e-6)).any()  # without it: outside
 
 
+@pytest.mark.slow  # live: the server streams in real time, the robot follows on the real clock
 def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, capsys, monkeypatch):
     import retarget.online as online
 
