@@ -192,24 +192,9 @@ def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
     rec, tel = tmp_path / "record.jsonl", tmp_path / "tel.jsonl"
     sim = start_simulator("op3", record=rec)
     try:
-        proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "embody",
-                "stream",
-                str(traj),
-                "--robot",
-                "op3",
-                "--port",
-                sim.port,
-                "--telemetry",
-                str(tel),
-            ],
-            stderr=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
+        cmd = ["stream", str(traj), "--robot", "op3", "--port", sim.port, "--telemetry", str(tel)]
+        proc = subprocess.Popen([sys.executable, "-m", "embody", *cmd], stderr=subprocess.PIPE,
+                                stdout=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and (not tel.exists() or tel.stat().st_size < 20000):
             time.sleep(0.1)
