@@ -188,11 +188,11 @@ class _Rig:
     retarget settings the trajectory was made with) is recorded in the telemetry header."""
 
     def __init__(self, spec, opts: PerformOptions, playback: dict | None = None):
-        self.playback = playback
         from embody.stream import DynamixelSink, Thresholds
         from embody.stream.simport import start_simulator
 
         self.spec = spec
+        self.playback = playback
         self.sim = None
         if opts.port == "sim":
             self.sim = start_simulator(str(spec.path), baudrate=opts.baud, physics=opts.physics,
