@@ -382,7 +382,7 @@ def _check_model(p: _Problems, key: str, model: Any, bus: BusSpec | None) -> str
     from embody.servo import tables
 
     if not isinstance(model, str) or not tables.is_known_model(model):
-        p.add(key, f"unknown servo model {model!r} (known: {', '.join(tables.known_models())})")
+        p.add(key, tables.unknown_model_message(model))
         return str(model)
     canonical = tables.canonical_model(model)
     if bus is not None and bus.protocol in _PROTOCOLS and bus.protocol not in tables.protocols_for(canonical):

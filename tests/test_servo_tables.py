@@ -10,7 +10,8 @@ from embody.servo import tables as T
 
 
 def test_known_models_and_numbers():
-    assert T.known_models() == ["AX-12A", "MX-28", "MX-64", "XL430-W250", "XM430-W350"]
+    assert {"AX-12A", "MX-28", "MX-64", "XL430-W250", "XM430-W350"} <= set(T.known_models())
+    assert T.known_models() == sorted(T.known_models())
     assert T.model_number("XM430-W350") == 1020
     assert T.model_number("XL430-W250") == 1060
     assert T.model_number("MX-28") == 29 and T.model_number("MX-28", 2.0) == 30
@@ -24,7 +25,8 @@ def test_aliases_and_unknown_model():
     assert T.canonical_model("MX-28AT") == "MX-28"
     assert T.canonical_model("ax-12") == "AX-12A"
     assert T.is_known_model("XM430-W350-T")
-    with pytest.raises(KeyError, match="unknown Dynamixel model 'XM540'.*known: AX-12A"):
+    unknown = r"unknown servo model 'XM540' \(known: 2XC430-W250.*; closest: XM540-W150\)"
+    with pytest.raises(KeyError, match=unknown):
         T.canonical_model("XM540")
     with pytest.raises(KeyError, match="no Protocol 2.0 control table"):
         T.table_for("AX-12A", 2.0)

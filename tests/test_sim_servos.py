@@ -265,7 +265,7 @@ def test_hardware_error_sets_alert_and_drops_torque_until_reboot():
 def test_bad_bus_configurations():
     with pytest.raises(BusConfigError, match="servo id 3 appears twice"):
         Bus([(3, XM), (3, XM)])
-    with pytest.raises(BusConfigError, match="servo 4: unknown Dynamixel model 'XM999'"):
+    with pytest.raises(BusConfigError, match="servo 4: unknown servo model 'XM999'"):
         Bus([(4, "XM999")])
     with pytest.raises(BusConfigError, match="no Protocol 2.0 control table"):
         Bus([(4, "AX-12A")], protocol=2.0)

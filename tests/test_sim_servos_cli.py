@@ -24,7 +24,7 @@ def _short_latency(monkeypatch):
 @pytest.mark.parametrize("argv, message", [
     (["--robot", "no_such_robot"], "unknown robot 'no_such_robot'"),
     (["--servos", "1:XM430-W350", "--faults", "silent:1@x"], "fault 'silent:1@x': start must be seconds"),
-    (["--servos", "1:XM999"], "servo 1: unknown Dynamixel model 'XM999'"),
+    (["--servos", "1:XM999"], "servo 1: unknown servo model 'XM999'"),
     (["--servos", "1-3:XM430-W350"], "--servos: expected ID[..ID]:MODEL"),
     (["--servos", "1:AX-12A"], "no Protocol 2.0 control table"),
     (["--servos", "1:XM430-W350", "--registers", "Nope=3"], "has no register 'Nope'"),

@@ -55,8 +55,8 @@ def test_feedforward_gain_follows_the_torque_speed_line():
     assert feedforward_share("XM430-W350", 14) == pytest.approx(0.8, abs=0.01)
     with pytest.raises(ProfileError, match=r"velocity_feedforward must lie in \[0, 1\], got 1.5"):
         feedforward_gain("XM430-W350", 1.5)
-    with pytest.raises(ProfileError, match="MX-28: no datasheet no-load speed"):
-        feedforward_gain("MX-28", 0.5)
+    with pytest.raises(ProfileError, match="AX-12A: no Feedforward_1st_Gain"):
+        feedforward_gain("AX-12A", 0.5)  # Protocol 1.0 only: no feedforward register
     assert profile_time_ms(30.0) == 34 and profile_time_ms(100.0) == 10
     with pytest.raises(ProfileError, match="rate must be positive"):
         profile_time_ms(0.0)

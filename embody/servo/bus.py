@@ -673,8 +673,8 @@ class DynamixelBus:
         if self.protocol >= 2.0:
             candidates = (["fast", "sync"] if shared else []) + ["bulk"]
         else:
-            mx_only = all(t.model.startswith("MX") for t in self.tables.values())
-            candidates = (["bulk"] if mx_only else []) + ["single"]
+            bulk = all(t.bulk_read for t in self.tables.values())
+            candidates = (["bulk"] if bulk else []) + ["single"]
         last = None
         for mode in candidates:
             for _ in range(self.retries + 1):

@@ -44,13 +44,6 @@ from dataclasses import dataclass
 from embody.errors import EmbodyError
 from embody.servo import tables as T
 
-PWM_FULL = 885  # PWM units at 100 % duty (PWM_Limit's top)
-# Datasheet no-load speed, rad/s, at the voltage stated: what the back-EMF takes the whole PWM for.
-NO_LOAD_RAD_S = {
-    "XM430-W350": 46.0 * 2.0 * math.pi / 60.0,  # 46 rpm @ 12 V
-    "XL430-W250": 57.0 * 2.0 * math.pi / 60.0,  # 57 rpm @ 11.1 V
-}
-
 
 class ProfileError(EmbodyError, ValueError):
     """A feedforward share or rate the servos cannot be set up for (exit 2)."""
@@ -67,18 +60,27 @@ def feedforward_gain(model: str, ff: float) -> int:
     """Feedforward_1st_Gain (raw) that cancels the share ``ff`` (0..1) of the back-EMF (module docstring)."""
     if not (0.0 <= float(ff) <= 1.0) or not math.isfinite(float(ff)):
         raise ProfileError(f"{model}: velocity_feedforward must lie in [0, 1], got {ff}")
-    v0 = NO_LOAD_RAD_S.get(model)
-    if v0 is None:
-        raise ProfileError(f"{model}: no datasheet no-load speed to derive Feedforward_1st_Gain from")
-    table = T.table_for(model, 2.0)
-    v0_units = v0 / table.rad_s_per_velocity_unit
-    return int(round(4.0 * float(ff) * PWM_FULL / v0_units))
+    table, v0_units = _no_load_units(model)
+    return int(round(4.0 * float(ff) * table.pwm_full / v0_units))
 
 
 def feedforward_share(model: str, reg: int) -> float:
     """The inverse of :func:`feedforward_gain`: the back-EMF share a register value cancels."""
-    v0 = NO_LOAD_RAD_S[model]
-    return reg / 4.0 * (v0 / T.table_for(model, 2.0).rad_s_per_velocity_unit) / PWM_FULL
+    table, v0_units = _no_load_units(model)
+    return reg / 4.0 * v0_units / table.pwm_full
+
+
+def _no_load_units(model: str) -> tuple[T.ControlTable, float]:
+    """The model's Protocol 2.0 table and its datasheet no-load speed (the catalogue's, at the rated
+    voltage: what the back-EMF takes the whole PWM for) in Velocity units."""
+    v0 = T.spec(model).no_load_rad_s
+    if v0 is None:
+        raise ProfileError(f"{model}: no datasheet no-load speed to derive Feedforward_1st_Gain from")
+    try:
+        table = T.table_for(model, 2.0)
+    except KeyError as exc:
+        raise ProfileError(f"{model}: no Feedforward_1st_Gain ({exc.args[0]})") from None
+    return table, v0 / table.rad_s_per_velocity_unit
 
 
 def _ff_for(validation: dict, joint: str) -> float:

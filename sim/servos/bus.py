@@ -28,15 +28,26 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from embody.servo import tables as T
+from embody.servo.tables import (
+    ACTION,
+    BULK_READ,
+    BULK_WRITE,
+    CLEAR,
+    FACTORY_RESET,
+    FAST_BULK_READ,
+    FAST_SYNC_READ,
+    PING,
+    READ,
+    REBOOT,
+    REG_WRITE,
+    SYNC_READ,
+    SYNC_WRITE,
+    WRITE,
+)
 from sim.servos import packets as P
 from sim.servos.faults import Fault, FaultSet
 from sim.servos.servo import ERR_P1_ANGLE_LIMIT, SimServo
 
-# Protocol 2.0 instructions
-PING, READ, WRITE, REG_WRITE, ACTION = 0x01, 0x02, 0x03, 0x04, 0x05
-FACTORY_RESET, REBOOT, CLEAR = 0x06, 0x08, 0x10
-SYNC_READ, SYNC_WRITE, FAST_SYNC_READ = 0x82, 0x83, 0x8A
-BULK_READ, BULK_WRITE, FAST_BULK_READ = 0x92, 0x93, 0x9A
 CLEAR_MAGIC = bytes([0x01, 0x44, 0x58, 0x4C, 0x22])
 
 
@@ -427,7 +438,7 @@ class Bus:
         if pkt.id == P.BROADCAST_ID:
             if not pkt.ok:
                 return []
-            if inst == 0x83:  # sync write
+            if inst == SYNC_WRITE:
                 if len(prm) < 2 or prm[1] == 0 or len(prm[2:]) % (prm[1] + 1):
                     return []
                 addr, length, body = prm[0], prm[1], prm[2:]
@@ -437,14 +448,14 @@ class Bus:
                         s.note_rx(now)
                         s.write(now, addr, body[k + 1: k + 1 + length], SYNC_WRITE)
                 return []
-            if inst == 0x92:  # bulk read (MX): 0x00, then [LEN, ID, ADDR] per servo
+            if inst == BULK_READ:  # MX only: 0x00, then [LEN, ID, ADDR] per servo
                 if len(prm) < 4 or (len(prm) - 1) % 3:
                     return []
                 out = []
                 for k in range(1, len(prm), 3):
                     length, dxl_id, addr = prm[k], prm[k + 1], prm[k + 2]
                     s = self.present(dxl_id, now)
-                    if s is None or not s.table.model.startswith("MX") or s.status_return_level() < 1:
+                    if s is None or not s.table.bulk_read or s.status_return_level() < 1:
                         continue
                     s.note_rx(now)
                     err, data = s.read(now, addr, length)
@@ -495,7 +506,7 @@ class Bus:
             s.advance(now)
             s.factory_reset(0xFF)
             return 0
-        if inst == REBOOT and s.table.model.startswith("MX"):
+        if inst == REBOOT and s.table.reboot:
             s.reboot(now)
             return 0
         return T.P1_ERR_INSTRUCTION

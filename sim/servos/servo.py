@@ -36,9 +36,6 @@ from embody.servo import tables as T
 
 MAX_STEP = 0.002  # s, integration step of the motion model
 AMBIENT_C = 25.0
-NO_LOAD_SPEED = {"XM430-W350": 4.8, "XL430-W250": 6.2, "MX-28": 5.9, "MX-64": 6.6, "AX-12A": 6.2}  # rad/s
-STALL_CURRENT_MA = {"XM430-W350": 2300.0, "XL430-W250": 1400.0, "MX-28": 1400.0, "MX-64": 4100.0,
-                    "AX-12A": 900.0}
 ERR_P1_ANGLE_LIMIT = 0x102  # internal: a Protocol 1.0 goal outside CW/CCW_Angle_Limit (Angle Limit bit)
 FIRMWARE_GOAL_ITEMS = ("Goal_Position", "Goal_Velocity", "Goal_Current", "Goal_PWM")
 
@@ -60,9 +57,6 @@ def _layout(table: T.ControlTable) -> dict[str, tuple[int, struct.Struct, int, i
         _LAYOUTS[table.key] = lay
     return lay
 
-
-# Indirect data regions: (first Indirect_Data address, first Indirect_Address address, count).
-_INDIRECT = ((224, 168, 28), (634, 578, 28))
 
 # Items whose writes do not change what the motion model caches in cfg().
 _NOT_CONFIG = frozenset({"Goal_Position", "Goal_Velocity", "Goal_Current", "Goal_PWM", "LED"})
@@ -110,15 +104,24 @@ class SimServo:
     _cfg: dict | None = None
     _last_pub: tuple | None = None
     _lay: dict = field(default_factory=dict, repr=False)
+    no_load_rad_s: float = field(default=0.0, init=False)  # datasheet no-load speed (catalogue)
+    stall_ma: float = field(default=0.0, init=False)  # datasheet stall current (catalogue)
+    _indirect: tuple = field(default=(), init=False, repr=False)
     _time_limits: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         self._lay = _layout(self.table)
+        motor = T.spec(self.table.model)
+        # The catalogue's datasheet figures (at the rated voltage) drive the motion and current model.
+        self.no_load_rad_s = motor.no_load_rad_s
+        self.stall_ma = motor.stall_current_ma
+        self._indirect = self.table.indirect_regions if self.p2 else ()
 
     @classmethod
     def create(cls, dxl_id: int, model: str, protocol: float, t: float = 0.0, angle: float = 0.0) -> SimServo:
         table = T.table_for(model, protocol)
-        servo = cls(id=dxl_id, table=table, t=t, last_rx=t, t0=t, angle=angle)
+        servo = cls(id=dxl_id, table=table, t=t, last_rx=t, t0=t, angle=angle,
+                    supply_v=T.spec(model).rated_voltage_v)
         servo.factory_reset(0xFF)
         servo.set("ID", dxl_id)
         servo.id = dxl_id
@@ -180,8 +183,8 @@ class SimServo:
                 "temp_limit": self.get("Temperature_Limit"),
                 "vmin": self.get("Min_Voltage_Limit") / 10.0,
                 "vmax_lim": self.get("Max_Voltage_Limit") / 10.0,
-                "no_load": NO_LOAD_SPEED.get(self.table.model, 5.0),
-                "stall": STALL_CURRENT_MA.get(self.table.model, 1500.0),
+                "no_load": self.no_load_rad_s,
+                "stall": self.stall_ma,
                 "ff": self.feedforward_share(),
             }
         return self._cfg
@@ -191,7 +194,9 @@ class SimServo:
 
     @property
     def p2(self) -> bool:
-        return self.table.protocol >= 2.0
+        """The X-series firmware (Hardware_Error_Status, profiles, ROM lock), whichever protocol the bus
+        speaks: an X servo switched to Protocol 1.0 keeps its table and its behaviour."""
+        return self.table.layout == "x"
 
     @property
     def torque(self) -> bool:
@@ -333,15 +338,13 @@ class SimServo:
 
     # --- indirect addressing (Protocol 2.0 X/MX(2.0)): Indirect_Data_n mirrors the byte at Indirect_Address_n
     def _indirect_target(self, addr: int) -> int | None:
-        if not self.p2:
-            return None
-        for d0, a0, n in _INDIRECT:
+        for d0, a0, n in self._indirect:
             if d0 <= addr < d0 + n:
                 return struct.unpack_from("<H", self.regs, a0 + 2 * (addr - d0))[0]
         return None
 
     def _touches_indirect(self, address: int, length: int) -> bool:
-        return self.p2 and any(address < d0 + n and d0 < address + length for d0, _, n in _INDIRECT)
+        return any(address < d0 + n and d0 < address + length for d0, _, n in self._indirect)
 
     def _indirect_write(self, t: float, address: int, data: bytes, instruction: int) -> int:
         """Route a write of Indirect_Data bytes to the addressed items, checked as whole items."""
@@ -468,7 +471,7 @@ class SimServo:
 
     def p1_error_bits(self) -> int:
         bits = 0
-        hw = self._p1_hw
+        hw = self.hardware_error
         if hw & T.HW_INPUT_VOLTAGE:
             bits |= T.P1_ERR_INPUT_VOLTAGE
         if hw & T.HW_OVERHEATING:
@@ -499,7 +502,7 @@ class SimServo:
 
     def _profile_limits(self) -> tuple[float, float]:
         """(max velocity rad/s, max acceleration rad/s^2) of the profile; inf where unlimited."""
-        vmax = NO_LOAD_SPEED.get(self.table.model, 5.0)
+        vmax = self.no_load_rad_s
         amax = math.inf
         if self.p2:
             pv = self.get("Profile_Velocity")
@@ -509,13 +512,13 @@ class SimServo:
             if pv > 0:
                 vmax = min(vmax, pv * self.table.rad_s_per_velocity_unit)
             if pa > 0:
-                amax = pa * 214.577 * 2 * math.pi / 3600.0
+                amax = pa * self.table.acceleration_unit_rad_s2
         else:
             sp = self.get("Moving_Speed")
             if sp > 0:
                 vmax = min(vmax, (sp & 0x3FF) * self.table.rad_s_per_velocity_unit)
             if self.has("Goal_Acceleration") and self.get("Goal_Acceleration") > 0:
-                amax = self.get("Goal_Acceleration") * 8.583 * math.pi / 180.0
+                amax = self.get("Goal_Acceleration") * self.table.acceleration_unit_rad_s2
         return vmax, amax
 
     def feedforward_share(self) -> float:
@@ -529,9 +532,8 @@ class SimServo:
         if not self.has("Feedforward_1st_Gain"):
             return 0.0
         reg = self.get("Feedforward_1st_Gain")
-        v0_units = NO_LOAD_SPEED.get(self.table.model, 5.0) / self.table.rad_s_per_velocity_unit
-        pwm_full = self.table["PWM_Limit"].hi if self.has("PWM_Limit") else 885
-        return max(0.0, min(1.5, reg / 4.0 * v0_units / pwm_full))
+        v0_units = self.no_load_rad_s / self.table.rad_s_per_velocity_unit
+        return max(0.0, min(1.5, reg / 4.0 * v0_units / self.table.pwm_full))
 
     def _tau(self) -> float:
         kp = self.get("Position_P_Gain") if self.has("Position_P_Gain") else (
@@ -678,9 +680,8 @@ class SimServo:
             if tab.current_unit_ma:
                 self.set("Present_Current", round(self._sign() * self.current_ma / tab.current_unit_ma))
             else:
-                self.set("Present_Load", round(self._sign() * 1000.0 * self.current_ma
-                                               / STALL_CURRENT_MA.get(tab.model, 1500.0)))
-            self.set("Present_PWM", round(885 * self.current_ma / STALL_CURRENT_MA.get(tab.model, 1500.0)))
+                self.set("Present_Load", round(self._sign() * 1000.0 * self.current_ma / self.stall_ma))
+            self.set("Present_PWM", round(tab.pwm_full * self.current_ma / self.stall_ma))
             self.set("Present_Input_Voltage", round(self.supply_v * 10))
             self.set("Present_Temperature", round(self.temperature))
             moving = abs(self.velocity) > self.get("Moving_Threshold") * tab.rad_s_per_velocity_unit
@@ -694,7 +695,7 @@ class SimServo:
             self.set("Present_Position", max(0, min(tab.position_max, pos_ticks)))
             speed = abs(vel_units) & 0x3FF
             self.set("Present_Speed", speed | (0x400 if vel_units < 0 else 0))
-            load = min(1023, round(1023 * abs(self.current_ma) / STALL_CURRENT_MA.get(tab.model, 900.0)))
+            load = min(1023, round(1023 * abs(self.current_ma) / self.stall_ma))
             self.set("Present_Load", load | (0x400 if self.current_ma < 0 else 0))
             self.set("Present_Voltage", round(self.supply_v * 10))
             self.set("Present_Temperature", round(self.temperature))
