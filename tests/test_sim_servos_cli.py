@@ -31,11 +31,31 @@ def _short_latency(monkeypatch):
     (["--servos", "1:XM430-W350", "--registers", "ID"], "--registers: expected NAME=INT"),
     (["--servos", "1:XM430-W350", "--physics"], "--physics needs --robot"),
     (["--robot", "op3", "--protocol", "1.0"], "contradicts op3.yaml"),
+    (["--servos", "1:XM430-W350", "--realtime", "0"], "--realtime priority must be 1..99, got 0"),
 ])
 def test_bad_input_is_one_error_line_and_exit_2(argv, message, capsys):
     assert main(["sim-servos", *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err and err.count("\n") == 1
+
+
+def test_realtime_process_serves_and_reports_its_scheduling():
+    """--realtime asks for SCHED_FIFO before the server thread starts (scheduling is per thread in Linux
+    and inherited): granted where permitted, refused with a line on stderr elsewhere; serves either way."""
+    import os
+
+    with start_process(servos="1:XL330-M288", realtime=True) as proc:
+        port = sdk.PortHandler(proc.port)
+        assert port.openPort()
+        ph = sdk.PacketHandler(2.0)
+        assert any(ph.ping(port, 1)[:2] == (1200, OK) for _ in range(5))
+        port.closePort()
+        tasks = os.listdir(f"/proc/{proc.proc.pid}/task")
+        fifo = sum(os.sched_getscheduler(int(t)) == os.SCHED_FIFO for t in tasks)
+        # main and server threads (library thread pools started at import keep their own policy)
+        assert fifo >= 2 if proc.realtime else fifo == 0
+        if proc.realtime:
+            assert proc.realtime == "SCHED_FIFO priority 49"
 
 
 def test_broken_robot_yaml_is_exit_2(tmp_path, capsys):
@@ -136,11 +156,15 @@ def test_physics_process_serves_the_op3():
             _, res, _ = ph.ping(port, 6)
             if res == OK:
                 break
+            time.sleep(0.05)  # a late reply must not pass for the next request's: let it land, drop it
+            port.clearPort()
         assert res == OK
         for _ in range(3):
             pos, res, _ = ph.read4ByteTxRx(port, 6, 132)
             if res == OK:
                 break
+            time.sleep(0.05)
+            port.clearPort()
         assert res == OK and abs(pos - 2048) < 50  # l_el rests at 0 rad in the simulation
         port.closePort()
 

@@ -112,8 +112,10 @@ class Bus:
     def rel(self, t: float) -> float:
         return t - self.t_start
 
-    def tick(self, now: float | None = None) -> None:
-        """Fire due instantaneous faults and step the physics; the server calls this between packets."""
+    def tick(self, now: float | None = None, catch_up: bool = True) -> None:
+        """Fire due instantaneous faults and step the physics; the server calls this between packets.
+        ``catch_up`` also advances every servo's model to ``now`` (a packet skips that: the servos it
+        addresses advance themselves, and the rest can wait until its replies are out)."""
         now = self.clock() if now is None else now
         for f in self.faults.due_events(self.rel(now)):
             if f.kind == "hwerror":
@@ -127,7 +129,7 @@ class Bus:
                     self.on_vanish()
         if self.physics is not None:
             self.physics.sync(self, now)
-        if now - self._advanced > 0.004:
+        if catch_up and now - self._advanced > 0.004:
             # keep every servo's model close to now, so a packet never pays for a long lazy catch-up
             for s in self.servos.values():
                 s.advance(now)
@@ -175,7 +177,7 @@ class Bus:
     # --- entry point -------------------------------------------------------------------------------
     def handle(self, pkt: P.Packet, now: float | None = None) -> list[Reply]:
         now = self.clock() if now is None else now
-        self.tick(now)
+        self.tick(now, catch_up=False)
         self.received.append(Received(now, pkt.id, pkt.instruction, pkt.params, pkt.ok))
         replies = self._handle2(pkt, now) if self.protocol >= 2.0 else self._handle1(pkt, now)
         self._rekey()

@@ -30,6 +30,9 @@ class SimServosError(EmbodyError, ValueError):
     """Bad options for the simulated bus (exit 2)."""
 
 
+REALTIME_PRIORITY = 49  # one below `embody stream --realtime`'s default 50: the streamer keeps precedence
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--robot",
@@ -52,6 +55,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trace", action="store_true", help="print every instruction and reply (hex) on stderr")
     p.add_argument("--record", default=None,
                    help="write every command the servos received to this JSONL at exit")
+    p.add_argument("--realtime", type=int, nargs="?", const=REALTIME_PRIORITY, default=None,
+                   metavar="PRIORITY",
+                   help="serve under SCHED_FIFO (default priority %(const)s) with locked memory, if "
+                        "permitted: the emulator stands in for servo hardware, which answers whatever the "
+                        "host is doing")
 
 
 def parse_servo_list(text: str) -> list[tuple[int, str]]:
@@ -93,6 +101,9 @@ def parse_registers(text: str | None) -> dict[str, int]:
 def bus_from_args(args: argparse.Namespace) -> SimulatedBus:
     """Build (not start) the bus the options describe; every problem is a one-line SimServosError."""
     registers = parse_registers(getattr(args, "registers", None))
+    rt = getattr(args, "realtime", None)
+    if rt is not None and not 1 <= rt <= 99:
+        raise SimServosError(f"--realtime priority must be 1..99, got {rt}")
     kwargs = dict(wire_timing=args.wire_timing, faults=args.faults, registers=registers,
                   strict_baud=getattr(args, "strict_baud", False))
     try:
@@ -142,6 +153,12 @@ def serve(args: argparse.Namespace) -> int:
         done.set()
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    if getattr(args, "realtime", None) is not None:
+        # Before the server thread exists: Linux scheduling is per thread, and a new thread inherits it.
+        from embody.stream.realtime import request_realtime
+
+        _, line = request_realtime(args.realtime)
+        print(f"sim-servos: scheduling: {line}", file=sys.stderr, flush=True)
     sb.start()
     try:
         print(sb.port, flush=True)
@@ -174,6 +191,7 @@ class BusProcess:
     proc: subprocess.Popen
     port: str
     record: Path | None = None
+    realtime: str | None = None  # "SCHED_FIFO priority N" when the process runs under it
     _stderr: list[str] = field(default_factory=list)
 
     def stop(self, timeout: float = 5.0) -> int:
@@ -205,8 +223,10 @@ class BusProcess:
 def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str]] | None = None,
                   protocol: float | None = None, baud: int | None = None, wire_timing: bool = False,
                   physics: bool = False, faults: str | None = None, registers: dict[str, int] | None = None,
-                  record: str | os.PathLike | None = None, timeout: float = 20.0) -> BusProcess:
-    """Start ``python -m sim.servos`` and return once it printed its pty path."""
+                  record: str | os.PathLike | None = None, timeout: float = 20.0,
+                  realtime: bool | int = False) -> BusProcess:
+    """Start ``python -m sim.servos`` and return once it printed its pty path. ``realtime`` asks for
+    SCHED_FIFO (True: the default priority); :attr:`BusProcess.realtime` says whether it was granted."""
     cmd = [sys.executable, "-m", "sim.servos"]
     if robot is not None:
         cmd += ["--robot", str(robot)]
@@ -228,6 +248,8 @@ def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str
         cmd += ["--registers", ",".join(f"{k}={v}" for k, v in registers.items())]
     if record is not None:
         cmd += ["--record", str(record)]
+    if realtime:
+        cmd += ["--realtime", str(REALTIME_PRIORITY if realtime is True else int(realtime))]
     repo = Path(__file__).resolve().parents[2]
     env = dict(os.environ)
     env["PYTHONPATH"] = str(repo) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
@@ -247,4 +269,14 @@ def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str
         err = (proc.stderr.read() or "").strip() if proc.stderr else ""
         proc.wait()
         raise SimServosError(f"simulated bus did not start: {err.splitlines()[-1] if err else 'no output'}")
-    return BusProcess(proc, line, Path(record) if record is not None else None)
+    return BusProcess(proc, line, Path(record) if record is not None else None, _scheduling(proc.pid))
+
+
+def _scheduling(pid: int) -> str | None:
+    """``"SCHED_FIFO priority N"`` if process ``pid`` runs under SCHED_FIFO, else None."""
+    try:
+        if os.sched_getscheduler(pid) == os.SCHED_FIFO:
+            return f"SCHED_FIFO priority {os.sched_getparam(pid).sched_priority}"
+    except (AttributeError, OSError):
+        pass
+    return None

@@ -10,6 +10,13 @@ back until the moment its last byte would arrive on a real half-duplex bus at ``
 framing (10 bits per byte): the instruction occupies the wire for ``len x 10 / baud`` seconds from
 when the host wrote it (or from when the wire became free), then each servo waits its Return Delay Time
 and sends its reply, one servo after the other. Without it replies go out as soon as they are built.
+
+The reply path keeps the CPU: a reply due within ``SPIN_S`` (a ping's 0.74 ms at 1 Mbps, a 20-servo
+fast read's ~1 ms at 2 Mbps) is waited for awake, reading any bytes that arrive meanwhile, instead of
+in ``select()``. Sleeping would need a second wake-up per reply, and on a loaded machine the scheduler
+delays a timed wake-up by milliseconds, past the SDK's reply timeout (4.1 ms for a ping with the FTDI
+latency timer at 1 ms); the wake-up for the request itself is the only one left, the same one a bare
+pty echo needs (``bench/bench_emulator_timeouts.py`` measures both side by side).
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ from sim.servos import packets as P
 from sim.servos.bus import Bus, BusConfigError
 from sim.servos.faults import Fault, parse_faults
 
-SPIN_S = 0.0002  # wire timing: select() sleeps until this close to a reply's due time, then spins
+SPIN_S = 0.003  # wire timing: a reply due within this is waited for awake (spinning), not asleep
 IDLE_EXPIRE_S = 0.010  # a partial packet with no new byte for this long is dropped (firmware timeout)
 
 
@@ -59,6 +66,7 @@ class SimulatedBus:
         self._parser = P.make_parser(bus.protocol)
         self._pending: list[tuple[float, bytes]] = []
         self._wire_free = 0.0
+        self._last_byte = 0.0  # arrival of the last byte read (the firmware's receive timeout counts from it)
         self.error: BaseException | None = None
         self.closed = threading.Event()
         self._iterations = 0
@@ -270,7 +278,6 @@ class SimulatedBus:
                 self._close_fds()
 
     def _loop(self) -> None:
-        last_byte = 0.0
         while not self._stop.is_set() and self._master >= 0:
             self._iterations += 1
             now = time.monotonic()
@@ -278,7 +285,7 @@ class SimulatedBus:
             if self._pending:
                 timeout = max(0.0, min(timeout, self._pending[0][0] - now))
             if self._parser.pending:
-                timeout = min(timeout, max(0.0, last_byte + IDLE_EXPIRE_S - now))
+                timeout = min(timeout, max(0.0, self._last_byte + IDLE_EXPIRE_S - now))
             if timeout > SPIN_S or not self._pending:
                 r, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
             else:
@@ -296,13 +303,11 @@ class SimulatedBus:
                     else:
                         raise
                 if data:
-                    t_in = time.monotonic()
-                    last_byte = t_in
-                    self._on_bytes(data, t_in)
+                    self._on_bytes(data, time.monotonic())
             now = time.monotonic()
             # The firmware's receive timeout counts from the last byte *on the wire*: bytes already in
             # the pty (arrived while this process was not scheduled) are not a gap, so read them first.
-            if self._parser.pending and now - last_byte > IDLE_EXPIRE_S and not _readable(self._master):
+            if self._parser.pending and now - self._last_byte > IDLE_EXPIRE_S and not _readable(self._master):
                 with self.lock:
                     for pkt in self._parser.expire():
                         self._dispatch(pkt, now, len(pkt.raw))
@@ -323,15 +328,16 @@ class SimulatedBus:
             return None
         return _SPEEDS.get(speed)
 
-    def _on_bytes(self, data: bytes, t_in: float) -> None:
+    def _on_bytes(self, data: bytes, t_in: float, flush: bool = True) -> None:
+        self._last_byte = t_in
         if self.strict_baud:
             # a servo listening at another baud rate sees only framing errors: it neither acts nor answers
             self.bus.line_baud = self.client_baud()
         with self.lock:
             for pkt in self._parser.feed(data):
-                self._dispatch(pkt, t_in, len(pkt.raw))
+                self._dispatch(pkt, t_in, len(pkt.raw), flush)
 
-    def _dispatch(self, pkt: P.Packet, t_in: float, n_bytes: int) -> None:
+    def _dispatch(self, pkt: P.Packet, t_in: float, n_bytes: int, flush: bool = True) -> None:
         replies = self.bus.handle(pkt, t_in)
         if self.trace is not None:
             t = self.bus.rel(t_in)
@@ -351,23 +357,35 @@ class SimulatedBus:
             for r in replies:
                 due = t_in + r.late
                 self._schedule(due, r.data)
-        self._flush_due()
+        if flush:
+            self._flush_due()
 
     def _schedule(self, due: float, data: bytes) -> None:
         self._pending.append((due, data))
         self._pending.sort(key=lambda p: p[0])
 
     def _flush_due(self) -> None:
+        """Write every reply that is due; wait awake for one due within SPIN_S (module docstring)."""
         while self._pending:
             due, data = self._pending[0]
-            now = time.monotonic()
-            if due > now:
-                if due - now > SPIN_S:
-                    return
-                while time.monotonic() < due:  # the last fraction of a millisecond: spin for precision
-                    pass
+            if due > time.monotonic():
+                if due - time.monotonic() > SPIN_S:
+                    return  # far off (an injected late reply): the loop's select() sleeps until then
+                self._spin_until(due)
             self._pending.pop(0)
             self._write(data)
+
+    def _spin_until(self, due: float) -> None:
+        """Hold the CPU until ``due``, taking in (not answering yet) whatever the host sends meanwhile,
+        stamped with its own arrival time as wire timing needs."""
+        while time.monotonic() < due:
+            if self._master >= 0 and _readable(self._master):
+                try:
+                    data = os.read(self._master, 4096)
+                except OSError:
+                    return
+                if data:
+                    self._on_bytes(data, time.monotonic(), flush=False)
 
     def _write(self, data: bytes) -> None:
         if self._master < 0:
