@@ -139,6 +139,9 @@ def main() -> None:
             p.stop()
         echo.kill()
     rows = "\n".join(c.row() for c in cases)
+    cores = os.cpu_count() or 1
+    busy = (f" The machine was already busy before the hogs started (load average {load0:.1f} on {cores} "
+            "cores): these figures are preliminary; rerun on a quiet machine." if load0 > 0.5 * cores else "")
     body = f"""## Emulator reply timeouts under CPU load (`bench/bench_emulator_timeouts.py`)
 
 Machine: {machine()}
@@ -153,7 +156,7 @@ load; load average before the hogs started: {load0:.1f}.
 
 The echo's "beyond" is its whole round trip (it answers at once); the emulator's is what is left after
 the {1e3 * _expected_s(rdt_s):.2f} ms that the wire at 1 Mbps and the factory return delay (0.5 ms) take
-on a real bus. Aim (issue 14): no more timeouts than the bare echo plus 0.1 %.
+on a real bus. Aim (issue 14): no more timeouts than the bare echo plus 0.1 %.{busy}
 """
     print(body)
     write_section("emulator_timeouts", body)
