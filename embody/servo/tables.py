@@ -38,6 +38,7 @@ same names where the meaning is the same (``"Temperature_Limit"`` for "Highest L
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -314,7 +315,8 @@ def _merged(family: dict, model: dict, key: str) -> dict:
 
 
 def _load(path: Path = CATALOGUE_PATH) -> tuple[dict[str, ServoModel], dict[str, ControlTable]]:
-    doc = yaml.safe_load(path.read_text())
+    # libyaml's loader where installed: the catalogue is read at every import of this module
+    doc = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     _check_keys("(top level)", doc, {"families", "models"})
     families = doc["families"]
     models: dict[str, ServoModel] = {}
@@ -371,14 +373,16 @@ X_ACCELERATION_UNIT = 214.577 * 2.0 * math.pi / 3600.0  # Profile_Acceleration: 
 MX_ACCELERATION_UNIT = math.radians(8.583)  # Goal_Acceleration (MX, Protocol 1.0): 8.583 deg/s^2
 
 
-def _indirect(first_addr: int, first_data: int, start: int, count: int, hi: int) -> list[Item]:
+@functools.cache
+def _indirect(first_addr: int, first_data: int, start: int, count: int, hi: int) -> tuple[Item, ...]:
+    """One indirect region's items; shared by every table with that region (items are immutable)."""
     items = []
     for k in range(count):
         n = start + k
         items.append(Item(f"Indirect_Address_{n}", first_addr + 2 * k, 2, RW, RAM,
                           default=first_data + k, lo=64, hi=hi))
         items.append(Item(f"Indirect_Data_{n}", first_data + k, 1, RW, RAM, lo=0, hi=255))
-    return items
+    return tuple(items)
 
 
 def _x_table(model: str, fw: dict) -> ControlTable:
@@ -473,9 +477,9 @@ def _x_table(model: str, fw: dict) -> ControlTable:
         items += [Item(f"External_Port_Data_{k}", 150 + 2 * k, 2, RW, RAM) for k in (1, 2, 3)]
     regions = list(fw.get("indirect", (28, 28)))
     if regions == [20]:  # X330: Indirect_Address 1..20 at 168, Indirect_Data 1..20 at 208
-        items += _indirect(168, 208, 1, 20, hi=227)
+        items += _indirect(168, 208, 1, 20, 227)
     elif regions == [28, 28]:
-        items += _indirect(168, 224, 1, 28, hi=661) + _indirect(578, 634, 29, 28, hi=661)
+        items += _indirect(168, 224, 1, 28, 661) + _indirect(578, 634, 29, 28, 661)
     else:
         raise CatalogueError(f"{model}: indirect regions {regions} are not a known layout ([20] or [28, 28])")
     return ControlTable(
