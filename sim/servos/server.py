@@ -11,12 +11,16 @@ framing (10 bits per byte): the instruction occupies the wire for ``len x 10 / b
 when the host wrote it (or from when the wire became free), then each servo waits its Return Delay Time
 and sends its reply, one servo after the other. Without it replies go out as soon as they are built.
 
-The reply path keeps the CPU: a reply due within ``SPIN_S`` (a ping's 0.74 ms at 1 Mbps, a 20-servo
-fast read's ~1 ms at 2 Mbps) is waited for awake, reading any bytes that arrive meanwhile, instead of
-in ``select()``. Sleeping would need a second wake-up per reply, and on a loaded machine the scheduler
-delays a timed wake-up by milliseconds, past the SDK's reply timeout (4.1 ms for a ping with the FTDI
-latency timer at 1 ms); the wake-up for the request itself is the only one left, the same one a bare
-pty echo needs (``bench/bench_emulator_timeouts.py`` measures both side by side).
+How the server waits for a reply's due time depends on how it is scheduled (measured by
+``bench/bench_emulator_timeouts.py``, which pings a bare pty echo and the emulator side by side under
+load with the SDK's 4.1 ms ping timeout at latency timer 1 ms). Under SCHED_FIFO (``--realtime``) a
+reply due within ``SPIN_RT_S`` (a ping's 0.74 ms at 1 Mbps, a 20-servo fast read's ~1 ms at 2 Mbps)
+is waited for awake, reading and time-stamping any bytes that arrive meanwhile: a second, timed
+wake-up per reply is one more chance to be late, and a real-time thread loses nothing by keeping the
+CPU. Under normal scheduling it sleeps in ``select()`` until ``SPIN_S`` before the due time: Linux's
+fair scheduler treats a thread that spins as a CPU hog and then wakes it late for the next request
+(traced: 7 ms median from the host's write to the emulator's read when spinning, 0.8 ms when
+sleeping), which costs more than the timed wake-up saves.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ from sim.servos import packets as P
 from sim.servos.bus import Bus, BusConfigError
 from sim.servos.faults import Fault, parse_faults
 
-SPIN_S = 0.003  # wire timing: a reply due within this is waited for awake (spinning), not asleep
+SPIN_S = 0.0002  # wire timing, normal scheduling: select() sleeps until this close to the due time
+SPIN_RT_S = 0.003  # wire timing, real-time thread: a reply due within this is waited for awake
 IDLE_EXPIRE_S = 0.010  # a partial packet with no new byte for this long is dropped (firmware timeout)
 
 
@@ -67,6 +72,7 @@ class SimulatedBus:
         self._pending: list[tuple[float, bytes]] = []
         self._wire_free = 0.0
         self._last_byte = 0.0  # arrival of the last byte read (the firmware's receive timeout counts from it)
+        self._spin_s = SPIN_S  # set by the server thread from its own scheduling policy
         self.error: BaseException | None = None
         self.closed = threading.Event()
         self._iterations = 0
@@ -266,6 +272,7 @@ class SimulatedBus:
         return 10.0 / self.baudrate
 
     def _serve(self) -> None:
+        self._spin_s = SPIN_RT_S if _realtime_thread() else SPIN_S
         try:
             self._loop()
         except BaseException as exc:  # noqa: BLE001 - reported to the owner, never silently lost
@@ -286,7 +293,7 @@ class SimulatedBus:
                 timeout = max(0.0, min(timeout, self._pending[0][0] - now))
             if self._parser.pending:
                 timeout = min(timeout, max(0.0, self._last_byte + IDLE_EXPIRE_S - now))
-            if timeout > SPIN_S or not self._pending:
+            if timeout > self._spin_s or not self._pending:
                 r, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
             else:
                 r = [self._master] if _readable(self._master) else []
@@ -365,11 +372,11 @@ class SimulatedBus:
         self._pending.sort(key=lambda p: p[0])
 
     def _flush_due(self) -> None:
-        """Write every reply that is due; wait awake for one due within SPIN_S (module docstring)."""
+        """Write every reply that is due; wait awake for one due within ``_spin_s`` (module docstring)."""
         while self._pending:
             due, data = self._pending[0]
             if due > time.monotonic():
-                if due - time.monotonic() > SPIN_S:
+                if due - time.monotonic() > self._spin_s:
                     return  # far off (an injected late reply): the loop's select() sleeps until then
                 self._spin_until(due)
             self._pending.pop(0)
@@ -427,6 +434,14 @@ def _shorten_switch_interval(on: bool) -> None:
             _switch_users -= 1
             if _switch_users == 0:
                 sys.setswitchinterval(_switch_saved)
+
+
+def _realtime_thread() -> bool:
+    """Whether the calling thread runs under a real-time policy (Linux: per thread; 0 = this one)."""
+    try:
+        return os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR)
+    except (AttributeError, OSError):
+        return False
 
 
 def _readable(fd: int) -> bool:
