@@ -107,7 +107,7 @@ def _add_missing_actuators(spec: RobotSpec, mspec: mujoco.MjSpec) -> None:
     """
     driven = {a.target for a in mspec.actuators
               if int(a.trntype) == int(mujoco.mjtTrn.mjTRN_JOINT)}
-    kp = float((spec.validation or {}).get("default_kp", 10.0))
+    kp = spec.validation.default_kp
     for j in spec.joints:
         if j.name in driven:
             continue

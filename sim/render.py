@@ -81,7 +81,7 @@ def _place_avatar(avatar: Avatar, model: mujoco.MjModel, data: mujoco.MjData, re
 
 def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None) -> mujoco.MjvCamera:
     """A free camera in front of the robot framing its upper body (and the avatar when drawn)."""
-    cfg = (replay.sim.spec.validation or {}).get("camera", {}) or {}
+    cfg = replay.sim.spec.validation.camera
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     top, bottom, centre = _extent(replay.sim.model, data)
@@ -93,9 +93,9 @@ def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None) -> mujoc
         lookat[1] = (lookat[1] + ay) / 2
         span = max(span, abs(ay - centre[1]) * 1.25)
     cam.lookat[:] = lookat
-    cam.distance = float(cfg.get("distance_scale", 1.0)) * span * 2.0
-    cam.azimuth = float(cfg.get("azimuth", 180.0))  # looking along -x: at the front of an x-forward robot
-    cam.elevation = float(cfg.get("elevation", -12.0))
+    cam.distance = cfg.distance_scale * span * 2.0
+    cam.azimuth = cfg.azimuth  # default 180: looking along -x, at the front of an x-forward robot
+    cam.elevation = cfg.elevation
     return cam
 
 

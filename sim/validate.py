@@ -16,29 +16,14 @@ import numpy as np
 
 from embody.errors import EmbodyError
 from embody.robot import RobotSpec
+from embody.robot_settings import ValidationSettings
 from embody.trajectory import Trajectory, TrajectoryError
 from sim import replay as replay_mod
 from sim.checks import CheckResult, balance, collision, dynamics, limits, threshold_check, tracking
 from sim.model import SimModel, build
 
-DEFAULTS: dict[str, Any] = {
-    "settle_s": 0.5,
-    "achieved_limit_tolerance_deg": 2.0,
-    "velocity_factor": 1.0,
-    "acceleration_factor": 1.0,
-    "penetration_tolerance_mm": 1.0,
-    "tracking_max_deg": 15.0,
-    "tracking_rms_deg": 5.0,
-    "saturation_share_max": 0.05,
-    "saturation_sustained_s": 0.1,
-    "velocity_feedforward": 0.0,
-    "tilt_max_deg": 15.0,
-    "foot_slide_max_mm": 15.0,
-    "feet_contact_min_share": 0.95,
-    "held_tolerance_deg": 1.0,
-    "fps_tolerance": 1e-6,
-    "soft_checks": ["saturation"],
-}
+#: The thresholds' defaults (one place: ``embody.robot_settings.ValidationSettings``).
+DEFAULTS: dict[str, Any] = ValidationSettings().to_dict()
 
 
 class ValidationInputError(TrajectoryError):
@@ -78,11 +63,12 @@ class ValidationReport:
         }
 
 
-def thresholds(spec: RobotSpec) -> dict[str, Any]:
-    return {**DEFAULTS, **(spec.validation or {})}
+def thresholds(spec: RobotSpec) -> ValidationSettings:
+    """The robot's checked ``validation:`` settings (parsed once by the robot loader)."""
+    return spec.validation
 
 
-def commanded_matrix(spec: RobotSpec, traj: Trajectory, source: str, cfg: dict[str, Any]) -> np.ndarray:
+def commanded_matrix(spec: RobotSpec, traj: Trajectory, source: str, cfg: ValidationSettings) -> np.ndarray:
     """(F, n) positions in the spec's joint order; raises ``ValidationInputError`` for bad input."""
     try:
         traj.validate(source)
@@ -100,7 +86,7 @@ def commanded_matrix(spec: RobotSpec, traj: Trajectory, source: str, cfg: dict[s
             f"{source}: missing joint(s) {', '.join(missing)} of robot {spec.name!r} "
             "(only joints held by the standing pose may be left out)"
         )
-    if abs(traj.fps - spec.rate_hz) > cfg["fps_tolerance"] * spec.rate_hz:
+    if abs(traj.fps - spec.rate_hz) > cfg.fps_tolerance * spec.rate_hz:
         raise ValidationInputError(
             f"{source}: fps {traj.fps:g} but robot {spec.name!r} streams at {spec.rate_hz:g} Hz; "
             "resample first"
@@ -120,17 +106,17 @@ def validate(
     names = spec.joint_names
     held = np.array([n in spec.standing_pose for n in names])
     stand = np.array([spec.standing_pose.get(n, 0.0) for n in names])
-    soft = set(cfg.get("soft_checks") or [])
+    soft = set(cfg.soft_checks)
 
     checks: list[CheckResult] = []
     # What the file asks for (the streamer sends this): limits, speed, acceleration, held joints.
     checks.append(limits.commanded(raw, spec.lower, spec.upper, names))
-    checks.append(dynamics.velocity(raw, traj.fps, spec.max_velocity, names, cfg["velocity_factor"]))
+    checks.append(dynamics.velocity(raw, traj.fps, spec.max_velocity, names, cfg.velocity_factor))
     checks.append(dynamics.acceleration(raw, traj.fps, spec.max_acceleration, names,
-                                        cfg["acceleration_factor"]))
+                                        cfg.acceleration_factor))
     if held.any():
         dev = np.degrees(np.abs(raw[:, held] - stand[held]))
-        checks.append(_per_frame("held_joints", dev, cfg["held_tolerance_deg"], "deg from standing pose",
+        checks.append(_per_frame("held_joints", dev, cfg.held_tolerance_deg, "deg from standing pose",
                                  [n for n, h in zip(names, held, strict=True) if h]))
 
     # What the robot does: replay with the held joints at the standing pose.
@@ -138,53 +124,47 @@ def validate(
     commanded[:, held] = stand[held]
     sim = sim or build(spec)
     lead, lag = servo_timing(sim, cfg)
-    rep = replay_mod.run(sim, commanded, traj.fps, settle_s=float(cfg["settle_s"]) if sim.floating else 0.0,
+    rep = replay_mod.run(sim, commanded, traj.fps, settle_s=cfg.settle_s if sim.floating else 0.0,
                          lead=lead)
 
     checks.append(_stability(rep))
     if rep.unstable_step is None:
         checks.append(limits.achieved(rep.step_q, rep.step_frame, rep.achieved, spec.lower, spec.upper, names,
-                                      cfg["achieved_limit_tolerance_deg"]))
+                                      cfg.achieved_limit_tolerance_deg))
         # Commanded poses at every frame and half-way between frames (a fast swing can pass through a
         # capsule between two frames); a half-way pose counts for the later frame.
         cmd = rep.commanded_qpos()
         between = (cmd[1:] + cmd[:-1]) / 2
         checks.append(collision.check(
             sim.model, {"commanded": cmd, "commanded_between": between, "achieved": rep.qpos},
-            sim.floor_geom, cfg["penetration_tolerance_mm"], n_frames=rep.n_frames,
+            sim.floor_geom, cfg.penetration_tolerance_mm, n_frames=rep.n_frames,
             frames_of={"commanded_between": np.arange(1, rep.n_frames)}))
         active = ~held
         checks.extend(tracking.tracking(commanded[:, active], rep.achieved[:, active],
                                         [n for n, a in zip(names, active, strict=True) if a],
-                                        cfg["tracking_max_deg"], cfg["tracking_rms_deg"], fps=traj.fps,
+                                        cfg.tracking_max_deg, cfg.tracking_rms_deg, fps=traj.fps,
                                         lag_s=lag[active]))
         checks.append(tracking.saturation(rep.saturated, rep.step_frame, rep.n_frames,
-                                          cfg["saturation_share_max"], hard="saturation" not in soft,
+                                          cfg.saturation_share_max, hard="saturation" not in soft,
                                           timestep=rep.timestep,
-                                          sustained_s=float(cfg["saturation_sustained_s"])))
+                                          sustained_s=cfg.saturation_sustained_s))
         if sim.floating:
             checks.extend(balance.check(sim.model, rep.qpos, sim.root_body, sim.floor_geom,
-                                        tilt_max_deg=cfg["tilt_max_deg"],
-                                        slide_max_mm=cfg["foot_slide_max_mm"],
-                                        contact_min_share=cfg["feet_contact_min_share"]))
+                                        tilt_max_deg=cfg.tilt_max_deg,
+                                        slide_max_mm=cfg.foot_slide_max_mm,
+                                        contact_min_share=cfg.feet_contact_min_share))
     for c in checks:
         if c.name in soft:
             c.hard = False
     return ValidationReport(spec.name, source, traj.fps, traj.n_frames, rep.timestep, checks, rep)
 
 
-def servo_timing(sim: SimModel, cfg: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+def servo_timing(sim: SimModel, cfg: ValidationSettings) -> tuple[np.ndarray, np.ndarray]:
     """(lead, residual lag) per spec joint, seconds. ``velocity_feedforward`` (0..1, per robot or a
     ``{joint: value}`` mapping) is the share of each loop's back-EMF lag ``b / kp`` that the servo's
     velocity feedforward removes; the rest is the lag the tracking check allows for."""
-    ff_cfg = cfg.get("velocity_feedforward", 0.0) or 0.0
     names = sim.spec.joint_names
-    if isinstance(ff_cfg, dict):
-        ff = np.array([float(ff_cfg.get(n, 0.0)) for n in names])
-    else:
-        ff = np.full(len(names), float(ff_cfg))
-    if (ff < 0).any() or (ff > 1).any() or not np.isfinite(ff).all():
-        raise EmbodyError(f"{sim.spec.name}: validation.velocity_feedforward must lie in [0, 1]")
+    ff = np.array([cfg.feedforward(n) for n in names])  # checked in [0, 1] by the robot loader
     lag = sim.loop_lag if len(sim.loop_lag) == len(names) else np.zeros(len(names))
     return ff * lag, (1.0 - ff) * lag
 

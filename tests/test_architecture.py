@@ -1,7 +1,9 @@
 """The dependency rules of README's layout, checked on the source so they cannot silently rot.
 
 - ``embody.motion`` and ``embody.robot`` import nothing of the project but the leaf ``embody.errors``
-  (``embody.robot`` may also use the pure-data ``embody.servo.tables``);
+  (``embody.robot`` may also use the pure-data ``embody.servo.tables``, the config reader
+  ``embody.yamlconf``, its sections ``embody.robot_settings``, ``embody.transmission`` and the calibration
+  file format ``embody.servo.calibration``, which import no bus code);
 - torch is imported only under ``embody.gesture`` and by ``embody.serve``/``embody.perform`` paths that
   generate; the robot side (retarget, validate, stream, servo, emulator) starts without it.
 """
@@ -43,9 +45,21 @@ def test_motion_imports_only_itself_and_errors():
 
 
 def test_robot_imports_only_errors_and_servo_tables():
-    allowed = {"embody.errors", "embody.servo.tables"}
+    allowed = {"embody.errors", "embody.servo.tables", "embody.servo.calibration", "embody.yamlconf",
+               "embody.robot_settings", "embody.transmission"}
     bad = _outside(_project_imports(REPO / "embody" / "robot.py"), allowed)
     assert not bad, f"embody/robot.py imports {sorted(bad)}"
+
+
+def test_robot_helpers_import_no_bus_code():
+    leaves = {"embody.errors", "embody.yamlconf", "embody.servo.tables", "embody.transmission"}
+    for rel in ("robot_settings.py", "transmission.py", "yamlconf.py", "servo/calibration.py"):
+        f = REPO / "embody" / rel
+        tree = ast.parse(f.read_text())
+        top = {n.module for n in tree.body if isinstance(n, ast.ImportFrom) and n.module}
+        top |= {a.name for n in tree.body if isinstance(n, ast.Import) for a in n.names}
+        bad = {m for m in top if m.split(".")[0] in ("embody", "sim", "retarget", "dynamixel_sdk")} - leaves
+        assert not bad, f"embody/{rel} imports {sorted(bad)} at module level"
 
 
 def test_servo_tables_are_a_leaf():

@@ -6,9 +6,10 @@ import math
 import time
 
 import pytest
+import yaml
 
 from embody.cli import main
-from embody.robot import load_robot
+from embody.robot import RobotSpecError, load_robot
 from embody.servo.calibration import CalibrationError, read_calibration
 
 SimulatedBus = pytest.importorskip("sim.servos.server").SimulatedBus
@@ -91,8 +92,44 @@ def test_bad_inputs_exit_2(capsys, tmp_path):
     bad.write_text("joints: {a: {zero_offset: 1, direction: 2}}\n")
     with pytest.raises(CalibrationError, match="direction"):
         read_calibration(bad)
-    with pytest.raises(CalibrationError, match="no such file"):
+    with pytest.raises(CalibrationError, match="no such calibration file"):
         read_calibration(tmp_path / "none.yaml")
+    bad.write_text("joints: {a: {zero_offset: 1, offset: 2}}\n")
+    with pytest.raises(CalibrationError,
+                       match=r"bad.yaml: joints.a.offset: unknown key \(did you mean 'zero_offset'"):
+        read_calibration(bad)
+
+
+def test_offsets_beyond_the_yaml_bound_are_refused_and_nothing_is_written(tmp_path, capsys):
+    """A robot that is not in its zero pose (here one servo 75 deg off) must not be calibrated with
+    --yes: exit 2 naming the joint and the bound, no file."""
+    angles = {j.servo_id: 0.0 for j in ROBOT.joints}
+    angles[ROBOT.joint("head_pan").servo_id] = math.radians(75.0)
+    servos = [(j.servo_id, j.model) for j in ROBOT.joints]
+    out = tmp_path / "op3.calibration.yaml"
+    with SimulatedBus.from_servos(servos, baudrate=2_000_000, initial_angles=angles) as bus:
+        rc = main(["calibrate", "--robot", "op3", "--port", bus.port, "-o", str(out), "--yes"])
+    err = capsys.readouterr().err
+    assert rc == 2 and not out.exists(), err
+    assert "max_calibration_offset (30 deg): head_pan +75.0 deg" in err and err.count("\n") == 1
+    # and a YAML whose bound allows it calibrates (the bound is the YAML's)
+    raw = yaml.safe_load(ROBOT.path.read_text())
+    raw["mjcf"] = str(ROBOT.mjcf)
+    raw["joint_defaults"]["max_calibration_offset"] = 80
+    wide = tmp_path / "op3.yaml"
+    wide.write_text(yaml.safe_dump(raw))
+    with SimulatedBus.from_servos(servos, baudrate=2_000_000, initial_angles=angles) as bus:
+        rc = main(["calibrate", "--robot", str(wide), "--port", bus.port, "-o", str(out), "--yes",
+                   "--no-directions"])
+    assert rc == 0 and out.exists()
+    # the loader applies the same bound to a calibration file it is pointed at
+    raw["joint_defaults"]["max_calibration_offset"] = 30
+    raw["calibration"] = str(out)
+    wide.write_text(yaml.safe_dump(raw))
+    with pytest.raises(RobotSpecError, match=r"calibration: joints.head_pan.zero_offset 7[45][.0-9]* deg is "
+                                             r"75.0 deg from the "
+                                             r"YAML's 0 deg, beyond max_calibration_offset 30 deg"):
+        load_robot(wide)
 
 
 def test_no_answer_on_stdin_is_a_usage_error(sim, tmp_path, monkeypatch, capsys):

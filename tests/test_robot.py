@@ -41,8 +41,12 @@ def test_op3_loads_with_the_agreed_fields():
     assert np.all((spec.rest >= spec.lower) & (spec.rest <= spec.upper))
     assert spec.max_velocity[0] == pytest.approx(math.radians(206))
     assert spec.standing_pose["l_knee"] == pytest.approx(math.radians(40))
-    assert spec.retarget == {} or isinstance(spec.retarget, dict)
-    assert isinstance(spec.validation, dict) and "penetration_tolerance_mm" in spec.validation
+    # the sections as written: retarget passed through (its skeleton and joints), validation and
+    # monitoring parsed into typed settings with the YAML's values (not the defaults)
+    assert spec.retarget["skeleton"] == "twh" and "head_pan" in spec.retarget["joints"]
+    assert spec.validation.velocity_feedforward == 0.8 and spec.validation.settle_s == 0.5
+    assert spec.validation.penetration_tolerance_mm == 1.0 and spec.validation.soft_checks == ("saturation",)
+    assert spec.monitoring.max_voltage == 16.0 and spec.monitoring.min_voltage == 10.0
 
 
 def test_poppy_torso_loads_from_pypot_numbers():
@@ -88,7 +92,7 @@ def test_missing_yaml_file(tmp_path):
 def test_invalid_yaml_names_the_line(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("name: x\njoints: [\n  - {name: a\n")
-    with pytest.raises(RobotSpecError, match=r"bad.yaml: line \d+ not valid YAML"):
+    with pytest.raises(RobotSpecError, match=r"bad.yaml: line \d+: not valid YAML"):
         load_robot(path)
 
 
@@ -125,17 +129,18 @@ def test_every_problem_is_reported_at_once(tmp_path):
     problems = _problems(tmp_path, raw)
     text = "\n".join(problems)
     for expected in [
-        "robot.yaml: base: expected 'fixed' or 'floating', got 'wheeled'",
-        "joints[0] (r_shoulder_pitch).name: no hinge or slide joint 'r_shoulder_pitch' in the MJCF",
+        "robot.yaml: base: 'wheeled' is not one of 'fixed', 'floating'",
+        "joints[0] (r_shoulder_pitch).name: no hinge or slide joint 'r_shoulder_pitch' in the MJCF (did you "
+        "mean 'r_sho_pitch'?)",
         "joints[1] (l_sho_pitch).id: servo id 1 already used by joints[0]",
         "joints[2] (r_sho_roll).model: unknown servo model 'XM999'",
         "joints[4] (r_el).limits: lower 10 deg must be below upper -10 deg",
-        "joints[5] (l_el).direction: expected 1 or -1, got 0",
-        "joints[6] (r_hip_yaw).max_velocity: must be > 0, got -1",
+        "joints[5] (l_el).direction: 0 is not one of 1, -1",
+        "joints[6] (r_hip_yaw).max_velocity: -1 deg/s is out of range (0.0, 36000.0]",
         "joints[7] (l_hip_yaw).rest: rest 90 deg outside the joint's limits [-23, 23] deg",
         "joints[8] (r_hip_roll).speed: unknown key",
         "standing_pose.tail: no hinge or slide joint 'tail' in the MJCF",
-        "bus.protocol: expected 1.0 or 2.0, got 3",
+        "bus.protocol: 3 is not one of 1.0, 2.0",
         "colour: unknown key",
     ]:
         assert expected in text, f"missing {expected!r} in\n{text}"
@@ -146,7 +151,7 @@ def test_model_must_speak_the_bus_protocol(tmp_path):
     raw = op3_raw()
     raw["joints"][0]["model"] = "AX-12A"
     problems = _problems(tmp_path, raw)
-    msg = "robot.yaml: joints[0] (r_sho_pitch).model: AX-12A cannot speak the bus's Protocol 2.0"
+    msg = "robot.yaml: joints[0] (r_sho_pitch).model: AX-12A speaks Protocol 1.0, not the bus's Protocol 2.0"
     assert problems == [msg]
 
 
@@ -207,8 +212,8 @@ def test_empty_joint_list_and_bad_bus(tmp_path):
     raw["bus"] = {"port": "", "baudrate": "fast", "protocol": 2.0}
     problems = _problems(tmp_path, raw)
     assert "robot.yaml: joints: expected a non-empty list of joints" in problems
-    assert "robot.yaml: bus.port: expected a device path string, got ''" in problems
-    assert "robot.yaml: bus.baudrate: expected a positive integer, got 'fast'" in problems
+    assert "robot.yaml: bus.port: expected a non-empty string, got ''" in problems
+    assert "robot.yaml: bus.baudrate: expected an integer, got 'fast'" in problems
 
 
 def test_duplicate_joint_names(tmp_path):
@@ -221,7 +226,7 @@ def test_duplicate_joint_names(tmp_path):
 def test_sections_must_be_mappings(tmp_path):
     raw = op3_raw()
     raw["retarget"] = [1, 2]
-    assert _problems(tmp_path, raw) == ["robot.yaml: retarget: expected a mapping, got list"]
+    assert _problems(tmp_path, raw) == ["robot.yaml: retarget: expected a mapping, got [1, 2]"]
 
 
 def test_retarget_section_passes_through_raw(tmp_path):

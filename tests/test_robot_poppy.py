@@ -29,7 +29,7 @@ def _codecs(spec):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_no_shipped_limits_cross_the_servo_seam(robot):
     spec = load_robot(robot)
-    slack = math.radians(spec.validation.get("achieved_limit_tolerance_deg", 2.0))
+    slack = math.radians(spec.validation.achieved_limit_tolerance_deg)
     for c in _codecs(spec):
         c.check_range()  # raises JointRangeError naming the joint
         assert c.narrowed() is c, f"{robot}: {c.name} limits would be cut by the driver"

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from embody.errors import SafeAbort
+from embody.errors import EmbodyError, SafeAbort
 from embody.stream import Reading, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames, ramp
 from embody.trajectory import Trajectory, TrajectoryError
 
@@ -182,11 +182,13 @@ def test_thresholds_from_robot_yaml_units():
             "tracking_error_ticks_abort": 4,
             "temperature_abort_c": 70,
             "voltage_min_v": 10.0,
-            "unrelated": 1,
         }
     )
     assert th.max_tracking_error == pytest.approx(math.radians(10)) and th.tracking_error_ticks == 4
     assert th.max_temperature == 70 and th.min_voltage == 10.0 and th.max_missed_replies == 5
+    with pytest.raises(EmbodyError, match=r"monitoring.temperatur_abort_c: unknown key \(did you mean "
+                                          r"'temperature_abort_c'"):
+        Thresholds.from_mapping({"temperatur_abort_c": 40})
 
 
 def test_plan_frames_resamples_orders_and_fills_rest():

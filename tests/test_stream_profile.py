@@ -34,7 +34,7 @@ def test_op3_gets_a_time_based_profile_of_one_tick_and_feedforward_from_validati
     robot = load_robot("op3")
     codecs = [c.narrowed() for c in codecs_for(robot)]
     settings = servo_settings(robot, codecs)
-    assert robot.validation["velocity_feedforward"] == 0.8
+    assert robot.validation.velocity_feedforward == 0.8
     for regs in settings.values():
         assert regs["Drive_Mode"] == 4  # bit 2 time-based; bit 0 (reverse) off: directions are in software
         assert regs["Profile_Velocity"] == 34  # ceil(1000 / 30) ms: never ends before the next goal
@@ -66,14 +66,13 @@ def test_feedforward_per_joint_mapping_and_a_bad_value():
     robot = load_robot("op3")
     codecs = [c.narrowed() for c in codecs_for(robot)]
     ff = {"head_pan": 0.5}
-    per_joint = dataclasses.replace(robot, validation=dict(robot.validation, velocity_feedforward=ff))
+    per_joint = dataclasses.replace(robot, validation=dataclasses.replace(robot.validation,
+                                                                          velocity_feedforward=ff))
     s = servo_settings(per_joint, codecs)
     head = next(j.servo_id for j in robot.joints if j.name == "head_pan")
     assert s[head]["Feedforward_1st_Gain"] == feedforward_gain("XM430-W350", 0.5) == 9
     assert all(r["Feedforward_1st_Gain"] == 0 for sid, r in s.items() if sid != head)
-    bad = dataclasses.replace(robot, validation=dict(robot.validation, velocity_feedforward="fast"))
-    with pytest.raises(ProfileError, match="velocity_feedforward for r_sho_pitch: expected a number"):
-        servo_settings(bad, codecs)
+    # a bad value never gets this far: the robot loader refuses it naming the key (tests/test_config_typos.py)
 
 
 def test_protocol_1_keeps_moving_speed_as_a_cap_and_has_no_feedforward():
@@ -234,11 +233,11 @@ def test_streamed_genea_clip_tracks_on_the_physics_emulator_like_validation(gene
         # test) is ~5 deg worse. The emulator runs in real time in its own process: on a shared test
         # machine a descheduled emulator can spoil one run, so a second run is allowed; both must be
         # spoiled for a pass to turn into a failure, and a systematic lag spoils every run.
-        if runs[-1][0] <= v_rms + 1.5 and runs[-1][1] <= robot.validation.get("tracking_max_deg", 15.0):
+        if runs[-1][0] <= v_rms + 1.5 and runs[-1][1] <= robot.validation.tracking_max_deg:
             break
     rms, worst = min(runs)
     assert rms <= v_rms + 1.5, runs
-    assert worst <= robot.validation.get("tracking_max_deg", 15.0), runs
+    assert worst <= robot.validation.tracking_max_deg, runs
 
 
 def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_clip, tmp_path):

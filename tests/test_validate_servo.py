@@ -100,8 +100,9 @@ def test_feedforward_removes_the_lag_at_constant_speed(op3):
     rep = validate(op3, Trajectory(op3.joint_names, q, FPS), sim=sim).replay
     behind = math.degrees(q[30, i] - rep.achieved[30, i])
     assert behind == pytest.approx(math.degrees(3.0 * lag[i]), abs=1.0)
-    pure_p = dict(op3.validation, velocity_feedforward=0.0)
     import dataclasses
+
+    pure_p = dataclasses.replace(op3.validation, velocity_feedforward=0.0)
 
     rep_p = validate(dataclasses.replace(op3, validation=pure_p), Trajectory(op3.joint_names, q, FPS)).replay
     assert math.degrees(q[30, i] - rep_p.achieved[30, i]) == pytest.approx(
@@ -119,14 +120,19 @@ def test_delayed_reference_and_sustained_saturation():
     assert c.details["momentary_share"] == pytest.approx(7 / 9, abs=1e-6)
 
 
-def test_feedforward_outside_zero_one_is_refused(op3):
-    import dataclasses
+def test_feedforward_outside_zero_one_is_refused(tmp_path):
+    from robot_yaml import op3_raw, write_robot
 
-    from embody.errors import EmbodyError
+    from embody.robot import RobotSpecError, load_robot
 
-    bad = dataclasses.replace(op3, validation=dict(op3.validation, velocity_feedforward=1.5))
-    with pytest.raises(EmbodyError, match="velocity_feedforward must lie in"):
-        validate(bad, Trajectory(op3.joint_names, _base(op3, 5), FPS))
+    raw = op3_raw()
+    raw["validation"]["velocity_feedforward"] = 1.5
+    with pytest.raises(RobotSpecError,
+                       match=r"validation.velocity_feedforward: 1.5 is out of range \[0.0, 1.0\]"):
+        load_robot(write_robot(tmp_path, raw))
+    raw["validation"]["velocity_feedforward"] = {"head_pan": 0.5, "head_pna": 0.5}
+    with pytest.raises(RobotSpecError, match=r"validation.velocity_feedforward.head_pna: unknown key"):
+        load_robot(write_robot(tmp_path, raw))
 
 
 @pytest.mark.parametrize("clip", ["text2motion_happy", "twh_sample1"])

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from embody.robot import load_robot
     from embody.servo.calibration import (
         Calibration,
+        check_offsets,
         guided_move,
         now_note,
         record_zero_offsets,
@@ -93,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
             if not _ask("Place the robot in its zero pose (see docs/hardware.md). Ready?", args.yes):
                 raise CheckFailed("calibration cancelled: robot not in its zero pose")
             offsets = record_zero_offsets(bus, codecs)
+            check_offsets(robot, offsets)  # before any guided move: a wrong pose is not worth moving for
             directions = {c.name: c.direction for c in codecs}
             for name in flips:
                 directions[name] = -directions[name]
@@ -116,12 +117,6 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if sim is not None:
             sim.close()
-    big = [n for n, v in offsets.items() if abs(v) > math.radians(30)]
     print(f"wrote {out}: zero offsets and directions of {len(offsets)} joints")
-    if big:
-        print(
-            f"warning: offsets above 30 deg for {', '.join(big)}: was the robot in its zero pose?",
-            file=sys.stderr,
-        )
     print(f"point {robot.path.name} at it with:  calibration: {out.name}")
     return 0

@@ -21,13 +21,16 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
 from embody.errors import CheckFailed, EmbodyError
-from embody.servo.bus import DynamixelBus
-from embody.servo.profile import slow_move_registers
-from embody.servo.units import JointCodec
+from embody.yamlconf import Problems, Section, read_yaml_mapping
+
+if TYPE_CHECKING:  # the file format (read by embody.robot) needs neither the bus nor the SDK
+    from embody.servo.bus import DynamixelBus
+    from embody.servo.units import JointCodec
 
 
 class CalibrationError(EmbodyError, ValueError):
@@ -61,25 +64,46 @@ def write_calibration(cal: Calibration, path: str | Path) -> Path:
 
 
 def read_calibration(path: str | Path) -> Calibration:
+    """The one parser of the format: unknown keys, a non-number offset or a direction other than +-1
+    are ``CalibrationError`` naming the key path (exit 2)."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise CalibrationError(f"{path}: no such file") from None
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f"{path}: not valid YAML ({exc})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("joints"), dict):
-        raise CalibrationError(f"{path}: expected a mapping with a 'joints' mapping")
-    cal = Calibration(str(doc.get("robot", "")), note=str(doc.get("written", "")))
-    for name, entry in doc["joints"].items():
-        if not isinstance(entry, dict) or not isinstance(entry.get("zero_offset"), int | float):
-            raise CalibrationError(f"{path}: joints.{name}: expected {{zero_offset: deg, direction: 1|-1}}")
-        direction = entry.get("direction", 1)
-        if direction not in (1, -1):
-            raise CalibrationError(f"{path}: joints.{name}.direction: expected 1 or -1, got {direction!r}")
-        cal.zero_offset[str(name)] = math.radians(float(entry["zero_offset"]))
-        cal.direction[str(name)] = int(direction)
+    doc = read_yaml_mapping(path, CalibrationError, "calibration file")
+    p = Problems(str(path), CalibrationError)
+    top = Section(p, doc)
+    cal = Calibration(str(top.raw("robot", "") or ""), note=str(top.raw("written", "") or ""))
+    for name, entry in top.items("joints"):
+        off = entry.number("zero_offset", required=True, lo=-360.0 * 256, hi=360.0 * 256, unit="deg")
+        direction = entry.choice("direction", (1, -1), 1)
+        entry.finish()
+        if off is not None and direction is not None:
+            cal.zero_offset[name] = math.radians(off)
+            cal.direction[name] = int(direction)
+    if not top.has("joints"):
+        p.add("joints", "required: a mapping joint -> {zero_offset: deg, direction: 1|-1}")
+    top.finish()
+    p.raise_if_any()
     return cal
+
+
+def check_offsets(robot, offsets: dict[str, float]) -> None:
+    """Refuse recorded zero offsets further from the YAML's than each joint's ``max_calibration_offset``
+    (a robot not in its zero pose, a servo mounted a spline off): ``CalibrationError``, nothing written."""
+    bad = []
+    for j in robot.joints:
+        if j.name not in offsets:
+            continue
+        moved = abs(offsets[j.name] - j.nominal_zero_offset)
+        if moved > j.max_calibration_offset + 1e-12:
+            bad.append(f"{j.name} {math.degrees(offsets[j.name]):+.1f} deg ({math.degrees(moved):.1f} deg "
+                       "from "
+                       f"the YAML's {math.degrees(j.nominal_zero_offset):g})")
+    if bad:
+        bound = {round(math.degrees(j.max_calibration_offset), 3) for j in robot.joints}
+        limit = f"{bound.pop():g} deg" if len(bound) == 1 else "each joint's bound"
+        raise CalibrationError(
+            f"{robot.path.name}: zero offsets beyond max_calibration_offset ({limit}): {', '.join(bad)}; "
+            "was the robot in its zero pose? nothing written"
+        )
 
 
 def record_zero_offsets(bus: DynamixelBus, codecs: list[JointCodec]) -> dict[str, float]:
@@ -103,6 +127,8 @@ def guided_move(
     step = move_rad if q0 + move_rad <= codec.upper else -move_rad
     # A gentle profile for this lone step: the streamer leaves a one-tick time-based profile behind
     # (which would make it a full-speed jump) and a power-cycled servo has none at all.
+    from embody.servo.profile import slow_move_registers
+
     drive_mode = bus.read(sid, "Drive_Mode") if "Drive_Mode" in codec.table else 0
     for name, value in slow_move_registers(codec.table, drive_mode, step).items():
         bus.write(sid, name, value)

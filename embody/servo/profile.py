@@ -81,18 +81,6 @@ def feedforward_share(model: str, reg: int) -> float:
     return reg / 4.0 * (v0 / T.table_for(model, 2.0).rad_s_per_velocity_unit) / PWM_FULL
 
 
-def _ff_for(validation: dict, joint: str) -> float:
-    ff = (validation or {}).get("velocity_feedforward", 0.0) or 0.0
-    if isinstance(ff, dict):
-        ff = ff.get(joint, 0.0) or 0.0
-    try:
-        return float(ff)
-    except (TypeError, ValueError):
-        raise ProfileError(
-            f"validation.velocity_feedforward for {joint}: expected a number, got {ff!r}"
-        ) from None
-
-
 @dataclass(frozen=True)
 class ProfilePolicy:
     """The profile registers of one servo and a one-line description of them (printed by the CLI)."""
@@ -101,7 +89,7 @@ class ProfilePolicy:
     text: str
 
 
-def profile_registers(table: T.ControlTable, joint, rate_hz: float, validation: dict) -> ProfilePolicy:
+def profile_registers(table: T.ControlTable, joint, rate_hz: float, validation) -> ProfilePolicy:
     """Profile (and feedforward) registers for one joint's servo; see the module docstring."""
     if "Profile_Velocity" in table and "Drive_Mode" in table:
         pv = profile_time_ms(rate_hz)
@@ -109,7 +97,7 @@ def profile_registers(table: T.ControlTable, joint, rate_hz: float, validation: 
                 "Profile_Acceleration": 0}
         text = f"time-based profile {pv} ms, acceleration 0 ms"
         if "Feedforward_1st_Gain" in table:
-            ff = _ff_for(validation, joint.name)
+            ff = validation.feedforward(joint.name)  # ValidationSettings, checked by the loader
             regs["Feedforward_1st_Gain"] = feedforward_gain(table.model, ff) if ff > 0 else 0
             regs["Feedforward_2nd_Gain"] = 0
             text += f", Feedforward_1st_Gain {regs['Feedforward_1st_Gain']} (velocity feedforward {ff:g})"

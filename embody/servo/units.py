@@ -1,4 +1,5 @@
-"""Joint radians <-> servo ticks, per joint: zero offset, direction and the 0/4095 seam.
+"""Joint radians <-> servo ticks, per joint: zero offset, gear ratio (sign = direction), the 0/4095 seam,
+and coupled joints (:class:`ServoMap`).
 
 Convention (also in docs/hardware.md): the servo's own angle is ``servo = zero_offset + direction * q``
 radians from the model's centre tick (2048 on X/MX, 512 on AX-12A), so ``zero_offset`` is what the servo
@@ -22,6 +23,7 @@ import numpy as np
 
 from embody.errors import EmbodyError
 from embody.servo.tables import ControlTable
+from embody.transmission import Transmission
 
 
 class JointRangeError(EmbodyError, ValueError):
@@ -33,9 +35,17 @@ def _wrap(x: float) -> float:
     return (x + math.pi) % (2.0 * math.pi) - math.pi
 
 
+#: extended-position (multi-turn) mode: Goal_Position -1,048,575..1,048,575 (XM430 e-manual, Goal Position)
+EXTENDED_TICKS = 1_048_575
+
+
 @dataclass(frozen=True)
 class JointCodec:
-    """Converts one joint's angle (rad) to its servo's goal ticks and back."""
+    """Converts one joint's angle (rad) to its servo's goal ticks and back.
+
+    ``servo = zero_offset + direction * gear * q`` (``gear`` > 0: servo turns per joint turn). In
+    ``extended`` (multi-turn) mode the encoder counts turns, so there is no seam and no unwrapping. A
+    coupled joint's servo angle comes from :class:`ServoMap` instead (its codec has gear 1)."""
 
     name: str
     servo_id: int
@@ -44,38 +54,66 @@ class JointCodec:
     zero_offset: float = 0.0
     lower: float = -math.pi
     upper: float = math.pi
+    gear: float = 1.0
+    extended: bool = False
 
     def __post_init__(self) -> None:
         if self.direction not in (1, -1):
             raise JointRangeError(f"joint {self.name!r} (servo {self.servo_id}): direction must be +1 or -1")
+        if not self.gear > 0:
+            raise JointRangeError(f"joint {self.name!r} (servo {self.servo_id}): gear must be > 0")
+
+    @property
+    def ratio(self) -> float:
+        """Servo turns per joint turn, signed."""
+        return self.direction * self.gear
 
     @property
     def mid(self) -> float:
         return 0.5 * (self.lower + self.upper)
 
+    @property
+    def tick_range(self) -> tuple[int, int]:
+        """The ticks this servo's mode can reach."""
+        if self.extended:
+            return -EXTENDED_TICKS, EXTENDED_TICKS
+        return self.table.position_min, self.table.position_max
+
     def servo_angle(self, q: float) -> float:
-        return self.zero_offset + self.direction * float(q)
+        return self.zero_offset + self.ratio * float(q)
+
+    def angle_to_ticks(self, s: float, clip: bool = True) -> int:
+        """Ticks for a servo angle (rad from centre), clipped to the mode's range when ``clip``."""
+        tick = self.table.rad_to_tick(s, clip=False)
+        if clip:
+            lo, hi = self.tick_range
+            tick = max(lo, min(hi, tick))
+        return tick
 
     def to_ticks(self, q: float) -> int:
         """Goal ticks for joint angle ``q`` (rad), clipped to the servo's position range as a last resort."""
-        return self.table.rad_to_tick(self.servo_angle(q), clip=True)
+        return self.angle_to_ticks(self.servo_angle(q))
 
     def unclipped_ticks(self, q: float) -> int:
-        return self.table.rad_to_tick(self.servo_angle(q), clip=False)
+        return self.angle_to_ticks(self.servo_angle(q), clip=False)
 
     def from_ticks(self, ticks: int) -> float:
         """Joint angle (rad) for a present position, unwrapped to lie nearest the joint's range."""
-        q = self.direction * (self.table.tick_to_rad(ticks) - self.zero_offset)
+        q = (self.table.tick_to_rad(ticks) - self.zero_offset) / self.ratio
         span = self.table.ticks_per_rev * self.table.rad_per_tick
-        if span >= 2.0 * math.pi - 1e-9:  # a full-turn encoder: the seam is a wrap, not a wall
-            q = self.mid + _wrap(q - self.mid)
+        if not self.extended and span >= 2.0 * math.pi - 1e-9:  # a full-turn encoder: the seam is a wrap
+            if self.gear == 1.0:
+                q = self.mid + _wrap(q - self.mid)
+            else:  # one servo turn is 1/gear of a joint turn
+                q = self.mid + _wrap((q - self.mid) * self.gear) / self.gear
         return q
 
     def reachable(self) -> tuple[float, float]:
-        """The joint-angle interval the servo can reach in position mode (its ticks, through the offset)."""
+        """The joint-angle interval the servo can reach in its mode (its ticks, through the offset)."""
         t = self.table
-        a = self.direction * (t.tick_to_rad(t.position_min) - self.zero_offset)
-        b = self.direction * (t.tick_to_rad(t.position_max) - self.zero_offset)
+        lo_t, hi_t = self.tick_range
+        a = (t.tick_to_rad(lo_t) - self.zero_offset) / self.ratio
+        b = (t.tick_to_rad(hi_t) - self.zero_offset) / self.ratio
         return min(a, b), max(a, b)
 
     def narrowed(self) -> JointCodec:
@@ -92,23 +130,99 @@ class JointCodec:
     def check_range(self) -> None:
         """Refuse joints whose [lower, upper] maps outside the servo's reachable ticks (the seam)."""
         lo_t, hi_t = sorted((self.unclipped_ticks(self.lower), self.unclipped_ticks(self.upper)))
-        t = self.table
-        if lo_t < t.position_min or hi_t > t.position_max:
+        t_lo, t_hi = self.tick_range
+        if lo_t < t_lo or hi_t > t_hi:
             raise JointRangeError(
                 f"joint {self.name!r} (servo {self.servo_id}): limits "
                 f"[{self.lower:.3f}, {self.upper:.3f}] rad "
-                f"map to ticks [{lo_t}, {hi_t}], outside {t.position_min}..{t.position_max} of position mode "
+                f"map to ticks [{lo_t}, {hi_t}], outside {t_lo}..{t_hi} of "
+                f"{'extended-' if self.extended else ''}position mode "
                 f"(the range crosses the servo's seam); re-zero with `embody calibrate` or narrow the limits"
             )
 
 
-def encode(codecs: list[JointCodec], q: np.ndarray) -> dict[int, int]:
+@dataclass(frozen=True, eq=False)
+class ServoMap:
+    """All of a robot's codecs plus its couplings: joint vector <-> servo ticks.
+
+    Uncoupled joints go through their own codec; a coupled group's servo angles are
+    ``servo_from_joint @ q + zero_offset`` and come back through the exact inverse (``Transmission``).
+    Every goal is clipped to the servo's own limits (the ticks of its joints' limits through the map,
+    which the sink writes as Min/Max_Position_Limit), so none can leave them."""
+
+    codecs: tuple[JointCodec, ...]
+    transmission: Transmission
+
+    @classmethod
+    def uncoupled(cls, codecs: list[JointCodec]) -> ServoMap:
+        return cls(tuple(codecs),
+                   Transmission.build([c.ratio for c in codecs], [c.zero_offset for c in codecs]))
+
+    def __post_init__(self) -> None:
+        lo, hi = self.transmission.servo_bounds(np.array([c.lower for c in self.codecs]),
+                                                np.array([c.upper for c in self.codecs]))
+        object.__setattr__(self, "_bounds", (lo, hi))
+
+    @property
+    def ids(self) -> list[int]:
+        return [c.servo_id for c in self.codecs]
+
+    def servo_tick_limits(self) -> list[tuple[int, int]]:
+        """Per servo, (min, max) goal ticks: its joints' limits through the map."""
+        lo, hi = self._bounds  # type: ignore[attr-defined]
+        return [tuple(sorted((c.angle_to_ticks(a, clip=False), c.angle_to_ticks(b, clip=False))))  # type: ignore[misc]
+                for c, a, b in zip(self.codecs, lo, hi, strict=True)]
+
+    def servo_angles(self, q: np.ndarray) -> np.ndarray:
+        return self.transmission.to_servo(q)
+
+    def encode(self, q: np.ndarray) -> dict[int, int]:
+        """Goal ticks by servo id for joint angles ``q`` (n,), each within its servo's limits."""
+        s = self.transmission.to_servo(np.asarray(q, dtype=np.float64))
+        out: dict[int, int] = {}
+        for c, v, (lo, hi) in zip(self.codecs, s, self.servo_tick_limits(), strict=True):
+            out[c.servo_id] = max(lo, min(hi, c.angle_to_ticks(float(v))))
+        return out
+
+    def decode(self, ticks: dict[int, int]) -> np.ndarray:
+        """Joint angles (n,) from present ticks by servo id; NaN where a servo of the joint gave none."""
+        lo, hi = self._bounds  # type: ignore[attr-defined]
+        s = np.full(len(self.codecs), math.nan)
+        for k, c in enumerate(self.codecs):
+            if c.servo_id not in ticks:
+                continue
+            a = c.table.tick_to_rad(ticks[c.servo_id])
+            span = c.table.ticks_per_rev * c.table.rad_per_tick
+            if not c.extended and span >= 2.0 * math.pi - 1e-9:  # unwrap nearest the servo's own range
+                mid = 0.5 * (lo[k] + hi[k])
+                a = mid + _wrap(a - mid)
+            s[k] = a
+        q = np.full(len(self.codecs), math.nan)
+        tr = self.transmission
+        for g in tr.groups:
+            idx = list(g)
+            if np.isnan(s[idx]).any():
+                continue
+            sub = np.ix_(idx, idx)
+            q[idx] = tr.inverse[sub] @ (s[idx] - tr.offset[idx])
+        return q
+
+    def joint_velocity(self, servo_rad_s: np.ndarray) -> np.ndarray:
+        """Joint velocities from servo velocities (NaN propagates within a coupled group)."""
+        return self.transmission.joint_velocity(servo_rad_s)
+
+
+def encode(codecs: list[JointCodec] | ServoMap, q: np.ndarray) -> dict[int, int]:
     """Goal ticks by servo id for joint angles ``q`` (n,) in codec order."""
+    if isinstance(codecs, ServoMap):
+        return codecs.encode(q)
     return {c.servo_id: c.to_ticks(v) for c, v in zip(codecs, q, strict=True)}
 
 
-def decode(codecs: list[JointCodec], ticks: dict[int, int]) -> np.ndarray:
+def decode(codecs: list[JointCodec] | ServoMap, ticks: dict[int, int]) -> np.ndarray:
     """Joint angles (n,) from present ticks by servo id; NaN where a servo gave no reading."""
+    if isinstance(codecs, ServoMap):
+        return codecs.decode(ticks)
     return np.array(
         [c.from_ticks(ticks[c.servo_id]) if c.servo_id in ticks else math.nan for c in codecs],
         dtype=np.float64,

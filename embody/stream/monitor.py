@@ -1,7 +1,8 @@
 """Monitoring: each reading is checked against the robot's thresholds; a breach becomes an abort reason.
 
-Thresholds come from the robot YAML's ``monitoring`` section (keys in ``Thresholds.from_mapping``, all
-optional; see docs/hardware.md). The tracking error of a joint is the distance from its present
+Thresholds come from the robot YAML's ``monitoring`` section, checked and parsed once by the robot loader
+(``embody.robot_settings.parse_monitoring``: unknown keys and out-of-range values are errors; see
+docs/robots.md). The tracking error of a joint is the distance from its present
 position to the nearest of the last ``tracking_window_ticks`` goals: servos lag their goals by a few
 periods when moving fast, and that is not a fault; a servo that stalls or is pushed away is.
 Missed replies and tracking error must persist for a number of consecutive ticks before they abort:
@@ -13,49 +14,16 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
 
+from embody.robot_settings import Thresholds
 from embody.stream.sinks import Reading
 
+__all__ = ["Monitor", "Thresholds"]
+
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    max_tracking_error: float = math.radians(20.0)  # rad between a goal and the position read after it
-    tracking_error_ticks: int = 3  # consecutive ticks over max_tracking_error before aborting
-    tracking_window_ticks: int = 4  # error = distance to the nearest of the last N goals (servo lag)
-    warn_temperature: float = 65.0  # degrees C: logged once per servo
-    max_temperature: float = 75.0  # degrees C: abort (the XM430's own Temperature_Limit is 80)
-    min_voltage: float = 0.0  # volts, 0 = not checked
-    max_voltage: float = math.inf
-    max_missed_replies: int = 5  # consecutive reads without a valid reply from one servo
-    abort_on_hardware_error: bool = True
-
-    @classmethod
-    def from_mapping(cls, data: Mapping | None) -> Thresholds:
-        """Read the robot YAML's ``monitoring`` section (degrees, C, V as written there); unknown keys
-        are ignored, absent ones keep the defaults above. Keys: see docs/hardware.md."""
-        data = dict(data or {})
-        conv = {
-            "tracking_error_deg": ("max_tracking_error", math.radians),
-            "tracking_error_ticks_abort": ("tracking_error_ticks", int),
-            "temperature_warn_c": ("warn_temperature", float),
-            "temperature_abort_c": ("max_temperature", float),
-            "voltage_min_v": ("min_voltage", float),
-            "voltage_max_v": ("max_voltage", float),
-            "tracking_window_ticks": ("tracking_window_ticks", int),
-            "max_missed_replies": ("max_missed_replies", int),
-            "abort_on_hardware_error": ("abort_on_hardware_error", bool),
-        }
-        kwargs = {}
-        for key, (name, fn) in conv.items():
-            if data.get(key) is not None:
-                kwargs[name] = fn(data[key])
-        return cls(**kwargs)
 
 
 class Monitor:

@@ -28,7 +28,7 @@ import numpy as np
 from embody.servo import tables as T
 from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoError, ServoState, describe_hw_error
 from embody.servo.profile import profile_registers
-from embody.servo.units import JointCodec, decode, encode
+from embody.servo.units import JointCodec, ServoMap, decode, encode
 from embody.stream.schedule import now
 
 log = logging.getLogger(__name__)
@@ -60,7 +60,8 @@ class Sink(Protocol):
 
 
 def codecs_for(robot) -> list[JointCodec]:
-    """One codec per joint of a RobotSpec, in stream order."""
+    """One codec per joint of a RobotSpec, in stream order (a coupled joint's codec has gear 1: its
+    servo angle comes from :func:`servo_map`)."""
     protocol = float(robot.bus.protocol)
     return [
         JointCodec(
@@ -71,9 +72,19 @@ def codecs_for(robot) -> list[JointCodec]:
             zero_offset=float(j.zero_offset),
             lower=float(j.lower),
             upper=float(j.upper),
+            gear=1.0 if j.coupled else abs(float(j.gear_ratio)),
+            extended=j.mode == "extended_position",
         )
         for j in robot.joints
     ]
+
+
+def servo_map(robot, codecs: list[JointCodec]) -> ServoMap:
+    """The codecs with the robot's couplings: joint vector <-> ticks, both ways (limits as in ``codecs``)."""
+    if not getattr(robot, "couplings", ()):
+        return ServoMap.uncoupled(codecs)
+    tr = robot.transmission
+    return ServoMap(tuple(codecs), tr)
 
 
 GAIN_ITEMS = {  # (P, I, D) position-loop gain registers by table family
@@ -91,12 +102,14 @@ def servo_settings(
 ) -> dict[int, dict[str, int]]:
     """Registers written at start-up per servo (EEPROM with torque off, see DynamixelBus.configure).
 
-    Position mode, return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
-    limits as the servo's own position limits, the profile validation assumes (``embody.servo.profile``:
-    Protocol 2.0 X-series a time-based profile of one tick at ``rate_hz`` plus Feedforward_1st_Gain from
-    ``validation.velocity_feedforward``; Protocol 1.0 Moving_Speed = max velocity), and the position-loop
-    gains: ``gains`` (raw P, I, D) or the model's factory values (XM430: 800, 0, 0, as ROBOTIS' OP3).
-    Drive_Mode bit 0 (reverse) stays 0: directions are applied in software (JointSpec.direction).
+    Position mode (``mode: extended_position``: multi-turn, Operating_Mode 4, where the position limits
+    do not apply), return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
+    limits through the gears/couplings as the servo's own position limits, the profile validation
+    assumes (``embody.servo.profile``: Protocol 2.0 X-series a time-based profile of one tick at
+    ``rate_hz`` plus Feedforward_1st_Gain from ``validation.velocity_feedforward``; Protocol 1.0
+    Moving_Speed = max velocity), and the position-loop gains: ``gains`` (a one-off raw P, I, D for
+    every servo), else the joint's YAML ``gains``, else the model's factory values (XM430: 800, 0, 0, as
+    ROBOTIS' OP3). Drive_Mode bit 0 (reverse) stays 0: directions are applied in software.
     """
     return {sid: regs for sid, (regs, _text) in
             _settings_and_policy(robot, codecs, return_delay, gains, rate_hz).items()}
@@ -116,15 +129,17 @@ def _settings_and_policy(
     robot, codecs, return_delay, gains, rate_hz
 ) -> dict[int, tuple[dict[str, int], str]]:
     rate = float(rate_hz if rate_hz is not None else robot.rate_hz)
-    validation = getattr(robot, "validation", None) or {}
+    validation = robot.validation
     out: dict[int, tuple[dict[str, int], str]] = {}
-    for codec, joint in zip(codecs, robot.joints, strict=True):
+    limits = servo_map(robot, codecs).servo_tick_limits()
+    for codec, joint, (lo, hi) in zip(codecs, robot.joints, limits, strict=True):
         t = codec.table
-        lo, hi = sorted((codec.unclipped_ticks(codec.lower), codec.unclipped_ticks(codec.upper)))
         regs: dict[str, int] = {"Return_Delay_Time": return_delay}
         if "Operating_Mode" in t:
-            regs["Operating_Mode"] = 3
-        if "Min_Position_Limit" in t:
+            regs["Operating_Mode"] = 4 if codec.extended else 3
+        if codec.extended:
+            pass  # the e-manual: Min/Max_Position_Limit are not used in extended-position mode
+        elif "Min_Position_Limit" in t:
             regs["Min_Position_Limit"] = lo
             regs["Max_Position_Limit"] = hi
         elif "CW_Angle_Limit" in t:
@@ -133,8 +148,14 @@ def _settings_and_policy(
         policy = profile_registers(t, joint, rate, validation)
         regs.update(policy.registers)
         names = GAIN_ITEMS["p2"] if "Position_P_Gain" in t else GAIN_ITEMS["mx1"] if "P_Gain" in t else ()
+        own = getattr(joint, "gains", None)
         for k, name in enumerate(names):
-            regs[name] = int(gains[k]) if gains is not None else t[name].default
+            if gains is not None:
+                regs[name] = int(gains[k])
+            elif own is not None:
+                regs[name] = own.as_tuple()[k]
+            else:
+                regs[name] = t[name].default
         out[codec.servo_id] = (regs, policy.text)
     return out
 
@@ -179,6 +200,7 @@ class DynamixelSink:
                 )
             n.check_range()
             self.codecs.append(n)
+        self.map = servo_map(robot, self.codecs)
         self.lower = np.array([c.lower for c in self.codecs])
         self.upper = np.array([c.upper for c in self.codecs])
         self.ids = [c.servo_id for c in self.codecs]
@@ -219,7 +241,7 @@ class DynamixelSink:
         return reading
 
     def send(self, goal: np.ndarray) -> float:
-        self.bus.write_goals(encode(self.codecs, goal))
+        self.bus.write_goals(encode(self.map, goal))
         t = now()
         self.bus.request_state()
         return t
@@ -232,17 +254,17 @@ class DynamixelSink:
         return self._reading(state)
 
     def _reading(self, state: ServoState) -> Reading:
-        pos = decode(self.codecs, state.position)
+        pos = decode(self.map, state.position)
         temp = np.array([state.temperature.get(i, math.nan) for i in self.ids], dtype=np.float64)
-        vel = np.array(
+        servo_vel = np.array(
             [
-                c.direction * c.table.velocity_to_rad_s(state.velocity[c.servo_id])
-                if c.servo_id in state.velocity
-                else math.nan
+                c.table.velocity_to_rad_s(state.velocity[c.servo_id])
+                if c.servo_id in state.velocity else math.nan
                 for c in self.codecs
             ],
             dtype=np.float64,
         )
+        vel = self.map.joint_velocity(servo_vel)
         volts = np.array([state.voltage.get(i, math.nan) / 10.0 for i in self.ids], dtype=np.float64)
         hw: dict[int, str] = {}
         if self.bus.protocol >= 2.0:

@@ -45,9 +45,20 @@ class Physics:
         self.data = mujoco.MjData(self.model)
         from sim.model import _loop_lag  # the replay's loop model: one definition of b / kp
 
-        self.links = []  # (servo, qpos adr, dof adr, actuator id, direction, zero_offset)
+        self.links = []  # (servo, qpos adr, dof adr, actuator id, gear ratio, zero_offset)
         self.loop_lag: dict[int, float] = {}  # servo id -> b / kp, s
-        for j in spec.joints:
+        # Coupled joints (embody.transmission): their servo angles map to joint angles as a group.
+        tr = spec.transmission
+        present = {j.servo_id: bus.servos[j.servo_id].angle for j in spec.joints if j.servo_id in bus.servos}
+        q0 = tr.to_joint(np.array([present.get(j.servo_id, s_rest) for j, s_rest in
+                                   zip(spec.joints, tr.to_servo(spec.rest), strict=True)]))
+        self.groups = []  # (link indices, joint-from-servo block, servo zero offsets, servo-from-joint block)
+        for g in tr.groups:
+            if len(g) > 1 and all(spec.joints[i].servo_id in bus.servos for i in g):
+                sub = np.ix_(g, g)
+                self.groups.append(([spec.joints[i].servo_id for i in g], tr.inverse[sub], tr.offset[list(g)],
+                                    tr.matrix[sub]))
+        for k, j in enumerate(spec.joints):
             jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
             if jid < 0:
                 raise PhysicsError(f"{spec.mjcf}: no joint {j.name!r} for servo {j.servo_id}")
@@ -60,9 +71,9 @@ class Physics:
             if servo is None:
                 continue
             qadr, dadr = self.model.jnt_qposadr[jid], self.model.jnt_dofadr[jid]
-            self.data.qpos[qadr] = (servo.angle - j.zero_offset) / j.direction
+            self.data.qpos[qadr] = (servo.angle - j.zero_offset) / j.gear_ratio if not j.coupled else q0[k]
             self.data.ctrl[act] = self.data.qpos[qadr]
-            self.links.append((servo, qadr, dadr, act, j.direction, j.zero_offset))
+            self.links.append((servo, qadr, dadr, act, j.gear_ratio, j.zero_offset))
             self.loop_lag[servo.id] = _loop_lag(self.model, act, dadr)
         self.gain = self.model.actuator_gainprm[:, 0].copy()
         self.bias = self.model.actuator_biasprm[:, :3].copy()
@@ -72,6 +83,7 @@ class Physics:
         self.free_dof = [int(self.model.jnt_dofadr[k]) for k in range(self.model.njnt)
                          if self.model.jnt_type[k] == mujoco.mjtJoint.mjJNT_FREE]
         self.base_qpos = [self.data.qpos[a: a + 7].copy() for a in self.free]
+        self._by_id = {link[0].id: link for link in self.links}
         self.t = bus.clock()
         for servo, *_ in self.links:
             servo.external_angle = servo.angle
@@ -103,6 +115,14 @@ class Physics:
                 servo.advance(t_k)
                 prof = servo._profile  # noqa: SLF001
                 ctrl[act] = (prof.pos + lead * prof.vel - zero) / direction
+            for ids, inv, off, _fwd in self.groups:  # a coupled group's targets: the exact inverse
+                on = [i for i in ids if any(i == dv[0].id for dv in driven)]
+                if len(on) == len(ids):
+                    lead = {dv[0].id: dv[4] for dv in driven}
+                    tgt = np.array([self._by_id[i][0]._profile.pos + lead[i] * self._by_id[i][0]._profile.vel  # noqa: SLF001
+                                    for i in ids])
+                    for i, q in zip(ids, inv @ (tgt - off), strict=True):
+                        ctrl[self._by_id[i][3]] = q
             self.mujoco.mj_step(m, d)
             for adr, q0, dof in zip(self.free, self.base_qpos, self.free_dof, strict=True):
                 d.qpos[adr: adr + 7] = q0
@@ -111,6 +131,10 @@ class Physics:
         self.t += n * dt
         for servo, qadr, _dadr, _act, direction, zero in self.links:
             servo.external_angle = float(direction * d.qpos[qadr] + zero)
+        for ids, _inv, off, fwd in self.groups:
+            q = np.array([d.qpos[self._by_id[i][1]] for i in ids])
+            for i, a in zip(ids, fwd @ q + off, strict=True):
+                self._by_id[i][0].external_angle = float(a)
 
     def joint_angles(self) -> np.ndarray:
         return np.array([self.data.qpos[qadr] for _, qadr, *_ in self.links])

@@ -92,7 +92,8 @@ class SimulatedBus:
         """A bus for a :class:`embody.robot.RobotSpec`: its servo ids, models, protocol and baud rate.
         Servos start at the robot's rest pose; ``physics=True`` couples them to a MuJoCo model of it."""
         servos = [(j.servo_id, j.model) for j in spec.joints]
-        angles = {j.servo_id: j.direction * j.rest + j.zero_offset for j in spec.joints}
+        rest = spec.transmission.to_servo(spec.rest)  # gears and couplings: embody.transmission
+        angles = {j.servo_id: float(a) for j, a in zip(spec.joints, rest, strict=True)}
         kwargs.setdefault("initial_angles", angles)
         sb = cls.from_servos(servos, protocol=spec.bus.protocol,
                              baudrate=baudrate or spec.bus.baudrate, **kwargs)
