@@ -234,8 +234,9 @@ def test_minimal_mapping_works_without_optional_bones(tmp_path, twh):
     [
         (lambda t: t + "  tail: {joints: [b_root]}\n", r"\['tail'\] are not VRM humanoid bones"),
         (lambda t: t.replace("  head: {joints: [b_head]}\n", ""), r"required VRM bones \['head'\]"),
-        (lambda t: t.replace("{joints: [b_head]}", "{joints: [b_head], roll: 3}"), "head: unknown keys"),
-        (lambda t: t.replace("{joints: [b_head]}", "{joints: []}"), "bones.head: 'joints' must be a non"),
+        (lambda t: t.replace("{joints: [b_head]}", "{joints: [b_head], roll: 3}"),
+         r"bones.head.roll: unknown key \(expected one of: align, direction, end, joints\)"),
+        (lambda t: t.replace("{joints: [b_head]}", "{joints: []}"), "bones.head.joints: 'joints' must be"),
         (lambda t: t.replace("{joints: [b_head]}", "{joints: [b_head], align: twist}"), "align 'twist'"),
         (lambda t: t.replace("{joints: [b_head]}", "{joints: [b_head], align: direction}"), "needs an 'end'"),
         (lambda t: t.replace("[b_head]", "[b_skull]"), "bones.head: joint 'b_skull' is not in the skeleton"),
@@ -244,8 +245,9 @@ def test_minimal_mapping_works_without_optional_bones(tmp_path, twh):
         (lambda t: t.replace("[b_head]}", "[b_head], end: end_site}"), "'b_head' has no End Site"),
         (lambda t: t.replace("{joints: [b_l_wrist]}", "{joints: [b_l_foot]}"), "not below its VRM parent"),
         (lambda t: t + "tpose: {b_nothing: [0, 0, 90]}\n", "tpose.b_nothing: joint 'b_nothing' is not in"),
-        (lambda t: t + "tpose: {b_root: [0, 90]}\n", r"tpose.b_root: expected \[x, y, z\]"),
-        (lambda t: t + "extra: 1\n", r"unknown keys \['extra'\]"),
+        (lambda t: t + "tpose: {b_root: [0, 90]}\n", r"tpose.b_root: expected 3 values, got 2"),
+        (lambda t: t + "extra: 1\n", r"extra: unknown key \(expected one of: bones, description, name, "
+                                      r"tpose\)"),
         (lambda t: "bones: [hips]\n", "'bones:' must map VRM bone names"),
         (lambda t: "bones: {hips: [\n", "not valid YAML"),
     ],

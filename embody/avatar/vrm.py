@@ -35,11 +35,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
 from embody.avatar.errors import AvatarError
 from embody.motion import Motion, Skeleton, forward_kinematics
+from embody.yamlconf import Problems, Section, closest, read_yaml_mapping
 
 REPO = Path(__file__).resolve().parents[2]
 #: ``vrm_<name>.yaml`` files live beside the retarget engineer's ``<name>.yaml`` skeleton files.
@@ -178,10 +178,6 @@ class VRMMapping:
         return VRMMapping(self.name, self.path, kept, self.tpose)
 
 
-_TOP_KEYS = {"name", "description", "tpose", "bones"}
-_BONE_KEYS = {"joints", "end", "align", "direction"}
-
-
 def available_mappings() -> list[str]:
     return sorted(p.stem[len("vrm_"):] for p in SKELETON_DIR.glob("vrm_*.yaml"))
 
@@ -202,82 +198,81 @@ def _resolve(name_or_path: str | Path) -> Path:
 
 def load_vrm_mapping(name_or_path: str | Path) -> VRMMapping:
     """``"twh"`` -> ``configs/skeletons/vrm_twh.yaml``; any YAML path works too. Bad entries are refused
-    with one line naming the file and the entry."""
+    with one line naming the file and the key path (``embody.yamlconf``: unknown keys, with the closest
+    known one, and out-of-range values are errors)."""
     path = _resolve(name_or_path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise AvatarError(f"{path}: no such VRM mapping file") from None
-    except yaml.YAMLError as exc:
-        raise AvatarError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise AvatarError(f"{path}: expected a mapping with 'bones:' at the top level")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise AvatarError(f"{path}: unknown keys {unknown}; expected some of {sorted(_TOP_KEYS)}")
-    bones_raw = data.get("bones")
+    data = read_yaml_mapping(path, AvatarError, "VRM mapping file")
+    p = Problems(str(path), AvatarError)
+    top = Section(p, data)
+    name = top.string("name", path.stem)
+    top.string("description", "")
+    bones_raw = top.raw("bones")
+    tpose_sec = top.section("tpose")
+    top.finish()
+    p.raise_if_any()
     if not isinstance(bones_raw, dict) or not bones_raw:
         raise AvatarError(f"{path}: 'bones:' must map VRM bone names to {{joints: [...], end: ...}}")
     bad = sorted(set(bones_raw) - set(VRM_BONES))
     if bad:
-        raise AvatarError(f"{path}: {bad} are not VRM humanoid bones; expected names such as {VRM_BONES[:6]}")
+        hint = closest(bad[0], VRM_BONES)
+        more = f" (did you mean {hint!r}?)" if hint else ""
+        raise AvatarError(f"{path}: {bad} are not VRM humanoid bones{more}; expected names such as "
+                          f"{VRM_BONES[:6]}")
     missing = [b for b in VRM_REQUIRED if b not in bones_raw]
     if missing:
         raise AvatarError(f"{path}: required VRM bones {missing} are not mapped")
-    bones = tuple(_bone(path, name, bones_raw[name]) for name in VRM_BONES if name in bones_raw)
-    tpose = _tpose(path, data.get("tpose") or {})
-    return VRMMapping(str(data.get("name") or path.stem), path, bones, tpose)
+    bones = tuple(_bone(p, bone, bones_raw[bone]) for bone in VRM_BONES if bone in bones_raw)
+    tpose = _tpose(tpose_sec)
+    p.raise_if_any()
+    return VRMMapping(str(name or path.stem), path, tuple(b for b in bones if b is not None), tpose)
 
 
-def _bone(path: Path, name: str, raw: Any) -> BoneMap:
-    where = f"{path}: bones.{name}"
+def _bone(p: Problems, name: str, raw: Any) -> BoneMap | None:
+    where = f"bones.{name}"
     if isinstance(raw, str):
         raw = {"joints": [raw]}
     if not isinstance(raw, dict):
-        raise AvatarError(f"{where}: expected {{joints: [...], end: JOINT|end_site, align: direction|rest}}")
-    unknown = sorted(set(raw) - _BONE_KEYS)
-    if unknown:
-        raise AvatarError(f"{where}: unknown keys {unknown}; expected some of {sorted(_BONE_KEYS)}")
-    joints = raw.get("joints")
+        p.add(where, "expected {joints: [...], end: JOINT|end_site, align: direction|rest}")
+        return None
+    sec = Section(p, raw, where)
+    joints = sec.raw("joints")
     if isinstance(joints, str):
         joints = [joints]
     if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
-        raise AvatarError(f"{where}: 'joints' must be a non-empty list of BVH joint names")
-    end = raw.get("end")
+        sec.bad("joints", "'joints' must be a non-empty list of BVH joint names")
+        joints = None
+    end = sec.raw("end")
     if end is not None and not isinstance(end, str):
-        raise AvatarError(f"{where}: 'end' must be a BVH joint name or '{END_SITE}'")
-    align = raw.get("align", "direction" if end else "rest")
+        sec.bad("end", f"'end' must be a BVH joint name or '{END_SITE}'")
+        end = None
+    align = sec.raw("align", "direction" if end else "rest")
     if align not in ALIGNS:
-        raise AvatarError(f"{where}: align {align!r}; expected one of {ALIGNS}")
-    if align == "direction" and end is None:
-        raise AvatarError(f"{where}: align 'direction' needs an 'end' (the joint where the next bone starts)")
+        sec.bad("align", f"align {align!r}; expected one of {ALIGNS}")
+        align = None
+    elif align == "direction" and end is None:
+        sec.bad("align", "align 'direction' needs an 'end' (the joint where the next bone starts)")
+        align = None
     direction = VRM_TPOSE_DIRECTION[name]
-    if "direction" in raw:
-        try:
-            direction = np.asarray(raw["direction"], dtype=np.float64).reshape(3)
-        except (TypeError, ValueError):
-            raise AvatarError(f"{where}: 'direction' must be three numbers (BVH frame)") from None
-        norm = float(np.linalg.norm(direction))
-        if not np.isfinite(norm) or norm < 1e-9:
-            raise AvatarError(f"{where}: 'direction' {raw['direction']} has no direction")
-        direction = direction / norm
+    given = sec.numbers("direction", None, length=3)
+    if given is not None:
+        norm = float(np.linalg.norm(given))
+        if norm < 1e-9:
+            sec.bad("direction", f"'direction' {given} has no direction")
+        else:
+            direction = np.asarray(given, dtype=np.float64) / norm
+    sec.finish()
+    if joints is None or align is None:
+        return None
     return BoneMap(name, tuple(joints), end, align, direction)
 
 
-def _tpose(path: Path, raw: Any) -> dict[str, np.ndarray]:
-    if not isinstance(raw, dict):
-        raise AvatarError(f"{path}: 'tpose' must map joint names to [x, y, z] Euler degrees")
+def _tpose(sec: Section) -> dict[str, np.ndarray]:
     out = {}
-    for joint, angles in raw.items():
-        try:
-            deg = np.asarray(angles, dtype=np.float64).reshape(3)
-        except (TypeError, ValueError):
-            raise AvatarError(
-                f"{path}: tpose.{joint}: expected [x, y, z] Euler degrees, got {angles!r}"
-            ) from None
-        if not np.all(np.isfinite(deg)):
-            raise AvatarError(f"{path}: tpose.{joint}: angles must be finite")
-        out[str(joint)] = Rotation.from_euler("xyz", deg, degrees=True).as_rotvec()
+    for joint in list(sec.data):
+        deg = sec.numbers(str(joint), None, length=3, lo=-360.0, hi=360.0, required=True)
+        if deg is not None:
+            out[str(joint)] = Rotation.from_euler("xyz", deg, degrees=True).as_rotvec()
+    sec.finish()
     return out
 
 
