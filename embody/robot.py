@@ -263,6 +263,12 @@ def available_robots() -> list[str]:
     return sorted(p.stem for p in _robots_dir().glob("*.yaml"))
 
 
+def robot_help() -> str:
+    """``--robot`` help text naming the robots found (the robots folder, ``EMBODY_ROBOTS_DIR``)."""
+    found = ", ".join(available_robots()) or f"none found in {_robots_dir()}"
+    return f"robot name ({found}) or YAML path"
+
+
 def _robots_dir() -> Path:
     return Path(os.environ.get("EMBODY_ROBOTS_DIR", ROBOTS_DIR))
 

@@ -17,10 +17,12 @@ import math
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser(
         "calibrate", help="record zero offsets and check directions -> calibration file"
     )
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument("--port", default=None, help="serial device (default: the robot's) or 'sim'")
     p.add_argument("--baud", type=int, default=None, help="baud rate (default: the robot's)")
     p.add_argument(

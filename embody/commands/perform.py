@@ -9,12 +9,14 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser(
         "perform", help="the whole chain: generate -> retarget -> validate -> stream with the speech"
     )
     p.add_argument("speech", type=Path, help="the speech audio (WAV)")
     p.add_argument("--transcript", type=Path, required=True, help="word timings (GENEA TSV or Gentle JSON)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="gesture checkpoint (.pt), or 'demo'")
     src.add_argument("--server", help="URL of an `embody serve` host, e.g. http://gpu-host:8765")

@@ -9,10 +9,12 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser("retarget", help="retarget a human motion (BVH or npz) to a robot trajectory")
     p.add_argument("input", metavar="IN", help="motion file (.bvh or motion .npz)")
     p.add_argument("--robot", required=True, metavar="NAME|PATH",
-                   help="robot name (op3, poppy_torso) or YAML path")
+                   help=robot_help())
     p.add_argument("-o", "--output", required=True, metavar="TRAJ.npz", help="trajectory file to write")
     p.add_argument("--report", metavar="R.json", help="write the quality report (JSON) here")
     p.add_argument("--skeleton", metavar="NAME|PATH",

@@ -9,11 +9,13 @@ import time
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser(
         "stream", help="stream a joint trajectory to Dynamixel servos (or the emulator)"
     )
     p.add_argument("trajectory", metavar="TRAJ.npz", help="trajectory file (names, positions rad, fps)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument(
         "--port", required=True, help="serial device (/dev/ttyUSB0) or 'sim' to start the emulator"
     )

@@ -13,9 +13,11 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser("validate", help="replay a joint trajectory in MuJoCo and check it is safe")
     p.add_argument("trajectory", metavar="TRAJ.npz", help="joint trajectory (names, positions rad, fps)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument("--report", metavar="R.json", help="write the JSON report here")
     p.add_argument("--render", metavar="OUT.mp4", help="render the replay to an h264 mp4 (offscreen)")
     p.add_argument("--audio", metavar="WAV", help="speech to mux into the --render video")
