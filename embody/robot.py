@@ -425,9 +425,7 @@ def _load_bus(sec: Section) -> BusSpec | None:
 
 def _check_model(sec: Section, model: Any, bus: BusSpec | None) -> str | None:
     if not isinstance(model, str) or not T.is_known_model(model):
-        hint = closest(str(model), T.known_models())
-        more = f"did you mean {hint!r}? " if hint else ""
-        sec.bad("model", f"unknown servo model {model!r} ({more}known: {', '.join(T.known_models())})")
+        sec.bad("model", T.unknown_model_message(model))
         return None
     canonical = T.canonical_model(model)
     if bus is not None and bus.protocol not in T.protocols_for(canonical):
@@ -724,14 +722,8 @@ def _check_servo_side(p: Problems, joints: list[JointSpec], couplings: tuple[Cou
 
 
 def _no_load_speed(model: str) -> float | None:
-    """rad/s at the model's nominal voltage, where the catalogue knows it."""
-    v = getattr(T, "no_load_speed", None)
-    if callable(v):
-        try:
-            return float(v(model))
-        except (KeyError, ValueError, TypeError):
-            return None
-    return None
+    """rad/s at the model's rated voltage, where the catalogue knows it."""
+    return T.spec(model).no_load_rad_s
 
 
 def _load_standing(sec: Section, mj: dict | None, joints: list[JointSpec], base: Any) -> dict:
