@@ -52,9 +52,10 @@ _PROTOCOLS = (1.0, 2.0)
 MODES = ("position", "extended_position")
 #: default bound on how far ``embody calibrate`` may move a joint's zero offset from the YAML's (deg)
 DEFAULT_MAX_CALIBRATION_OFFSET_DEG = 30.0
-#: limits written in radians to six digits (``mj_saveLastXML``) differ from the exact value by up to
-#: 5e-7 rad = 2.9e-5 deg; compare in degrees with this tolerance
-LIMIT_TOLERANCE_DEG = 1e-4
+#: MJCF ranges written in radians to six significant digits (``mj_saveLastXML``) differ from the exact
+#: value by up to 5e-6 of it (170 deg -> 2.96706 rad = 169.99998 deg): YAML limits in degrees are compared
+#: with this relative tolerance (0.0017 deg at 170 deg; a real overshoot of 0.01 deg is still refused)
+LIMIT_RELATIVE_TOLERANCE = 1e-5
 
 
 class RobotSpecError(EmbodyError, ValueError):
@@ -558,7 +559,8 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
                 lower = upper = None
             elif mj_range is not None and mj_range[0]:
                 lo_mj, hi_mj = math.degrees(mj_range[1]), math.degrees(mj_range[2])
-                tol, rng = LIMIT_TOLERANCE_DEG, f"MJCF range [{lo_mj:g}, {hi_mj:g}] deg"
+                tol = LIMIT_RELATIVE_TOLERANCE * max(abs(lo_mj), abs(hi_mj), 1.0)
+                rng = f"MJCF range [{lo_mj:g}, {hi_mj:g}] deg"
                 if lower < lo_mj - tol:
                     sec.bad("limits", f"lower {lower:g} deg outside {rng}")
                 if upper > hi_mj + tol:

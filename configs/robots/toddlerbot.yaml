@@ -1,28 +1,22 @@
 # ToddlerBot (vulcan-forge/toddlerbot @f4daa9f, MIT, Copyright (c) 2023 Haochen Shi): 30 Dynamixel servos
 # (XC330, XC430, 2XC430, 2XL430, XM430) on one Protocol 2.0 bus at 2 Mbps, ids 0..29 as upstream's
 # config.json. All angles in degrees, velocities deg/s, accelerations deg/s^2.
-# Servo convention: servo_angle = direction * joint_angle + zero_offset (0 = servo centre, tick 2048).
-#
-# Joints are the project MJCF's degrees of freedom (configs/robots/toddlerbot/toddlerbot.xml: one hinge per
-# servo, the joint the link turns about; its header says what is upstream's). Limits are upstream's joint
-# ranges (config.json lower/upper of the driven joint), except the shoulder pitch, cut 3 deg inside the
-# position-mode seam at +-180 (as Poppy's are). rest is upstream's standing pose (config.json default_pos
-# through each transmission: arms a little out, elbows bent).
-#
-# WHAT TODAY'S SCHEMA CANNOT SAY YET (engineer B adds it; the upstream facts are in docs/robots.md,
-# "ToddlerBot"): the real servo models (today's loader knows only AX-12A, MX-28, MX-64, XL430-W250 and
-# XM430-W350: substitutes below, the real model in each line's comment), gear ratios (direction is +-1:
-# the neck yaw's 10/11 gear is written as -1, so a real neck would turn 10 % short; hip yaw 6/7 is held
-# at 0 and exact), the waist's bevel differential (waist_roll and waist_yaw are driven by servos 2 and 3
-# together: written here as if servo 2 drove the roll and 3 the yaw, which is right in simulation and on
-# the emulator and WRONG on a real waist), per-joint gains (upstream writes P 350..2700, the MJCF's kp
-# are those gains) and extended-position mode with upstream's offsets (zero_offset 0 here: calibrate with
-# `embody calibrate`; upstream's own robot's offsets are in docs/robots.md).
-#
-# max_velocity: 75 % of the real model's no-load speed at its rated voltage (e-manual: XC330-T288 65 rpm,
-# XC430-W150 106 rpm, 2XC430-W250 64 rpm, 2XL430-W250 57 rpm, XM430-W210 77 rpm), times the gear's
-# joint/servo ratio (neck yaw 10/11, hip yaw 6/7). The waist's two servos share both joints
-# (servo rates = 12/7 roll +- 12/5 yaw): 70 deg/s each keeps both servos under 75 % together.
+# Servo convention (embody.transmission): servo_angle = gear_ratio * joint_angle + zero_offset (0 = the
+# servo's centre tick 2048); gear_ratio is servo turns per joint turn, its sign the direction. The facts
+# below are upstream's (config.json, toddlerbot.xml; collected in docs/robots.md "ToddlerBot"):
+# - models: upstream names only the family; the 12 V variants (upstream refuses to start below 10 V):
+#   XC330-T288, XC430-W150, 2XC430-W250 (hips, two ids per case), 2XL430-W250 (arms), XM430-W210.
+# - gears: neck yaw 10/11 and hip yaw 6/7 reversed (joint = -r * servo upstream, so gear_ratio = -1/r:
+#   -1.1 and -7/6); shoulder yaw, elbow yaw and wrist pitch 1:1 reversed (-1); the four-bar neck pitch and
+#   knees 1:1.
+# - the waist is a bevel differential: waist_roll = 7/24 (-a1 + a2), waist_yaw = 5/24 (a1 + a2) for the
+#   servos a1 (id 2) and a2 (id 3): `couplings` below (upstream's tendon coefficients, inverted exactly).
+# - gains: upstream's Position P/I/D registers per servo (P 350..2700); the MJCF's kp are P / 128 (upstream's
+#   identified model) reflected through each transmission, and `embody validate` checks them against these.
+# - extended-position (multi-turn) mode on every servo, as upstream runs them: the waist servos turn
+#   +-268 deg, and upstream's own zero offsets (docs/robots.md) put most ranges across the +-180 deg seam.
+#   zero_offset is 0 here: record this robot's with `embody calibrate` (its servos' offsets differ from
+#   upstream's robot's); max_calibration_offset 180 allows any mounting within one turn.
 name: toddlerbot
 description: ToddlerBot (30 DOF, XC330/XC430/2XC430/2XL430/XM430, Protocol 2.0)
 mjcf: toddlerbot/toddlerbot.xml
@@ -30,41 +24,48 @@ base: floating               # legs are held at standing_pose; gestures drive ar
 rate_hz: 30
 bus: {port: /dev/ttyUSB0, baudrate: 2000000, protocol: 2.0}
 
-joint_defaults: {model: XL430-W250, direction: 1, zero_offset: 0, max_velocity: 255, max_acceleration: 1700}
+joint_defaults: {model: 2XL430-W250, gear_ratio: 1, zero_offset: 0, max_velocity: 255, max_acceleration: 1700,
+                 mode: extended_position, max_calibration_offset: 180, gains: {p: 700, i: 0, d: 0}}
 
 joints:                      # stream/bus order = upstream ids
-  - {name: neck_yaw,          id:  0, direction: -1, limits: [-150, 150], max_velocity: 260}   # XC330-T288, gear 10/11
-  - {name: neck_pitch,        id:  1, limits: [ -80,  35], max_velocity: 290}                 # XC330-T288, 4-bar 1:1
-  - {name: waist_roll,        id:  2, limits: [ -30,  30], max_velocity: 70}                  # XC330-T288 (waist_act_1)
-  - {name: waist_yaw,         id:  3, limits: [ -90,  90], max_velocity: 70}                  # XC330-T288 (waist_act_2)
-  - {name: left_hip_pitch,    id:  4, limits: [ -90, 135], max_velocity: 285}                 # 2XC430-W250
-  - {name: left_hip_roll,     id:  5, limits: [ -45,  45], max_velocity: 285}                 # 2XC430-W250
-  - {name: left_hip_yaw,      id:  6, direction: -1, limits: [ -90,  90], max_velocity: 250}  # XC330-T288, gear 6/7
-  - {name: left_knee,         id:  7, model: XM430-W350, limits: [-120,   0], rest: -30.638,
-     max_velocity: 345}                                                                       # XM430-W210, 4-bar 1:1
-  - {name: left_ank_roll,     id:  8, limits: [ -90,  90], max_velocity: 475}                 # XC430-W150
-  - {name: left_ank_pitch,    id:  9, model: XM430-W350, limits: [-100,  45], max_velocity: 345}  # XM430-W210
-  - {name: right_hip_pitch,   id: 10, limits: [-135,  90], max_velocity: 285}                 # 2XC430-W250
-  - {name: right_hip_roll,    id: 11, limits: [ -45,  45], max_velocity: 285}                 # 2XC430-W250
-  - {name: right_hip_yaw,     id: 12, direction: -1, limits: [ -90,  90], max_velocity: 250}  # XC330-T288, gear 6/7
-  - {name: right_knee,        id: 13, model: XM430-W350, limits: [   0, 120], rest: 30.638,
-     max_velocity: 345}                                                                       # XM430-W210, 4-bar 1:1
-  - {name: right_ank_roll,    id: 14, limits: [ -90,  90], max_velocity: 475}                 # XC430-W150
-  - {name: right_ank_pitch,   id: 15, model: XM430-W350, limits: [ -45, 100], max_velocity: 345}  # XM430-W210
-  - {name: left_sho_pitch,    id: 16, limits: [-177,  90], rest: 10, max_velocity: 475}       # XC430-W150
-  - {name: left_sho_roll,     id: 17, limits: [ -90,  20], rest: -15}                         # 2XL430-W250
-  - {name: left_sho_yaw,      id: 18, direction: -1, limits: [-150, 150], rest: -60}          # 2XL430-W250, gear 1:1
-  - {name: left_elbow_roll,   id: 19, limits: [-110, 140], rest: 30}                          # 2XL430-W250
-  - {name: left_elbow_yaw,    id: 20, direction: -1, limits: [-150, 150], rest: 60}           # 2XL430-W250, gear 1:1
-  - {name: left_wrist_pitch,  id: 21, direction: -1, limits: [ -80, 110], rest: 75}           # 2XL430-W250, gear 1:1
-  - {name: left_wrist_roll,   id: 22, limits: [-110,  80], rest: 0}                           # 2XL430-W250
-  - {name: right_sho_pitch,   id: 23, limits: [ -90, 177], rest: -10, max_velocity: 475}      # XC430-W150
-  - {name: right_sho_roll,    id: 24, limits: [ -90,  20], rest: -15}                         # 2XL430-W250
-  - {name: right_sho_yaw,     id: 25, direction: -1, limits: [-150, 150], rest: 60}           # 2XL430-W250, gear 1:1
-  - {name: right_elbow_roll,  id: 26, limits: [-110, 140], rest: 30}                          # 2XL430-W250
-  - {name: right_elbow_yaw,   id: 27, direction: -1, limits: [-150, 150], rest: -60}          # 2XL430-W250, gear 1:1
-  - {name: right_wrist_pitch, id: 28, direction: -1, limits: [-110,  80], rest: -75}          # 2XL430-W250, gear 1:1
-  - {name: right_wrist_roll,  id: 29, limits: [ -80, 110], rest: 0}                           # 2XL430-W250
+  - {name: neck_yaw, id: 0, model: XC330-T288, gear_ratio: -1.1, limits: [-150, 150], max_velocity: 260, gains: {p: 1500, i: 0, d: 0}}
+  - {name: neck_pitch, id: 1, model: XC330-T288, limits: [ -80,  35], max_velocity: 290, gains: {p: 1500, i: 0, d: 0}}
+  - {name: waist_roll, id: 2, model: XC330-T288, limits: [ -30,  30], max_velocity: 70, gains: {p: 1500, i: 0, d: 0}}
+  - {name: waist_yaw, id: 3, model: XC330-T288, limits: [ -90,  90], max_velocity: 70, gains: {p: 1500, i: 0, d: 0}}
+  - {name: left_hip_pitch, id: 4, model: 2XC430-W250, limits: [ -90, 135], max_velocity: 285, gains: {p: 2100, i: 0, d: 0}}
+  - {name: left_hip_roll, id: 5, model: 2XC430-W250, limits: [ -45,  45], max_velocity: 285, gains: {p: 2100, i: 0, d: 0}}
+  - {name: left_hip_yaw, id: 6, model: XC330-T288, gear_ratio: -1.1666667, limits: [ -90,  90], max_velocity: 250, gains: {p: 1500, i: 0, d: 0}}
+  - {name: left_knee, id: 7, model: XM430-W210, limits: [-120,   0], rest: -30.638, max_velocity: 345, gains: {p: 2700, i: 0, d: 160}}
+  - {name: left_ank_roll, id: 8, model: XC430-W150, limits: [ -90,  90], max_velocity: 475, gains: {p: 2100, i: 0, d: 0}}
+  - {name: left_ank_pitch, id: 9, model: XM430-W210, limits: [-100,  45], max_velocity: 345, gains: {p: 2700, i: 0, d: 0}}
+  - {name: right_hip_pitch, id: 10, model: 2XC430-W250, limits: [-135,  90], max_velocity: 285, gains: {p: 2100, i: 0, d: 0}}
+  - {name: right_hip_roll, id: 11, model: 2XC430-W250, limits: [ -45,  45], max_velocity: 285, gains: {p: 2100, i: 0, d: 0}}
+  - {name: right_hip_yaw, id: 12, model: XC330-T288, gear_ratio: -1.1666667, limits: [ -90,  90], max_velocity: 250, gains: {p: 1500, i: 0, d: 0}}
+  - {name: right_knee, id: 13, model: XM430-W210, limits: [   0, 120], rest: 30.638, max_velocity: 345, gains: {p: 2700, i: 0, d: 160}}
+  - {name: right_ank_roll, id: 14, model: XC430-W150, limits: [ -90,  90], max_velocity: 475, gains: {p: 2100, i: 0, d: 0}}
+  - {name: right_ank_pitch, id: 15, model: XM430-W210, limits: [ -45, 100], max_velocity: 345, gains: {p: 2700, i: 0, d: 0}}
+  - {name: left_sho_pitch, id: 16, model: XC430-W150, limits: [-177,  90], rest: 10, max_velocity: 475}
+  - {name: left_sho_roll, id: 17, limits: [ -90,  20], rest: -15, gains: {p: 350, i: 0, d: 0}}
+  - {name: left_sho_yaw, id: 18, gear_ratio: -1, limits: [-150, 150], rest: -60}
+  - {name: left_elbow_roll, id: 19, limits: [-110, 140], rest: 30, gains: {p: 350, i: 0, d: 0}}
+  - {name: left_elbow_yaw, id: 20, gear_ratio: -1, limits: [-150, 150], rest: 60}
+  - {name: left_wrist_pitch, id: 21, gear_ratio: -1, limits: [ -80, 110], rest: 75}
+  - {name: left_wrist_roll, id: 22, limits: [-110,  80], rest: 0}
+  - {name: right_sho_pitch, id: 23, model: XC430-W150, limits: [ -90, 177], rest: -10, max_velocity: 475}
+  - {name: right_sho_roll, id: 24, limits: [ -90,  20], rest: -15, gains: {p: 350, i: 0, d: 0}}
+  - {name: right_sho_yaw, id: 25, gear_ratio: -1, limits: [-150, 150], rest: 60}
+  - {name: right_elbow_roll, id: 26, limits: [-110, 140], rest: 30, gains: {p: 350, i: 0, d: 0}}
+  - {name: right_elbow_yaw, id: 27, gear_ratio: -1, limits: [-150, 150], rest: -60}
+  - {name: right_wrist_pitch, id: 28, gear_ratio: -1, limits: [-110,  80], rest: -75}
+  - {name: right_wrist_roll, id: 29, limits: [ -80, 110], rest: 0}
+
+# The waist's bevel differential (upstream toddlerbot.xml tendons waist_roll_coupling/waist_yaw_coupling,
+# config.json offsets waist_roll_coef 7/24, waist_yaw_coef 5/24): joint angles from the two servo angles,
+# rows (waist_roll, waist_yaw), columns the servos of those entries (id 2, id 3). The loader inverts it
+# (servo angles = [[-12/7, 12/5], [12/7, 12/5]] x joint angles) and checks both servos' range and speed.
+couplings:
+  - joints: [waist_roll, waist_yaw]
+    joint_from_servo: [[-0.29166667, 0.29166667], [0.20833333, 0.20833333]]
 
 # Upstream's standing pose (toddlerbot.xml keyframe `home`, config.json default_pos): a crouch with the
 # feet flat.
