@@ -37,7 +37,8 @@ def robots(draw):
         if draw(st.booleans()):
             a, b = draw(ratio), draw(ratio)
             c, d = draw(st.floats(-0.9, 0.9)) * abs(a), draw(st.floats(-0.9, 0.9)) * abs(b)
-            couplings.append(((i, i + 1), [[a, c], [d, b]] if abs(a * b - c * d) > 0.05 else [[a, 0], [0, b]]))
+            block = [[a, c], [d, b]] if abs(a * b - c * d) > 0.05 else [[a, 0], [0, b]]
+            couplings.append(((i, i + 1), block))
             i += 2
         else:
             i += 1
@@ -83,12 +84,14 @@ def test_no_servo_goal_leaves_the_servo_limits(robot, qs):
 def test_geared_joint_limits_and_speed_are_checked_on_the_servo_side(tmp_path):
     raw = op3_raw()
     raw["joints"][18]["gear_ratio"] = 2.5  # head_pan +-90 deg -> servo +-225 deg: beyond position mode
-    with pytest.raises(RobotSpecError, match=r"joints\[18\] \(head_pan\).limits: the servo turns 450 deg over "
+    with pytest.raises(RobotSpecError, match=r"joints\[18\] \(head_pan\).limits: the servo turns 450 deg "
+                                             r"over "
                                              r"these limits \(gear ratio 2.5\).*set mode: extended_position"):
         load_robot(write_robot(tmp_path, raw))
     raw["joints"][18]["mode"] = "extended_position"
     # 206 deg/s of joint through 2.5 = 515 deg/s of servo, above the XM430-W350's 46 rpm (276 deg/s)
-    with pytest.raises(RobotSpecError, match=r"joints\[18\] \(head_pan\).max_velocity: servo 19 \(XM430-W350\) "
+    with pytest.raises(RobotSpecError, match=r"joints\[18\] \(head_pan\).max_velocity: servo 19 "
+                                             r"\(XM430-W350\) "
                                              r"would turn at 515 deg/s .* above its no-load speed 276 deg/s"):
         load_robot(write_robot(tmp_path, raw))
     raw["joints"][18]["max_velocity"] = 100
@@ -124,7 +127,8 @@ def test_toddlerbot_lists_30_joints_with_their_real_models(capsys):
     assert len(joints) == 30 and sorted(j["servo_id"] for j in doc["joints"]) == list(range(30))
     assert {j["model"] for j in doc["joints"]} == {"XC330-T288", "XC430-W150", "2XC430-W250", "2XL430-W250",
                                                    "XM430-W210"}
-    assert joints["neck_yaw"]["gear_ratio"] == -1.1 and joints["left_hip_yaw"]["gear_ratio"] == pytest.approx(-7 / 6)
+    assert joints["neck_yaw"]["gear_ratio"] == -1.1
+    assert joints["left_hip_yaw"]["gear_ratio"] == pytest.approx(-7 / 6)
     assert joints["left_knee"]["gains"] == {"p": 2700, "i": 0, "d": 160}
     assert joints["left_sho_roll"]["gains"]["p"] == 350 and joints["waist_roll"]["coupled"]
     assert all(j["mode"] == "extended_position" for j in doc["joints"])
