@@ -155,6 +155,8 @@ class RobotSpec:
     retarget: dict = field(default_factory=dict)
     monitoring: Thresholds = field(default_factory=Thresholds)
     couplings: tuple[Coupling, ...] = ()
+    #: a one-off ``--gains P,I,D`` for every servo (streaming and validation both apply it)
+    gains_override: tuple[int, int, int] | None = None
 
     @property
     def joint_names(self) -> list[str]:
@@ -201,12 +203,28 @@ class RobotSpec:
         return out
 
     def with_gains(self, gains: tuple[int, int, int] | None) -> RobotSpec:
-        """This robot with every joint's gains replaced by a one-off ``--gains P,I,D`` override (None:
-        unchanged); streaming and validation both use the result, so they agree."""
+        """This robot with a one-off ``--gains P,I,D`` override for every servo (None: unchanged), each
+        value checked against every servo's register range; streaming and validation both use it."""
         if gains is None:
             return self
-        g = Gains(*(int(x) for x in gains))
-        return dataclasses.replace(self, joints=[dataclasses.replace(j, gains=g) for j in self.joints])
+        g = tuple(int(x) for x in gains)
+        if len(g) != 3:
+            raise RobotSpecError(f"--gains: expected three integers P,I,D, got {gains!r}")
+        for j in self.joints:
+            table = T.table_for(j.model, self.bus.protocol)
+            for name, value in zip(gain_registers(table), g, strict=True):
+                item = table[name]
+                if not item.lo <= value <= item.hi:
+                    raise RobotSpecError(f"--gains: {value} is outside {name} {item.lo}..{item.hi} of "
+                                         f"{j.model} (joint {j.name}, servo {j.servo_id})")
+        return dataclasses.replace(self, gains_override=g)  # type: ignore[arg-type]
+
+    def effective_gains(self, joint: JointSpec) -> tuple[int, int, int] | None:
+        """The P, I, D the streamer writes to this joint's servo: the override, the YAML's, or None for
+        the model's factory values."""
+        if self.gains_override is not None:
+            return self.gains_override
+        return None if joint.gains is None else joint.gains.as_tuple()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (the ``embody robot --json`` format); covers everything that changes
@@ -239,12 +257,42 @@ class RobotSpec:
             "couplings": [{"joints": list(c.joints),
                            "servo_from_joint": [list(r) for r in c.servo_from_joint]}
                           for c in self.couplings],
+            "gains_override": None if self.gains_override is None else list(self.gains_override),
             "standing_pose": dict(self.standing_pose),
             "validation": self.validation.to_dict(),
             "monitoring": {k: (None if isinstance(v, float) and math.isinf(v) else v)
                            for k, v in dataclasses.asdict(self.monitoring).items()},
             "retarget": self.retarget,
         }
+
+
+def parse_gains_option(text: str | None) -> tuple[int, int, int] | None:
+    """``--gains P,I,D`` (``embody stream`` and ``embody validate``) -> three ints; None when absent.
+    The values are checked against each servo's registers by :meth:`RobotSpec.with_gains`."""
+    if text is None:
+        return None
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or any(v < 0 for v in values):
+        raise RobotSpecError(f"--gains expects three non-negative integers P,I,D, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def gain_registers(table: T.ControlTable) -> tuple[str, ...]:
+    """The (P, I, D) position-loop gain registers of a control table (none for the AX-12A)."""
+    if "Position_P_Gain" in table:
+        return ("Position_P_Gain", "Position_I_Gain", "Position_D_Gain")
+    if "P_Gain" in table:
+        return ("P_Gain", "I_Gain", "D_Gain")
+    return ()
+
+
+def factory_gains(model: str, protocol: float) -> tuple[int, int, int] | None:
+    table = T.table_for(model, protocol)
+    names = gain_registers(table)
+    return tuple(table[n].default for n in names) if names else None  # type: ignore[return-value]
 
 
 def _transmission(joints: list[JointSpec], couplings: tuple[Coupling, ...]) -> Transmission:
@@ -486,12 +534,10 @@ def _joint_fields(sec: Section, defaults: dict, bus: BusSpec | None, *, is_defau
 
 def _gains(sec: Section, model: str | None, bus: BusSpec | None) -> Gains | None:
     """``gains: {p, i, d}``: raw register values, each within its register's range for the model."""
-    names = ("Position_P_Gain", "Position_I_Gain", "Position_D_Gain")
     if model is not None and bus is not None:
         table = T.table_for(model, bus.protocol)
-        if "P_Gain" in table:
-            names = ("P_Gain", "I_Gain", "D_Gain")
-        elif "Position_P_Gain" not in table:
+        names = gain_registers(table)
+        if not names:
             sec.problems.add(sec.path, f"{model} has no position-loop gain registers")
             sec.finish(("p", "i", "d"))
             return None

@@ -58,6 +58,10 @@ class ValidationSettings:
     soft_checks: tuple[str, ...] = ("saturation",)
     #: N m/rad of the position servo added to a joint the MJCF has no actuator for (a URDF)
     default_kp: float = 10.0
+    #: N m/rad of servo stiffness per unit of the Position P Gain register, where the MJCF's kp were
+    #: written from the YAML's gains (ToddlerBot: 1/128, upstream's identified model): validation then
+    #: checks every MJCF kp against the gains reflected through the transmission (None: not checked)
+    kp_per_p_gain: float | None = None
     camera: CameraSettings = field(default_factory=CameraSettings)
 
     def feedforward(self, joint: str) -> float:
@@ -110,6 +114,7 @@ def parse_validation(sec: Section, joint_names: list[str] | None = None) -> Vali
                                   unit="deg"),
         "fps_tolerance": num("fps_tolerance", d.fps_tolerance, lo=0.0, hi=0.5),
         "default_kp": num("default_kp", d.default_kp, lo=0.0, hi=1e6, lo_open=True, unit="N m/rad"),
+        "kp_per_p_gain": num("kp_per_p_gain", None, lo=0.0, hi=10.0, lo_open=True),
     }
     kw["velocity_feedforward"] = _feedforward(sec, d.velocity_feedforward, joint_names)
     soft = sec.sequence("soft_checks", list(d.soft_checks))

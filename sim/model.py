@@ -7,12 +7,13 @@ Menagerie's (``mjcf: menagerie:robotis_op3/op3.xml`` with ``MENAGERIE_ROOT`` set
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from embody.robot import RobotSpec
+from embody.robot import RobotSpec, RobotSpecError, factory_gains
 
 FLOOR = "embody_floor"
 
@@ -79,7 +80,50 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
     model = mspec.compile()
     if _exclude_world_children(mspec, model):
         model = mspec.compile()
+    apply_gains(spec, model)
     return index(spec, model)
+
+
+def apply_gains(spec: RobotSpec, model: mujoco.MjModel) -> None:
+    """The servos' P gains in the MJCF's position actuators (the servo loop's stiffness is linear in P).
+
+    A joint's stiffness is the sum over the servos that drive it of P x (servo turns per joint turn)^2
+    (``RobotSpec.transmission``). The MJCF's kp stand for the YAML's gains (the model's factory gains
+    where the YAML gives none); with ``validation.kp_per_p_gain`` set they are checked against them (a
+    mismatch names both values), and a ``--gains`` override scales each kp by the ratio of the
+    override's stiffness to the YAML's, so validation sees the loop the streamer will write."""
+    if spec.gains_override is None and spec.validation.kp_per_p_gain is None:
+        return
+    joint_act = {}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            joint_act.setdefault(int(model.actuator_trnid[a, 0]), a)
+    reflect = spec.transmission.matrix ** 2  # (servo, joint)
+
+    def p_of(gains, j) -> float:
+        g = gains if gains is not None else factory_gains(j.model, spec.bus.protocol)
+        return float(g[0]) if g is not None else math.nan
+
+    p_yaml = np.array([p_of(None if j.gains is None else j.gains.as_tuple(), j) for j in spec.joints])
+    p_now = np.array([p_of(spec.effective_gains(j), j) for j in spec.joints])
+    factor = spec.validation.kp_per_p_gain
+    for i, j in enumerate(spec.joints):
+        a = joint_act.get(model.joint(j.name).id, -1)
+        if a < 0 or int(model.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_AFFINE):
+            continue
+        kp = float(model.actuator_gainprm[a, 0])
+        ref = float(reflect[:, i] @ p_yaml)
+        if factor is not None and j.gains is not None:
+            want = factor * ref
+            if not math.isclose(kp, want, rel_tol=0.01):
+                raise RobotSpecError(
+                    f"{spec.path.name}: joints[{i}] ({j.name}).gains: P {j.gains.p} x kp_per_p_gain "
+                    f"{factor:g} through the transmission is kp {want:.4g} N m/rad, but the MJCF's actuator "
+                    f"{model.actuator(a).name!r} has kp {kp:.4g}: make them agree")
+        scale = float(reflect[:, i] @ p_now) / ref if ref > 0 else 1.0
+        if np.isfinite(scale) and scale != 1.0:
+            model.actuator_gainprm[a, 0] *= scale
+            model.actuator_biasprm[a, 1] *= scale
 
 
 def _exclude_world_children(mspec: mujoco.MjSpec, model: mujoco.MjModel) -> bool:

@@ -99,6 +99,9 @@ validation:
   foot_slide_max_mm: 15.0
   feet_contact_min_share: 0.95
   soft_checks: [saturation]
+  # The MJCF's kp are the YAML's P gains / 128 (upstream's identified servo model, kp_sim = kp_real / 128)
+  # reflected through each transmission; validation checks they agree, and scales them for --gains.
+  kp_per_p_gain: 0.0078125
 
 # Thresholds for the streamer's monitoring. Upstream refuses to start below 10 V; the XC330/XC430/2XL430
 # take up to 12 V nominal (Max Voltage Limit 14.0 V), the XC330's Temperature Limit default is 70 C.

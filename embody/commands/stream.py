@@ -127,14 +127,10 @@ def run(args: argparse.Namespace) -> int:
     rate = float(args.rate or robot.rate_hz)
     if not rate > 0:
         raise UsageError(f"--rate must be positive, got {rate}")
-    gains = None
-    if args.gains is not None:
-        try:
-            gains = tuple(int(v) for v in args.gains.split(","))
-        except ValueError:
-            gains = ()
-        if len(gains) != 3 or not all(0 <= g <= 16383 for g in gains):
-            raise UsageError(f"--gains expects three integers P,I,D in 0..16383, got {args.gains!r}")
+    from embody.robot import parse_gains_option
+
+    robot = robot.with_gains(parse_gains_option(args.gains))  # validation must use the same override
+    gains = robot.gains_override
     if not 0 < args.speed <= 1:
         raise UsageError(f"--speed must be in (0, 1], got {args.speed}")
     if args.speed != 1.0:
@@ -176,7 +172,8 @@ def run(args: argparse.Namespace) -> int:
             import math
 
             thresholds = dataclasses.replace(thresholds, max_tracking_error=math.inf)
-        header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port}
+        header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port,
+                  "gains": {j.name: robot.effective_gains(j) or "factory" for j in robot.joints}}
         options = StreamOptions(
             rate_hz=rate,
             soft_start=not args.no_soft_start,

@@ -24,6 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--avatar", metavar="BVH", help="draw this source motion beside the robot in --render")
     p.add_argument("--size", default="640x360", help="--render size WxH (default 640x360)")
     p.add_argument("--view", action="store_true", help="open MuJoCo's interactive viewer on the replay")
+    p.add_argument("--gains", metavar="P,I,D", help="validate with the one-off position-loop gains that "
+                   "`embody stream --gains` will write (the MJCF's kp are scaled by the P ratio)")
     p.set_defaults(func=run)
 
 
@@ -38,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
     if args.avatar and not args.render and not args.view:
         raise UsageError("--avatar needs --render OUT.mp4 or --view")
     size = _size(args.size)
-    spec = load_robot(args.robot)
+    from embody.robot import parse_gains_option
+
+    spec = load_robot(args.robot).with_gains(parse_gains_option(args.gains))  # as `embody stream --gains`
     traj = load_trajectory(args.trajectory)
     if args.audio and not Path(args.audio).is_file():
         raise UsageError(f"{args.audio}: no such audio file")

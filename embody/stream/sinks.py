@@ -148,14 +148,9 @@ def _settings_and_policy(
         policy = profile_registers(t, joint, rate, validation)
         regs.update(policy.registers)
         names = GAIN_ITEMS["p2"] if "Position_P_Gain" in t else GAIN_ITEMS["mx1"] if "P_Gain" in t else ()
-        own = getattr(joint, "gains", None)
+        own = gains if gains is not None else robot.effective_gains(joint)
         for k, name in enumerate(names):
-            if gains is not None:
-                regs[name] = int(gains[k])
-            elif own is not None:
-                regs[name] = own.as_tuple()[k]
-            else:
-                regs[name] = t[name].default
+            regs[name] = int(own[k]) if own is not None else t[name].default
         out[codec.servo_id] = (regs, policy.text)
     return out
 
