@@ -102,8 +102,12 @@ def run(args: argparse.Namespace) -> int:
             if not args.no_directions:
                 import dataclasses
 
+                coupled = {j.name for j in robot.joints if j.coupled}
                 for c in codecs:
                     if c.name not in chosen or c.name in flips:
+                        continue
+                    if c.name in coupled:  # one servo of a differential moves both joints: no one-joint move
+                        print(f"{c.name}: coupled joint, direction not checked (the coupling matrix sets it)")
                         continue
                     codec = dataclasses.replace(c, zero_offset=offsets[c.name], direction=directions[c.name])
                     moved = guided_move(bus, codec, math.radians(args.move_deg))
