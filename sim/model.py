@@ -80,8 +80,26 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
     model = mspec.compile()
     if _exclude_world_children(mspec, model):
         model = mspec.compile()
+    _check_position_actuators(spec, model)
     apply_gains(spec, model)
     return index(spec, model)
+
+
+def _check_position_actuators(spec: RobotSpec, model: mujoco.MjModel) -> None:
+    """Every driven joint's actuator must be a position servo (affine bias -kp q): validation sends it
+    joint angles, which a ``<motor>`` (torque) actuator would take as newton-metres."""
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue
+        jname = model.joint(int(model.actuator_trnid[a, 0])).name
+        if jname not in spec.joint_names:
+            continue
+        affine = int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE)
+        if not affine or not model.actuator_biasprm[a, 1] < 0:
+            raise RobotSpecError(
+                f"{spec.mjcf.name}: actuator {model.actuator(a).name or a!r} on joint {jname} is not a "
+                "position servo (a <motor> takes torques, validation sends angles): write it as "
+                "<position kp=...>")
 
 
 def apply_gains(spec: RobotSpec, model: mujoco.MjModel) -> None:

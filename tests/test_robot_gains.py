@@ -85,3 +85,19 @@ def test_stream_records_the_resolved_gains_in_the_telemetry_header(tmp_path, sta
         assert bus.servo(7).get("Position_P_Gain") == 900 and bus.servo(7).get("Position_D_Gain") == 0
     header = json.loads(tel.read_text().splitlines()[0])["header"]
     assert header["gains"]["left_knee"] == [900, 0, 0]
+
+
+def test_a_motor_actuator_is_refused_naming_it(tmp_path, standing, capsys):
+    """A torque <motor> on a driven joint (upstream ToddlerBot's own MJCF has them) would take the
+    angles validation sends as torques: exit 2 naming the actuator."""
+    xml = (TODDLER.parent / "toddlerbot" / "toddlerbot.xml").read_text()
+    xml = xml.replace('<position name="neck_yaw_act" joint="neck_yaw" kp="14.18"',
+                      '<motor name="neck_yaw_act" joint="neck_yaw" gear="1"')
+    (tmp_path / "tb.xml").write_text(xml)
+
+    def edit(raw):
+        raw["mjcf"] = str(tmp_path / "tb.xml")
+
+    rc = main(["validate", str(standing), "--robot", str(_toddler_copy(tmp_path, edit))])
+    err = capsys.readouterr().err
+    assert rc == 2 and "actuator 'neck_yaw_act' on joint neck_yaw is not a position servo" in err, err
