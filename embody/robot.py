@@ -99,6 +99,7 @@ class JointSpec:
     gains: Gains | None = None  # None: the model's factory gains
     coupled: bool = False
     nominal_zero_offset: float = 0.0  # the YAML's own zero_offset (before a calibration file), rad
+    bus: str = ""  # the named bus (``buses:``) the servo is on; "" on a one-bus robot
     max_calibration_offset: float = math.radians(DEFAULT_MAX_CALIBRATION_OFFSET_DEG)  # rad
 
     @property
@@ -157,6 +158,17 @@ class RobotSpec:
     couplings: tuple[Coupling, ...] = ()
     #: a one-off ``--gains P,I,D`` for every servo (streaming and validation both apply it)
     gains_override: tuple[int, int, int] | None = None
+    #: named buses (``buses:`` in the YAML) when the robot has more than one adapter; ``bus`` is the first
+    buses: dict[str, BusSpec] = field(default_factory=dict)
+
+    def on_bus(self, name: str) -> RobotSpec:
+        """The part of this robot on one named bus (its joints, in stream order, and their couplings),
+        as a one-bus robot: what one bus sink drives."""
+        joints = [j for j in self.joints if j.bus == name]
+        names = {j.name for j in joints}
+        return dataclasses.replace(self, joints=joints, bus=self.buses[name], buses={},
+                                   couplings=tuple(c for c in self.couplings if set(c.joints) <= names),
+                                   standing_pose={k: v for k, v in self.standing_pose.items() if k in names})
 
     @property
     def joint_names(self) -> list[str]:
@@ -236,6 +248,8 @@ class RobotSpec:
             "base": self.base,
             "rate_hz": self.rate_hz,
             "bus": {"port": self.bus.port, "baudrate": self.bus.baudrate, "protocol": self.bus.protocol},
+            "buses": {k: {"port": b.port, "baudrate": b.baudrate, "protocol": b.protocol}
+                      for k, b in self.buses.items()},
             "joints": [
                 {
                     "name": j.name,
@@ -247,6 +261,7 @@ class RobotSpec:
                     "mode": j.mode,
                     "gains": None if j.gains is None else {"p": j.gains.p, "i": j.gains.i, "d": j.gains.d},
                     "coupled": j.coupled,
+                    "bus": j.bus,
                     "limits": [j.lower, j.upper],
                     "max_velocity": j.max_velocity,
                     "max_acceleration": j.max_acceleration,
@@ -417,9 +432,19 @@ def load_robot(name_or_path: str | Path) -> RobotSpec:
                 except Exception as exc:  # noqa: BLE001  (mujoco raises ValueError; report, don't crash)
                     p.add("mjcf", f"MuJoCo cannot load {mjcf_path}: {str(exc).splitlines()[0]}")
 
-    bus = _load_bus(top.section("bus", required=True))
+    if top.has("buses"):  # several adapters: named buses, each joint names its own
+        if top.has("bus"):
+            top.bad("bus", "give either bus (one adapter) or buses (named adapters), not both")
+        buses = {name: _load_bus(sec) for name, sec in top.items("buses")}
+        if not buses:
+            top.bad("buses", "expected a mapping name -> {port, baudrate, protocol}")
+        top.raw("bus")
+    else:
+        buses = {"": _load_bus(top.section("bus", required=True))}
+        top.raw("buses")
+    bus = next(iter(buses.values()), None)
     calibration = _read_calibration_for(top, path.parent)
-    joints = _load_joints(top, mj, bus, calibration)
+    joints = _load_joints(top, mj, buses, calibration)
     couplings = _load_couplings(top, joints)
     if joints and not p:
         _check_servo_side(p, joints, couplings)
@@ -442,6 +467,7 @@ def load_robot(name_or_path: str | Path) -> RobotSpec:
         retarget=dict(retarget),
         monitoring=monitoring,
         couplings=couplings,
+        buses={k: v for k, v in buses.items() if v is not None} if "" not in buses else {},
     )
 
 
@@ -552,17 +578,20 @@ def _gains(sec: Section, model: str | None, bus: BusSpec | None) -> Gains | None
     return Gains(*vals)  # type: ignore[arg-type]
 
 
-def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration: Any) -> list[JointSpec]:
+def _load_joints(top: Section, mj: dict | None, buses: dict[str, BusSpec | None], calibration: Any
+                 ) -> list[JointSpec]:
+    multi = len(buses) > 1 or "" not in buses
     dsec = top.section("joint_defaults")
-    defaults = {k: v for k, v in _joint_fields(dsec, {}, bus, is_default=True).items() if dsec.has(k)}
+    default_bus = dsec.choice("bus", list(buses), None) if multi else _no_bus_key(dsec)
+    one = None if multi else buses[""]
+    defaults = {k: v for k, v in _joint_fields(dsec, {}, one, is_default=True).items() if dsec.has(k)}
     dsec.finish()
     entries = top.each("joints", required=True)
     if not entries and top.has("joints"):
         top.bad("joints", "expected a non-empty list of joints")
     joints: list[JointSpec] = []
     seen_names: dict[str, int] = {}
-    seen_ids: dict[int, int] = {}
-    max_id = 253 if bus is not None and bus.protocol == 1.0 else 252
+    seen_ids: dict[tuple[str, int], int] = {}
     cal_seen: set[str] = set()
     for i, sec in enumerate(entries):
         name = sec.string("name", required=True)
@@ -583,14 +612,24 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
                 ok = False
             else:
                 mj_range = mj[name]
+        bus_name = ""
+        if multi:  # each joint names its bus (or joint_defaults does)
+            bus_name = sec.choice("bus", list(buses), default_bus, required=default_bus is None)
+            if bus_name is None:
+                ok = False
+        else:
+            _no_bus_key(sec)
+        bus = buses.get(bus_name or "")
+        max_id = 253 if bus is not None and bus.protocol == 1.0 else 252
         sid = sec.integer("id", required=True, lo=0, hi=max_id)
         if sid is None:
             ok = False
-        elif sid in seen_ids:
-            sec.bad("id", f"servo id {sid} already used by joints[{seen_ids[sid]}]")
+        elif (bus_name, sid) in seen_ids:
+            on = f" on bus {bus_name}" if multi else ""
+            sec.bad("id", f"servo id {sid} already used{on} by joints[{seen_ids[(bus_name, sid)]}]")
             ok = False
         else:
-            seen_ids[sid] = i
+            seen_ids[(bus_name, sid)] = i
         f = _joint_fields(sec, defaults, bus)
         sec.finish()
         lower = upper = None
@@ -649,6 +688,7 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
                 gains=f["gains"],
                 nominal_zero_offset=nominal,
                 max_calibration_offset=bound,
+                bus=bus_name or "",
             )
         )
     if calibration is not None:
@@ -657,6 +697,12 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
             top.bad("calibration", f"joints.{extra}: no such joint in the robot"
                     + (f" (did you mean {hint!r}?)" if hint else ""))
     return joints
+
+
+def _no_bus_key(sec: Section) -> None:
+    sec.raw("bus")  # a known key, which a one-bus robot must not use
+    if sec.has("bus"):
+        sec.bad("bus", "this robot has one bus (bus:); a joint names its bus only when the robot has buses:")
 
 
 def _load_couplings(top: Section, joints: list[JointSpec]) -> tuple[Coupling, ...]:
@@ -696,6 +742,9 @@ def _load_couplings(top: Section, joints: list[JointSpec]) -> tuple[Coupling, ..
         cond = np.linalg.cond(m)
         if not np.isfinite(cond) or cond > 1e8:
             sec.bad(key, f"singular matrix {m.tolist()}: the servos cannot set the joints independently")
+            continue
+        if len({by_name[n].bus for n in names}) > 1:
+            sec.bad("joints", "coupled joints must be on one bus (their servos move together)")
             continue
         if key == "joint_from_servo":
             m = np.linalg.inv(m)

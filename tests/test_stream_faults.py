@@ -94,7 +94,8 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
     rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz", seconds=2.0))
     assert rc == 0
     header, ticks, summary = read_telemetry(tel)
-    assert header == {"names": NAMES, "rate_hz": RATE, "robot": "op3", "port": header["port"]}
+    assert header == {"names": NAMES, "rate_hz": RATE, "robot": "op3", "port": header["port"],
+                      "gains": {n: "factory" for n in NAMES}}  # the OP3's YAML sets no gains
     assert set(ticks[0]) == {"tick", "t_sched", "t_sent", "late_ms", "goal", "present"}
     assert set(summary) == {"ticks", "missed_deadlines", "jitter_ms", "clamps", "aborted", "reason"}
     assert summary["aborted"] is False and summary["reason"] is None

@@ -295,3 +295,104 @@ class DynamixelSink:
             pass
         finally:
             bus.close()
+
+
+class MultiBusSink:
+    """A robot on several adapters (``buses:`` in its YAML) as one Sink: one :class:`DynamixelSink` per
+    bus, driven on the same deadline.
+
+    Each tick's goal is split by bus and every bus gets its one pipelined transfer (sync write, then the
+    state request) from its own worker thread, so the buses run in parallel; the readings are merged
+    back into the robot's joint order. A fault on any bus (a lost port, a servo error, a failed start)
+    raises from ``open``/``send``/``read_present`` like a one-bus sink's, so the streamer's one abort
+    path stops all of them: ``close`` closes every bus (torque as requested) and never raises."""
+
+    def __init__(self, robot, ports: dict[str, str] | None = None, **kwargs) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        ports = ports or {}
+        unknown = sorted(set(ports) - set(robot.buses))
+        if unknown:
+            raise ServoError(f"no bus named {', '.join(unknown)} (robot {robot.name} has "
+                             f"{', '.join(robot.buses)})")
+        self.robot = robot
+        self.names = tuple(j.name for j in robot.joints)
+        self.bus_names = [name for name in robot.buses if any(j.bus == name for j in robot.joints)]
+        self.index = [np.array([i for i, j in enumerate(robot.joints) if j.bus == name], dtype=int)
+                      for name in self.bus_names]
+        self.sinks = [DynamixelSink(robot.on_bus(name), ports.get(name), **kwargs) for name in self.bus_names]
+        n = len(self.names)
+        self.lower = np.empty(n)
+        self.upper = np.empty(n)
+        for idx, sink in zip(self.index, self.sinks, strict=True):
+            self.lower[idx], self.upper[idx] = sink.lower, sink.upper
+        self.profile_policy = [f"bus {name}: {line}"
+                               for name, sink in zip(self.bus_names, self.sinks, strict=True)
+                               for line in sink.profile_policy]
+        self._pool = ThreadPoolExecutor(max_workers=len(self.sinks), thread_name_prefix="embody-bus")
+
+    @property
+    def bus(self) -> DynamixelBus:
+        """The first bus (what callers that report one bus's latency look at)."""
+        return self.sinks[0].bus
+
+    def _all(self, fn) -> list:
+        """``fn(k, sink)`` for every bus in parallel; the first exception (in bus order) is raised after
+        every bus has finished its call, so no bus is left mid-transfer."""
+        futures = [self._pool.submit(fn, k, s) for k, s in enumerate(self.sinks)]
+        results, error = [], None
+        for f in futures:
+            try:
+                results.append(f.result())
+            except BaseException as exc:  # noqa: BLE001 - re-raised below, after every bus returned
+                error = error or exc
+                results.append(None)
+        if error is not None:
+            raise error
+        return results
+
+    def _merge(self, readings: list[Reading]) -> Reading:
+        n = len(self.names)
+        out = Reading(position=np.full(n, math.nan), temperature=np.full(n, math.nan),
+                      velocity=np.full(n, math.nan), voltage=np.full(n, math.nan))
+        for idx, r in zip(self.index, readings, strict=True):
+            out.position[idx] = r.position
+            for name in ("temperature", "velocity", "voltage"):
+                part = getattr(r, name)
+                if part is not None:
+                    getattr(out, name)[idx] = part
+            out.missing += [int(idx[m]) for m in r.missing]
+            out.hw_errors.update({int(idx[k]): v for k, v in r.hw_errors.items()})
+            out.corrupt = out.corrupt or r.corrupt
+        out.missing.sort()
+        return out
+
+    def open(self) -> Reading:
+        try:
+            return self._merge(self._all(lambda _k, s: s.open()))
+        except BaseException:
+            self.close(torque_off=True)  # a bus that did start must not be left holding torque alone
+            raise
+
+    def send(self, goal: np.ndarray) -> float:
+        goal = np.asarray(goal, dtype=np.float64)
+        return max(self._all(lambda k, s: s.send(goal[self.index[k]])))
+
+    def read_present(self, reply_by: float | None = None) -> Reading:
+        return self._merge(self._all(lambda _k, s: s.read_present(reply_by)))
+
+    def close(self, torque_off: bool) -> None:
+        for s in self.sinks:
+            s.close(torque_off)
+        self._pool.shutdown(wait=False)
+
+
+def sink_for(robot, port: str | None = None, ports: dict[str, str] | None = None, **kwargs):
+    """The sink of a robot: a :class:`DynamixelSink` for one bus, a :class:`MultiBusSink` for ``buses:``
+    (``ports`` maps bus names to devices, default the YAML's)."""
+    if robot.buses:
+        if port is not None:
+            raise ServoError(f"robot {robot.name} has {len(robot.buses)} buses ({', '.join(robot.buses)}): "
+                             "give a port per bus")
+        return MultiBusSink(robot, ports, **kwargs)
+    return DynamixelSink(robot, port, **kwargs)

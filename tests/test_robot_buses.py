@@ -1,0 +1,109 @@
+"""A robot on two adapters (``buses:``): the loader, and one stream driving two emulators on the same
+deadline, where a fault on one bus aborts both safely."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from robot_yaml import op3_raw, write_robot
+
+from embody.errors import SafeAbort
+from embody.robot import RobotSpecError, load_robot
+from embody.stream import Streamer, StreamOptions
+from embody.stream.sinks import MultiBusSink, sink_for
+from embody.stream.telemetry import Telemetry
+
+SimulatedBus = pytest.importorskip("sim.servos.server").SimulatedBus
+
+LEGS = ("hip", "knee", "ank")
+
+
+def _two_bus_op3(tmp_path):
+    """The OP3 with arms and head on adapter `upper`, legs on `legs`, the legs' ids restarting at 1."""
+    raw = op3_raw()
+    bus = raw.pop("bus")
+    raw["buses"] = {"upper": dict(bus), "legs": dict(bus, port="/dev/ttyUSB1")}
+    leg_id = 1
+    for j in raw["joints"]:
+        if any(k in j["name"] for k in LEGS):
+            j["bus"], j["id"] = "legs", leg_id
+            leg_id += 1
+        else:
+            j["bus"] = "upper"
+    return load_robot(write_robot(tmp_path, raw)), raw
+
+
+def test_buses_load_with_ids_unique_per_bus(tmp_path):
+    spec, raw = _two_bus_op3(tmp_path)
+    assert set(spec.buses) == {"upper", "legs"} and spec.bus == spec.buses["upper"]
+    legs = spec.on_bus("legs")
+    assert len(legs.joints) == 12 and [j.servo_id for j in legs.joints] == list(range(1, 13))
+    assert not legs.buses and legs.bus.port == "/dev/ttyUSB1"
+    assert spec.to_dict()["joints"][6]["bus"] == "legs"
+    raw["joints"][0]["bus"] = "lower"
+    with pytest.raises(RobotSpecError, match=r"joints\[0\] \(r_sho_pitch\).bus: 'lower' is not one of "
+                                             r"'upper', 'legs'"):
+        load_robot(write_robot(tmp_path, raw))
+    raw["joints"][0]["bus"] = "upper"
+    raw["joints"][1]["id"] = 1  # r_sho_pitch has id 1 on upper too
+    with pytest.raises(RobotSpecError, match=r"servo id 1 already used on bus upper by joints\[0\]"):
+        load_robot(write_robot(tmp_path, raw))
+
+
+def test_a_joint_cannot_name_a_bus_of_a_one_bus_robot(tmp_path):
+    raw = op3_raw()
+    raw["joints"][0]["bus"] = "upper"
+    with pytest.raises(RobotSpecError, match=r"joints\[0\] \(r_sho_pitch\).bus: this robot has one bus"):
+        load_robot(write_robot(tmp_path, raw))
+
+
+def _emulators(spec, legs_faults=None):
+    upper = SimulatedBus.from_robot(spec.on_bus("upper"))
+    legs = SimulatedBus.from_robot(spec.on_bus("legs"), faults=legs_faults)
+    return upper, legs
+
+
+def _stream(spec, sink, frames):
+    options = StreamOptions(rate_hz=30.0, soft_start=False, end_ramp=False)
+    header = {"names": spec.joint_names, "rate_hz": 30.0, "robot": spec.name}
+    return Streamer.for_robot(sink, spec, options, Telemetry(None, header)).run(frames)
+
+
+def test_one_stream_drives_both_buses_on_the_same_deadline(tmp_path):
+    spec, _ = _two_bus_op3(tmp_path)
+    pose = np.array([spec.pose()[n] for n in spec.joint_names])
+    frames = np.tile(pose, (30, 1))
+    head = spec.index("head_pan")
+    frames[:, head] += np.linspace(0.0, 0.3, 30)  # a slow head turn on `upper`
+    upper, legs = _emulators(spec)
+    with upper, legs:
+        sink = sink_for(spec, ports={"upper": upper.port, "legs": legs.port})
+        assert isinstance(sink, MultiBusSink)
+        summary = _stream(spec, sink, frames)
+        assert not summary.aborted
+        n_upper = len(upper.goal_history(spec.joint("head_pan").servo_id))
+        n_legs = len(legs.goal_history(spec.joint("l_knee").servo_id))
+        # every tick put one goal on each bus (plus the start's goal := present on each)
+        assert n_upper == n_legs >= 30
+        last = upper.goal_history(spec.joint("head_pan").servo_id)[-1]
+        want = upper.servo(spec.joint("head_pan").servo_id).table.rad_to_tick(frames[-1, head])
+        assert abs(last - want) <= 1
+        knee = spec.joint("l_knee")
+        assert legs.goal_history(knee.servo_id)[-1] == legs.servo(knee.servo_id).table.rad_to_tick(
+            spec.standing_pose["l_knee"])
+
+
+def test_a_fault_on_one_bus_aborts_both(tmp_path):
+    spec, _ = _two_bus_op3(tmp_path)
+    pose = np.array([spec.pose()[n] for n in spec.joint_names])
+    frames = np.tile(pose, (300, 1))  # 10 s: the legs go silent 4 s after their emulator started
+    upper, legs = _emulators(spec, legs_faults="silent:all@4-60")
+    with upper, legs:
+        sink = sink_for(spec, ports={"upper": upper.port, "legs": legs.port})
+        with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 \(r_hip_yaw\)"):
+            _stream(spec, sink, frames)
+        sent = len(upper.goal_history(spec.joint("head_pan").servo_id))
+        assert 10 < sent < 300  # it streamed, then the healthy bus stopped with the faulty one
+        assert all(s.bus.port is None for s in sink.sinks)  # every port released
+    with pytest.raises(Exception, match="give a port per bus"):
+        sink_for(spec, port="/dev/ttyUSB0")
