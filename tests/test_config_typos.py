@@ -47,6 +47,8 @@ ROBOT_CASES = [
      "joints[0] (r_sho_pitch).zero_ofset: unknown key (did you mean "
      "'zero_offset'?"),
     ("joint-range", {"joints.0.gear_ratio": 500}, "joints[0] (r_sho_pitch).gear_ratio: 500 is out of range"),
+    ("joint-model", {"joints.0.model": "XM430-W35"},
+     "joints[0] (r_sho_pitch).model: unknown servo model 'XM430-W35' (known: "),
     ("joint-gear-zero", {"joints.0.gear_ratio": 0},
      "joints[0] (r_sho_pitch).gear_ratio: 0 is not a gear ratio"),
     ("joint-mode", {"joints.0.mode": "multiturn"}, "joints[0] (r_sho_pitch).mode: 'multiturn' is not one of"),
