@@ -54,8 +54,8 @@ def test_schema_table_matches_the_loader(tmp_path, section):
     nested = {prefix + s.split(".")[-1] for s in SECTIONS if s.startswith(section) and s != section
               and s.count(".") == section.count(".") + (1 if section else 0)}
     if section == "":
-        nested |= {"joint_defaults", "joints", "couplings", "standing_pose", "bus", "validation", "monitoring",
-                   "buses"}
+        nested |= {"joint_defaults", "joints", "couplings", "standing_pose", "bus", "buses", "validation",
+                   "monitoring"}
     elif section == "joints.0":
         nested |= {"joints[].gains"}
     elif section == "validation":

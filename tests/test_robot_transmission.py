@@ -66,7 +66,10 @@ def test_no_servo_goal_leaves_the_servo_limits(robot, qs):
     Min/Max_Position_Limit), and present ticks decode back to the joints within a tick's worth."""
     tr, lower, upper = robot
     n = len(lower)
-    codecs = [JointCodec(f"j{i}", i + 1, XM, lower=float(lower[i]), upper=float(upper[i]), extended=True)
+    diag = [1.0 if tr.coupled(i) else float(tr.matrix[i, i]) for i in range(n)]
+    codecs = [JointCodec(f"j{i}", i + 1, XM, direction=1 if diag[i] > 0 else -1, gear=abs(diag[i]),
+                         zero_offset=float(tr.offset[i]), lower=float(lower[i]), upper=float(upper[i]),
+                         extended=True)
               for i in range(n)]
     smap = ServoMap(tuple(codecs), tr)
     limits = smap.servo_tick_limits()

@@ -159,9 +159,19 @@ class ServoMap:
                    Transmission.build([c.ratio for c in codecs], [c.zero_offset for c in codecs]))
 
     def __post_init__(self) -> None:
+        for k, c in enumerate(self.codecs):
+            if not self.transmission.coupled(k) and c.ratio != self.transmission.matrix[k, k]:
+                raise ValueError(f"joint {c.name}: codec ratio {c.ratio:g} is not the transmission's "
+                                 f"{self.transmission.matrix[k, k]:g}")
         lo, hi = self.transmission.servo_bounds(np.array([c.lower for c in self.codecs]),
                                                 np.array([c.upper for c in self.codecs]))
         object.__setattr__(self, "_bounds", (lo, hi))
+        limits = [tuple(sorted((c.angle_to_ticks(a, clip=False), c.angle_to_ticks(b, clip=False))))
+                  for c, a, b in zip(self.codecs, lo, hi, strict=True)]
+        object.__setattr__(self, "_limits", limits)
+        coupled = [g for g in self.transmission.groups if len(g) > 1]
+        object.__setattr__(self, "_coupled",
+                           [(list(g), self.transmission.inverse[np.ix_(g, g)]) for g in coupled])
 
     @property
     def ids(self) -> list[int]:
@@ -169,23 +179,26 @@ class ServoMap:
 
     def servo_tick_limits(self) -> list[tuple[int, int]]:
         """Per servo, (min, max) goal ticks: its joints' limits through the map."""
-        lo, hi = self._bounds  # type: ignore[attr-defined]
-        return [tuple(sorted((c.angle_to_ticks(a, clip=False), c.angle_to_ticks(b, clip=False))))  # type: ignore[misc]
-                for c, a, b in zip(self.codecs, lo, hi, strict=True)]
+        return list(self._limits)  # type: ignore[attr-defined]
 
     def servo_angles(self, q: np.ndarray) -> np.ndarray:
         return self.transmission.to_servo(q)
 
     def encode(self, q: np.ndarray) -> dict[int, int]:
         """Goal ticks by servo id for joint angles ``q`` (n,), each within its servo's limits."""
-        s = self.transmission.to_servo(np.asarray(q, dtype=np.float64))
-        out: dict[int, int] = {}
-        for c, v, (lo, hi) in zip(self.codecs, s, self.servo_tick_limits(), strict=True):
-            out[c.servo_id] = max(lo, min(hi, c.angle_to_ticks(float(v))))
-        return out
+        q = np.asarray(q, dtype=np.float64)
+        if self._coupled:  # type: ignore[attr-defined]
+            s = self.transmission.to_servo(q)
+            ticks = [c.angle_to_ticks(float(v)) for c, v in zip(self.codecs, s, strict=True)]
+        else:  # each joint through its own codec (the same arithmetic as before couplings existed)
+            ticks = [c.to_ticks(v) for c, v in zip(self.codecs, q, strict=True)]
+        return {c.servo_id: max(lo, min(hi, t))
+                for c, t, (lo, hi) in zip(self.codecs, ticks, self._limits, strict=True)}  # type: ignore[attr-defined]
 
     def decode(self, ticks: dict[int, int]) -> np.ndarray:
         """Joint angles (n,) from present ticks by servo id; NaN where a servo of the joint gave none."""
+        if not self._coupled:  # type: ignore[attr-defined]
+            return decode(list(self.codecs), ticks)
         lo, hi = self._bounds  # type: ignore[attr-defined]
         s = np.full(len(self.codecs), math.nan)
         for k, c in enumerate(self.codecs):
@@ -197,19 +210,24 @@ class ServoMap:
                 mid = 0.5 * (lo[k] + hi[k])
                 a = mid + _wrap(a - mid)
             s[k] = a
-        q = np.full(len(self.codecs), math.nan)
         tr = self.transmission
-        for g in tr.groups:
-            idx = list(g)
-            if np.isnan(s[idx]).any():
-                continue
-            sub = np.ix_(idx, idx)
-            q[idx] = tr.inverse[sub] @ (s[idx] - tr.offset[idx])
+        q = np.full(len(self.codecs), math.nan)
+        for k, c in enumerate(self.codecs):  # uncoupled joints: their own codec, unwrapped as ever
+            if c.servo_id in ticks and not tr.coupled(k):
+                q[k] = c.from_ticks(ticks[c.servo_id])
+        for idx, inv in self._coupled:  # type: ignore[attr-defined]
+            if not np.isnan(s[idx]).any():
+                q[idx] = inv @ (s[idx] - tr.offset[idx])
         return q
 
     def joint_velocity(self, servo_rad_s: np.ndarray) -> np.ndarray:
-        """Joint velocities from servo velocities (NaN propagates within a coupled group)."""
-        return self.transmission.joint_velocity(servo_rad_s)
+        """Joint velocities from servo velocities; a missing reading (NaN) spoils only its own joint, or
+        its coupled group."""
+        sv = np.asarray(servo_rad_s, dtype=np.float64)
+        out = sv / np.array([c.ratio for c in self.codecs])
+        for idx, inv in self._coupled:  # type: ignore[attr-defined]
+            out[idx] = inv @ sv[idx]
+        return out
 
 
 def encode(codecs: list[JointCodec] | ServoMap, q: np.ndarray) -> dict[int, int]:
