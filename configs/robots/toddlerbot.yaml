@@ -52,18 +52,18 @@ joints:                      # stream/bus order = upstream ids
   - {name: right_ank_roll,    id: 14, limits: [ -90,  90], max_velocity: 475}                 # XC430-W150
   - {name: right_ank_pitch,   id: 15, model: XM430-W350, limits: [ -45, 100], max_velocity: 345}  # XM430-W210
   - {name: left_sho_pitch,    id: 16, limits: [-177,  90], rest: 10, max_velocity: 475}       # XC430-W150
-  - {name: left_sho_roll,     id: 17, limits: [ -90,  20], rest: -15}                         # 2XL430-W250
+  - {name: left_sho_roll,     id: 17, limits: [ -90,  20], rest: -15, max_acceleration: 1000}                         # 2XL430-W250
   - {name: left_sho_yaw,      id: 18, direction: -1, limits: [-150, 150], rest: -60}          # 2XL430-W250, gear 1:1
-  - {name: left_elbow_roll,   id: 19, limits: [-110, 140], rest: 30}                          # 2XL430-W250
+  - {name: left_elbow_roll,   id: 19, limits: [-110, 140], rest: 30, max_acceleration: 1000}                          # 2XL430-W250
   - {name: left_elbow_yaw,    id: 20, direction: -1, limits: [-150, 150], rest: 60}           # 2XL430-W250, gear 1:1
-  - {name: left_wrist_pitch,  id: 21, direction: -1, limits: [ -80, 110], rest: 75}           # 2XL430-W250, gear 1:1
+  - {name: left_wrist_pitch,  id: 21, direction: -1, limits: [ -80, 110], rest: 0}            # 2XL430-W250, gear 1:1
   - {name: left_wrist_roll,   id: 22, limits: [-110,  80], rest: 0}                           # 2XL430-W250
   - {name: right_sho_pitch,   id: 23, limits: [ -90, 177], rest: -10, max_velocity: 475}      # XC430-W150
-  - {name: right_sho_roll,    id: 24, limits: [ -90,  20], rest: -15}                         # 2XL430-W250
+  - {name: right_sho_roll,    id: 24, limits: [ -90,  20], rest: -15, max_acceleration: 1000}                         # 2XL430-W250
   - {name: right_sho_yaw,     id: 25, direction: -1, limits: [-150, 150], rest: 60}           # 2XL430-W250, gear 1:1
-  - {name: right_elbow_roll,  id: 26, limits: [-110, 140], rest: 30}                          # 2XL430-W250
+  - {name: right_elbow_roll,  id: 26, limits: [-110, 140], rest: 30, max_acceleration: 1000}                          # 2XL430-W250
   - {name: right_elbow_yaw,   id: 27, direction: -1, limits: [-150, 150], rest: -60}          # 2XL430-W250, gear 1:1
-  - {name: right_wrist_pitch, id: 28, direction: -1, limits: [-110,  80], rest: -75}          # 2XL430-W250, gear 1:1
+  - {name: right_wrist_pitch, id: 28, direction: -1, limits: [-110,  80], rest: 0}            # 2XL430-W250, gear 1:1
   - {name: right_wrist_roll,  id: 29, limits: [ -80, 110], rest: 0}                           # 2XL430-W250
 
 # Upstream's standing pose (toddlerbot.xml keyframe `home`, config.json default_pos): a crouch with the
@@ -82,15 +82,18 @@ standing_pose:
   right_ank_roll: 0
   right_ank_pitch: 21.741
 
-# Thresholds for `embody validate` (the OP3's; see docs/robots.md).
+# Thresholds for `embody validate`: the OP3's, except tracking. Upstream's arm gains are soft (Position P
+# 350 on shoulder and elbow roll = kp 2.7 N m/rad in the MJCF): an arm held straight out sideways sags
+# 15.7 deg under gravity alone (measured in this MJCF), so the OP3's 15 / 5 deg cannot hold at upstream's
+# gains. 20 deg is the streamer's own tracking abort (monitoring.tracking_error_deg).
 validation:
   settle_s: 0.5
   achieved_limit_tolerance_deg: 2.0
   velocity_factor: 1.0
   acceleration_factor: 1.0
   penetration_tolerance_mm: 1.0
-  tracking_max_deg: 15.0
-  tracking_rms_deg: 5.0
+  tracking_max_deg: 20.0
+  tracking_rms_deg: 7.0
   saturation_share_max: 0.05
   saturation_sustained_s: 0.1
   velocity_feedforward: 0.8
@@ -114,25 +117,31 @@ retarget:
   skeleton: twh
   # The torso (the free body; x forward, z up) is the frame: arms and head follow the human's chest, and
   # the waist turns the torso against the hips as the human's chest turns against the pelvis.
-  frame: {body: torso, forward: "+x", up: "+z", human: chest}
-  joints: [neck_yaw, neck_pitch, waist_roll, waist_yaw,
+  frame: {body: torso, forward: "+x", up: "+z", human: "heading:chest"}
+  joints: [neck_yaw, neck_pitch,
            left_sho_pitch, left_sho_roll, left_sho_yaw, left_elbow_roll, left_elbow_yaw,
            right_sho_pitch, right_sho_roll, right_sho_yaw, right_elbow_roll, right_elbow_yaw]
   # The waist carries the whole upper body over feet 12 cm long: kept to a quarter of its range.
-  bounds: {waist_roll: [-8, 8], waist_yaw: [-25, 25]}
+  bounds: {left_elbow_roll: [0, 105], right_elbow_roll: [0, 105],
+           left_sho_pitch: [-100, 30], right_sho_pitch: [-30, 100]}
   points:                      # where the arm's axes cross (MJCF body + offset in metres)
     l_shoulder: {body: left_sho_roll_link, pos: [0.0, 0.0, -0.019]}
+    l_shoulder_case: {body: left_sho_roll_link, pos: [-0.0117, -0.0027, -0.0199]}   # 2XL430 sphere centre
     l_upper_arm: {body: left_sho_yaw_link, pos: [0.0, 0.0, 0.0168]}
     l_elbow: {body: left_elbow_roll_link, pos: [0.0, 0.0, -0.019]}
     l_forearm: {body: left_elbow_yaw_link, pos: [0.0, 0.0, 0.0133]}
     l_wrist: {body: left_wrist_pitch_link, pos: [0.0, 0.0, -0.0237]}
     l_hand: {site: left_ee_center}
     r_shoulder: {body: right_sho_roll_link, pos: [0.0, 0.0, -0.019]}
+    r_shoulder_case: {body: right_sho_roll_link, pos: [-0.0117, -0.0027, -0.0199]}
     r_upper_arm: {body: right_sho_yaw_link, pos: [0.0, 0.0, 0.0168]}
     r_elbow: {body: right_elbow_roll_link, pos: [0.0, 0.0, -0.019]}
     r_forearm: {body: right_elbow_yaw_link, pos: [0.0, 0.0, 0.0133]}
     r_wrist: {body: right_wrist_pitch_link, pos: [0.0, 0.0, -0.0237]}
     r_hand: {site: right_ee_center}
+    l_palm: {body: left_wrist_roll_link, pos: [0.0045, -0.02325, -0.019]}    # hand box centre
+    r_palm: {body: right_wrist_roll_link, pos: [0.0045, -0.02325, -0.019]}
+    head: {body: head, pos: [-0.0451, -0.0116, -0.0009]}                  # head box centre
   # Four joints to the wrist (shoulder pitch/roll/yaw, elbow): hand and elbow can both be matched, so the
   # upper arm's direction gets a real weight.
   terms:
@@ -141,19 +150,19 @@ retarget:
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
     head: {kind: orientation, human: head, robot: head, weight: 0.5}
-    torso: {kind: orientation, human: chest, robot: torso, weight: 1.0,
-            frame: {human: "heading:pelvis", robot: waist_link}}
   # Self-collision: arm points stay outside a box around the torso's collision geom, by the 2XL430 case
   # spheres' radius (3.1 cm) plus 4 mm.
   keep_out:
-    bodies: [torso]
-    points: [l_upper_arm, l_elbow, l_forearm, l_wrist, l_hand, r_upper_arm, r_elbow, r_forearm, r_wrist, r_hand]
-    margin: 0.035
+    bodies: [torso, waist_link, left_hip_yaw_link, right_hip_yaw_link, left_ank_pitch_link, right_ank_pitch_link]
+    points: [l_shoulder_case, l_upper_arm, l_elbow, l_forearm, l_wrist, l_palm, l_hand,
+             r_shoulder_case, r_upper_arm, r_elbow, r_forearm, r_wrist, r_palm, r_hand]
+    margin: 0.045
     weight: 100000.0
   apart:
-    pairs: [[l_wrist, r_wrist], [l_hand, r_hand], [l_forearm, r_forearm]]
-    distance: 0.065
-    weight: 1000.0
+    pairs: [[l_wrist, r_wrist], [l_palm, r_palm], [l_hand, r_hand], [l_forearm, r_forearm],
+            [l_palm, head], [r_palm, head], [l_hand, head], [r_hand, head], [l_wrist, head], [r_wrist, head]]
+    distance: 0.09
+    weight: 3000.0
   posture_weight: 0.01
   continuity_weight: 0.1
   iterations: 2
