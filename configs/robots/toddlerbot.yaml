@@ -52,16 +52,16 @@ joints:                      # stream/bus order = upstream ids
   - {name: right_ank_roll,    id: 14, limits: [ -90,  90], max_velocity: 475}                 # XC430-W150
   - {name: right_ank_pitch,   id: 15, model: XM430-W350, limits: [ -45, 100], max_velocity: 345}  # XM430-W210
   - {name: left_sho_pitch,    id: 16, limits: [-177,  90], rest: 10, max_velocity: 475}       # XC430-W150
-  - {name: left_sho_roll,     id: 17, limits: [ -90,  20], rest: -15, max_acceleration: 1000}                         # 2XL430-W250
+  - {name: left_sho_roll,     id: 17, limits: [ -90,  20], rest: -15}                         # 2XL430-W250
   - {name: left_sho_yaw,      id: 18, direction: -1, limits: [-150, 150], rest: -60}          # 2XL430-W250, gear 1:1
-  - {name: left_elbow_roll,   id: 19, limits: [-110, 140], rest: 30, max_acceleration: 1000}                          # 2XL430-W250
+  - {name: left_elbow_roll,   id: 19, limits: [-110, 140], rest: 30}                          # 2XL430-W250
   - {name: left_elbow_yaw,    id: 20, direction: -1, limits: [-150, 150], rest: 60}           # 2XL430-W250, gear 1:1
   - {name: left_wrist_pitch,  id: 21, direction: -1, limits: [ -80, 110], rest: 0}            # 2XL430-W250, gear 1:1
   - {name: left_wrist_roll,   id: 22, limits: [-110,  80], rest: 0}                           # 2XL430-W250
   - {name: right_sho_pitch,   id: 23, limits: [ -90, 177], rest: -10, max_velocity: 475}      # XC430-W150
-  - {name: right_sho_roll,    id: 24, limits: [ -90,  20], rest: -15, max_acceleration: 1000}                         # 2XL430-W250
+  - {name: right_sho_roll,    id: 24, limits: [ -90,  20], rest: -15}                         # 2XL430-W250
   - {name: right_sho_yaw,     id: 25, direction: -1, limits: [-150, 150], rest: 60}           # 2XL430-W250, gear 1:1
-  - {name: right_elbow_roll,  id: 26, limits: [-110, 140], rest: 30, max_acceleration: 1000}                          # 2XL430-W250
+  - {name: right_elbow_roll,  id: 26, limits: [-110, 140], rest: 30}                          # 2XL430-W250
   - {name: right_elbow_yaw,   id: 27, direction: -1, limits: [-150, 150], rest: -60}          # 2XL430-W250, gear 1:1
   - {name: right_wrist_pitch, id: 28, direction: -1, limits: [-110,  80], rest: 0}            # 2XL430-W250, gear 1:1
   - {name: right_wrist_roll,  id: 29, limits: [ -80, 110], rest: 0}                           # 2XL430-W250
