@@ -22,7 +22,7 @@
     joint the link turns about (upstream's driven joint, named without _driven); the small gear, rod and
     bearing bodies are merged rigidly into their parent link (mass and inertia kept: 3.358 kg in all). The
     servo -> joint maps belong in configs/robots/toddlerbot.yaml (gear ratios, the waist coupling, servo ids).
-    tests/test_toddlerbot.py checks every body frame against the upstream model at the zero pose.
+    tests/test_toddlerbot.py checks every body frame against the upstream model (zero and random poses).
   * Joint dynamics: upstream's system-identified damping / armature / friction per servo family, reflected
     through the transmission onto the joint (x 1/ratio^2; the waist: x 2*(12/7)^2 for roll and 2*(12/5)^2 for
     yaw, the sum over its two servos), plus the driven joint's own values.
@@ -34,7 +34,7 @@
   * Collision: upstream's primitives (bounding boxes of its meshes for torso, waist/hips, thighs, shins and
     feet; spheres for the 2XL430 cases at shoulder, elbow and wrist; boxes for the hands). Added here, as
     estimates (no meshes in the upstream copy): the head, a box with the head's own mass and inertia (a
-    uniform solid, 78 x 65 x 58 mm, on its principal axes), and capsules (r 18 mm) for the upper-arm and
+    uniform solid on the head frame's axes, 58 x 68 x 75 mm), and capsules (r 18 mm) for the upper-arm and
     forearm yaw links between the servo spheres. Upstream excludes every body pair except the feet and the
     floor; here only structural overlaps are excluded (below), so validation sees arms against torso, head,
     hips and each other.
@@ -60,7 +60,7 @@
         <body name="head" pos="0 0.004 0.0194" quat="-0.499092 -0.499092 -0.500906 0.500906">
           <inertial pos="-0.0450733 -0.0115774 -0.000874295" quat="0.202368 0.702527 -0.137759 -0.668226" mass="0.139895" diaginertia="8.8306e-05 0.000110153 0.000119943"/>
           <joint name="neck_pitch" range="-80.00 35.00" damping="0.134" armature="0.0035" frictionloss="0.014"/>
-          <geom name="head_col" type="box" pos="-0.04507 -0.01158 -0.0008743" quat="0.20237 0.70253 -0.13776 -0.66823" size="0.039 0.0324 0.029"/>
+          <geom name="head_col" type="box" pos="-0.04507 -0.01158 -0.0008743" size="0.0291 0.0339 0.0376"/>
         </body>
       </body>
       <body name="waist_yaw_link" pos="0 0 0" quat="0 0 0 1">
