@@ -116,13 +116,20 @@ monitoring:
 # Human -> robot mapping (interpreted by retarget/).
 retarget:
   skeleton: twh
-  # The torso (the free body; x forward, z up) is the frame: arms and head follow the human's chest, and
-  # the waist turns the torso against the hips as the human's chest turns against the pelvis.
+  # The torso (the free body; x forward, z up) is the frame, compared with the chest's heading only: the
+  # robot cannot pitch at the waist, and with the full chest frame the head made up for every lean of the
+  # human's chest and sat at its pitch limit (twh_sample1 head error 18.9 deg, 5.1 with the heading).
   frame: {body: torso, forward: "+x", up: "+z", human: "heading:chest"}
+  # The waist (MJCF and YAML drive it) is held here: keep-out boxes must not move with solved joints, and
+  # the hands need the hips (waist_link) as one (with the waist solved they went 26-44 mm into the hips).
+  # Collision from the MJCF's geometry (issue 16) lifts this. The wrists are held straight: no term sees them.
   joints: [neck_yaw, neck_pitch,
            left_sho_pitch, left_sho_roll, left_sho_yaw, left_elbow_roll, left_elbow_yaw,
            right_sho_pitch, right_sho_roll, right_sho_yaw, right_elbow_roll, right_elbow_yaw]
-  # The waist carries the whole upper body over feet 12 cm long: kept to a quarter of its range.
+  # Balance and the head: with both arms swung back at human speed, and again after raising them overhead,
+  # the 3.4 kg robot tipped over its 12 cm feet (93 deg tilt, twh_sample1), so shoulder pitch stays within
+  # 100 deg forward / 30 deg back; beyond 105 deg of elbow flexion the hands reached the head (elbows bend
+  # one way, like a human's: the rest of the range is a second branch).
   bounds: {left_elbow_roll: [0, 105], right_elbow_roll: [0, 105],
            left_sho_pitch: [-100, 30], right_sho_pitch: [-30, 100]}
   points:                      # where the arm's axes cross (MJCF body + offset in metres)
@@ -151,8 +158,10 @@ retarget:
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
     head: {kind: orientation, human: head, robot: head, weight: 0.5}
-  # Self-collision: arm points stay outside a box around the torso's collision geom, by the 2XL430 case
-  # spheres' radius (3.1 cm) plus 4 mm.
+  # Self-collision: arm points stay 4.5 cm outside boxes around the torso's, hips', thighs' and shins'
+  # collision geoms (legs at the standing pose): the 2XL430 spheres' radius 3.1 cm, plus what the limiter's
+  # lag behind the solved path needed on twh_sample1. `apart` keeps hands, wrists and forearms 9 cm from
+  # each other and from the head's centre (hand box and head box half-diagonals are 5.6 and 5.9 cm).
   keep_out:
     bodies: [torso, waist_link, left_hip_yaw_link, right_hip_yaw_link, left_ank_pitch_link, right_ank_pitch_link]
     points: [l_shoulder_case, l_upper_arm, l_elbow, l_forearm, l_wrist, l_palm, l_hand,
