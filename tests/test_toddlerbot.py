@@ -186,3 +186,21 @@ def test_the_emulator_serves_all_30_servos(spec):
             assert res == sdk.COMM_RX_TIMEOUT
         finally:
             port.closePort()
+
+
+def test_the_7dof_arm_copies_the_upper_arm_where_the_op3_cannot():
+    """Four joints to the wrist match hand and elbow together; the OP3's three trade the elbow away
+    (text2motion_happy, after the limits: ToddlerBot hand 1.6 deg, upper arm 19.0; OP3 2.0 and 46.5)."""
+    from embody.motion import read_bvh
+    from retarget import retarget_motion
+
+    motion = read_bvh(shared_path("genea2023", "text2motion_happy.bvh"))
+    out = {}
+    for robot in ("toddlerbot", "op3"):
+        _, report = retarget_motion(motion, load_robot(robot), source="text2motion_happy")
+        t = report["terms"]
+        out[robot] = {k: (t[f"l_{k}"]["after_limits"]["direction_error_deg"]["mean"]
+                          + t[f"r_{k}"]["after_limits"]["direction_error_deg"]["mean"]) / 2
+                      for k in ("hand", "upper_arm")}
+    assert out["toddlerbot"]["hand"] < 3.0
+    assert out["toddlerbot"]["upper_arm"] < out["op3"]["upper_arm"] - 15.0, out
