@@ -99,6 +99,7 @@ class JointSpec:
     gains: Gains | None = None  # None: the model's factory gains
     coupled: bool = False
     nominal_zero_offset: float = 0.0  # the YAML's own zero_offset (before a calibration file), rad
+    bus: str = ""  # the named bus (``buses:``) the servo is on; "" on a one-bus robot
     max_calibration_offset: float = math.radians(DEFAULT_MAX_CALIBRATION_OFFSET_DEG)  # rad
 
     @property
@@ -155,6 +156,19 @@ class RobotSpec:
     retarget: dict = field(default_factory=dict)
     monitoring: Thresholds = field(default_factory=Thresholds)
     couplings: tuple[Coupling, ...] = ()
+    #: a one-off ``--gains P,I,D`` for every servo (streaming and validation both apply it)
+    gains_override: tuple[int, int, int] | None = None
+    #: named buses (``buses:`` in the YAML) when the robot has more than one adapter; ``bus`` is the first
+    buses: dict[str, BusSpec] = field(default_factory=dict)
+
+    def on_bus(self, name: str) -> RobotSpec:
+        """The part of this robot on one named bus (its joints, in stream order, and their couplings),
+        as a one-bus robot: what one bus sink drives."""
+        joints = [j for j in self.joints if j.bus == name]
+        names = {j.name for j in joints}
+        return dataclasses.replace(self, joints=joints, bus=self.buses[name], buses={},
+                                   couplings=tuple(c for c in self.couplings if set(c.joints) <= names),
+                                   standing_pose={k: v for k, v in self.standing_pose.items() if k in names})
 
     @property
     def joint_names(self) -> list[str]:
@@ -201,12 +215,28 @@ class RobotSpec:
         return out
 
     def with_gains(self, gains: tuple[int, int, int] | None) -> RobotSpec:
-        """This robot with every joint's gains replaced by a one-off ``--gains P,I,D`` override (None:
-        unchanged); streaming and validation both use the result, so they agree."""
+        """This robot with a one-off ``--gains P,I,D`` override for every servo (None: unchanged), each
+        value checked against every servo's register range; streaming and validation both use it."""
         if gains is None:
             return self
-        g = Gains(*(int(x) for x in gains))
-        return dataclasses.replace(self, joints=[dataclasses.replace(j, gains=g) for j in self.joints])
+        g = tuple(int(x) for x in gains)
+        if len(g) != 3:
+            raise RobotSpecError(f"--gains: expected three integers P,I,D, got {gains!r}")
+        for j in self.joints:
+            table = T.table_for(j.model, self.bus.protocol)
+            for name, value in zip(gain_registers(table), g, strict=True):
+                item = table[name]
+                if not item.lo <= value <= item.hi:
+                    raise RobotSpecError(f"--gains: {value} is outside {name} {item.lo}..{item.hi} of "
+                                         f"{j.model} (joint {j.name}, servo {j.servo_id})")
+        return dataclasses.replace(self, gains_override=g)  # type: ignore[arg-type]
+
+    def effective_gains(self, joint: JointSpec) -> tuple[int, int, int] | None:
+        """The P, I, D the streamer writes to this joint's servo: the override, the YAML's, or None for
+        the model's factory values."""
+        if self.gains_override is not None:
+            return self.gains_override
+        return None if joint.gains is None else joint.gains.as_tuple()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (the ``embody robot --json`` format); covers everything that changes
@@ -218,6 +248,8 @@ class RobotSpec:
             "base": self.base,
             "rate_hz": self.rate_hz,
             "bus": {"port": self.bus.port, "baudrate": self.bus.baudrate, "protocol": self.bus.protocol},
+            "buses": {k: {"port": b.port, "baudrate": b.baudrate, "protocol": b.protocol}
+                      for k, b in self.buses.items()},
             "joints": [
                 {
                     "name": j.name,
@@ -229,6 +261,7 @@ class RobotSpec:
                     "mode": j.mode,
                     "gains": None if j.gains is None else {"p": j.gains.p, "i": j.gains.i, "d": j.gains.d},
                     "coupled": j.coupled,
+                    "bus": j.bus,
                     "limits": [j.lower, j.upper],
                     "max_velocity": j.max_velocity,
                     "max_acceleration": j.max_acceleration,
@@ -239,12 +272,42 @@ class RobotSpec:
             "couplings": [{"joints": list(c.joints),
                            "servo_from_joint": [list(r) for r in c.servo_from_joint]}
                           for c in self.couplings],
+            "gains_override": None if self.gains_override is None else list(self.gains_override),
             "standing_pose": dict(self.standing_pose),
             "validation": self.validation.to_dict(),
             "monitoring": {k: (None if isinstance(v, float) and math.isinf(v) else v)
                            for k, v in dataclasses.asdict(self.monitoring).items()},
             "retarget": self.retarget,
         }
+
+
+def parse_gains_option(text: str | None) -> tuple[int, int, int] | None:
+    """``--gains P,I,D`` (``embody stream`` and ``embody validate``) -> three ints; None when absent.
+    The values are checked against each servo's registers by :meth:`RobotSpec.with_gains`."""
+    if text is None:
+        return None
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or any(v < 0 for v in values):
+        raise RobotSpecError(f"--gains expects three non-negative integers P,I,D, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def gain_registers(table: T.ControlTable) -> tuple[str, ...]:
+    """The (P, I, D) position-loop gain registers of a control table (none for the AX-12A)."""
+    if "Position_P_Gain" in table:
+        return ("Position_P_Gain", "Position_I_Gain", "Position_D_Gain")
+    if "P_Gain" in table:
+        return ("P_Gain", "I_Gain", "D_Gain")
+    return ()
+
+
+def factory_gains(model: str, protocol: float) -> tuple[int, int, int] | None:
+    table = T.table_for(model, protocol)
+    names = gain_registers(table)
+    return tuple(table[n].default for n in names) if names else None  # type: ignore[return-value]
 
 
 def _transmission(joints: list[JointSpec], couplings: tuple[Coupling, ...]) -> Transmission:
@@ -369,9 +432,19 @@ def load_robot(name_or_path: str | Path) -> RobotSpec:
                 except Exception as exc:  # noqa: BLE001  (mujoco raises ValueError; report, don't crash)
                     p.add("mjcf", f"MuJoCo cannot load {mjcf_path}: {str(exc).splitlines()[0]}")
 
-    bus = _load_bus(top.section("bus", required=True))
+    if top.has("buses"):  # several adapters: named buses, each joint names its own
+        if top.has("bus"):
+            top.bad("bus", "give either bus (one adapter) or buses (named adapters), not both")
+        buses = {name: _load_bus(sec) for name, sec in top.items("buses")}
+        if not buses:
+            top.bad("buses", "expected a mapping name -> {port, baudrate, protocol}")
+        top.raw("bus")
+    else:
+        buses = {"": _load_bus(top.section("bus", required=True))}
+        top.raw("buses")
+    bus = next(iter(buses.values()), None)
     calibration = _read_calibration_for(top, path.parent)
-    joints = _load_joints(top, mj, bus, calibration)
+    joints = _load_joints(top, mj, buses, calibration)
     couplings = _load_couplings(top, joints)
     if joints and not p:
         _check_servo_side(p, joints, couplings)
@@ -394,6 +467,7 @@ def load_robot(name_or_path: str | Path) -> RobotSpec:
         retarget=dict(retarget),
         monitoring=monitoring,
         couplings=couplings,
+        buses={k: v for k, v in buses.items() if v is not None} if "" not in buses else {},
     )
 
 
@@ -486,12 +560,10 @@ def _joint_fields(sec: Section, defaults: dict, bus: BusSpec | None, *, is_defau
 
 def _gains(sec: Section, model: str | None, bus: BusSpec | None) -> Gains | None:
     """``gains: {p, i, d}``: raw register values, each within its register's range for the model."""
-    names = ("Position_P_Gain", "Position_I_Gain", "Position_D_Gain")
     if model is not None and bus is not None:
         table = T.table_for(model, bus.protocol)
-        if "P_Gain" in table:
-            names = ("P_Gain", "I_Gain", "D_Gain")
-        elif "Position_P_Gain" not in table:
+        names = gain_registers(table)
+        if not names:
             sec.problems.add(sec.path, f"{model} has no position-loop gain registers")
             sec.finish(("p", "i", "d"))
             return None
@@ -506,17 +578,20 @@ def _gains(sec: Section, model: str | None, bus: BusSpec | None) -> Gains | None
     return Gains(*vals)  # type: ignore[arg-type]
 
 
-def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration: Any) -> list[JointSpec]:
+def _load_joints(top: Section, mj: dict | None, buses: dict[str, BusSpec | None], calibration: Any
+                 ) -> list[JointSpec]:
+    multi = len(buses) > 1 or "" not in buses
     dsec = top.section("joint_defaults")
-    defaults = {k: v for k, v in _joint_fields(dsec, {}, bus, is_default=True).items() if dsec.has(k)}
+    default_bus = dsec.choice("bus", list(buses), None) if multi else _no_bus_key(dsec)
+    one = None if multi else buses[""]
+    defaults = {k: v for k, v in _joint_fields(dsec, {}, one, is_default=True).items() if dsec.has(k)}
     dsec.finish()
     entries = top.each("joints", required=True)
     if not entries and top.has("joints"):
         top.bad("joints", "expected a non-empty list of joints")
     joints: list[JointSpec] = []
     seen_names: dict[str, int] = {}
-    seen_ids: dict[int, int] = {}
-    max_id = 253 if bus is not None and bus.protocol == 1.0 else 252
+    seen_ids: dict[tuple[str, int], int] = {}
     cal_seen: set[str] = set()
     for i, sec in enumerate(entries):
         name = sec.string("name", required=True)
@@ -537,14 +612,24 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
                 ok = False
             else:
                 mj_range = mj[name]
+        bus_name = ""
+        if multi:  # each joint names its bus (or joint_defaults does)
+            bus_name = sec.choice("bus", list(buses), default_bus, required=default_bus is None)
+            if bus_name is None:
+                ok = False
+        else:
+            _no_bus_key(sec)
+        bus = buses.get(bus_name or "")
+        max_id = 253 if bus is not None and bus.protocol == 1.0 else 252
         sid = sec.integer("id", required=True, lo=0, hi=max_id)
         if sid is None:
             ok = False
-        elif sid in seen_ids:
-            sec.bad("id", f"servo id {sid} already used by joints[{seen_ids[sid]}]")
+        elif (bus_name, sid) in seen_ids:
+            on = f" on bus {bus_name}" if multi else ""
+            sec.bad("id", f"servo id {sid} already used{on} by joints[{seen_ids[(bus_name, sid)]}]")
             ok = False
         else:
-            seen_ids[sid] = i
+            seen_ids[(bus_name, sid)] = i
         f = _joint_fields(sec, defaults, bus)
         sec.finish()
         lower = upper = None
@@ -603,6 +688,7 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
                 gains=f["gains"],
                 nominal_zero_offset=nominal,
                 max_calibration_offset=bound,
+                bus=bus_name or "",
             )
         )
     if calibration is not None:
@@ -611,6 +697,12 @@ def _load_joints(top: Section, mj: dict | None, bus: BusSpec | None, calibration
             top.bad("calibration", f"joints.{extra}: no such joint in the robot"
                     + (f" (did you mean {hint!r}?)" if hint else ""))
     return joints
+
+
+def _no_bus_key(sec: Section) -> None:
+    sec.raw("bus")  # a known key, which a one-bus robot must not use
+    if sec.has("bus"):
+        sec.bad("bus", "this robot has one bus (bus:); a joint names its bus only when the robot has buses:")
 
 
 def _load_couplings(top: Section, joints: list[JointSpec]) -> tuple[Coupling, ...]:
@@ -650,6 +742,9 @@ def _load_couplings(top: Section, joints: list[JointSpec]) -> tuple[Coupling, ..
         cond = np.linalg.cond(m)
         if not np.isfinite(cond) or cond > 1e8:
             sec.bad(key, f"singular matrix {m.tolist()}: the servos cannot set the joints independently")
+            continue
+        if len({by_name[n].bus for n in names}) > 1:
+            sec.bad("joints", "coupled joints must be on one bus (their servos move together)")
             continue
         if key == "joint_from_servo":
             m = np.linalg.inv(m)
