@@ -142,6 +142,7 @@ def test_body_frames_and_mass_match_upstream(spec, model):
             assert np.abs(d.xmat[a] - dr.xmat[b]).max() < 1e-5, where
 
 
+@pytest.mark.slow
 def test_welcome_retargets_and_passes_validation(spec):
     from embody.motion import read_bvh
     from retarget import retarget_motion
@@ -188,6 +189,7 @@ def test_the_emulator_serves_all_30_servos(spec):
             port.closePort()
 
 
+@pytest.mark.slow
 def test_the_7dof_arm_copies_the_upper_arm_where_the_op3_cannot():
     """Four joints to the wrist match hand and elbow together; the OP3's three trade the elbow away
     (text2motion_happy, after the limits: ToddlerBot hand 1.6 deg, upper arm 19.0; OP3 2.0 and 46.5)."""
