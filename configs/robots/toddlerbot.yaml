@@ -49,14 +49,14 @@ joints:                      # stream/bus order = upstream ids
   - {name: left_sho_yaw, id: 18, gear_ratio: -1, limits: [-150, 150], rest: -60}
   - {name: left_elbow_roll, id: 19, limits: [-110, 140], rest: 30, gains: {p: 350, i: 0, d: 0}}
   - {name: left_elbow_yaw, id: 20, gear_ratio: -1, limits: [-150, 150], rest: 60}
-  - {name: left_wrist_pitch, id: 21, gear_ratio: -1, limits: [ -80, 110], rest: 75}
+  - {name: left_wrist_pitch, id: 21, gear_ratio: -1, limits: [ -80, 110], rest: 0}
   - {name: left_wrist_roll, id: 22, limits: [-110,  80], rest: 0}
   - {name: right_sho_pitch, id: 23, model: XC430-W150, limits: [ -90, 177], rest: -10, max_velocity: 475}
   - {name: right_sho_roll, id: 24, limits: [ -90,  20], rest: -15, gains: {p: 350, i: 0, d: 0}}
   - {name: right_sho_yaw, id: 25, gear_ratio: -1, limits: [-150, 150], rest: 60}
   - {name: right_elbow_roll, id: 26, limits: [-110, 140], rest: 30, gains: {p: 350, i: 0, d: 0}}
   - {name: right_elbow_yaw, id: 27, gear_ratio: -1, limits: [-150, 150], rest: -60}
-  - {name: right_wrist_pitch, id: 28, gear_ratio: -1, limits: [-110,  80], rest: -75}
+  - {name: right_wrist_pitch, id: 28, gear_ratio: -1, limits: [-110,  80], rest: 0}
   - {name: right_wrist_roll, id: 29, limits: [ -80, 110], rest: 0}
 
 # The waist's bevel differential (upstream toddlerbot.xml tendons waist_roll_coupling/waist_yaw_coupling,
@@ -83,15 +83,18 @@ standing_pose:
   right_ank_roll: 0
   right_ank_pitch: 21.741
 
-# Thresholds for `embody validate` (the OP3's; see docs/robots.md).
+# Thresholds for `embody validate`: the OP3's, except tracking. Upstream's arm gains are soft (Position P
+# 350 on shoulder and elbow roll = kp 2.7 N m/rad in the MJCF): an arm held straight out sideways sags
+# 15.7 deg under gravity alone (measured in this MJCF), so the OP3's 15 / 5 deg cannot hold at upstream's
+# gains. 20 deg is the streamer's own tracking abort (monitoring.tracking_error_deg).
 validation:
   settle_s: 0.5
   achieved_limit_tolerance_deg: 2.0
   velocity_factor: 1.0
   acceleration_factor: 1.0
   penetration_tolerance_mm: 1.0
-  tracking_max_deg: 15.0
-  tracking_rms_deg: 5.0
+  tracking_max_deg: 20.0
+  tracking_rms_deg: 7.0
   saturation_share_max: 0.05
   saturation_sustained_s: 0.1
   velocity_feedforward: 0.8
@@ -116,27 +119,40 @@ monitoring:
 # Human -> robot mapping (interpreted by retarget/).
 retarget:
   skeleton: twh
-  # The torso (the free body; x forward, z up) is the frame: arms and head follow the human's chest, and
-  # the waist turns the torso against the hips as the human's chest turns against the pelvis.
-  frame: {body: torso, forward: "+x", up: "+z", human: chest}
-  joints: [neck_yaw, neck_pitch, waist_roll, waist_yaw,
+  # The torso (the free body; x forward, z up) is the frame, compared with the chest's heading only: the
+  # robot cannot pitch at the waist, and with the full chest frame the head made up for every lean of the
+  # human's chest and sat at its pitch limit (twh_sample1 head error 18.9 deg, 5.1 with the heading).
+  frame: {body: torso, forward: "+x", up: "+z", human: "heading:chest"}
+  # The waist (MJCF and YAML drive it) is held here: keep-out boxes must not move with solved joints, and
+  # the hands need the hips (waist_link) as one (with the waist solved they went 26-44 mm into the hips).
+  # Collision from the MJCF's geometry (issue 16) lifts this. The wrists are held straight: no term sees them.
+  joints: [neck_yaw, neck_pitch,
            left_sho_pitch, left_sho_roll, left_sho_yaw, left_elbow_roll, left_elbow_yaw,
            right_sho_pitch, right_sho_roll, right_sho_yaw, right_elbow_roll, right_elbow_yaw]
-  # The waist carries the whole upper body over feet 12 cm long: kept to a quarter of its range.
-  bounds: {waist_roll: [-8, 8], waist_yaw: [-25, 25]}
+  # Balance and the head: with both arms swung back at human speed, and again after raising them overhead,
+  # the 3.4 kg robot tipped over its 12 cm feet (93 deg tilt, twh_sample1), so shoulder pitch stays within
+  # 100 deg forward / 30 deg back; beyond 105 deg of elbow flexion the hands reached the head (elbows bend
+  # one way, like a human's: the rest of the range is a second branch).
+  bounds: {left_elbow_roll: [0, 105], right_elbow_roll: [0, 105],
+           left_sho_pitch: [-100, 30], right_sho_pitch: [-30, 100]}
   points:                      # where the arm's axes cross (MJCF body + offset in metres)
     l_shoulder: {body: left_sho_roll_link, pos: [0.0, 0.0, -0.019]}
+    l_shoulder_case: {body: left_sho_roll_link, pos: [-0.0117, -0.0027, -0.0199]}   # 2XL430 sphere centre
     l_upper_arm: {body: left_sho_yaw_link, pos: [0.0, 0.0, 0.0168]}
     l_elbow: {body: left_elbow_roll_link, pos: [0.0, 0.0, -0.019]}
     l_forearm: {body: left_elbow_yaw_link, pos: [0.0, 0.0, 0.0133]}
     l_wrist: {body: left_wrist_pitch_link, pos: [0.0, 0.0, -0.0237]}
     l_hand: {site: left_ee_center}
     r_shoulder: {body: right_sho_roll_link, pos: [0.0, 0.0, -0.019]}
+    r_shoulder_case: {body: right_sho_roll_link, pos: [-0.0117, -0.0027, -0.0199]}
     r_upper_arm: {body: right_sho_yaw_link, pos: [0.0, 0.0, 0.0168]}
     r_elbow: {body: right_elbow_roll_link, pos: [0.0, 0.0, -0.019]}
     r_forearm: {body: right_elbow_yaw_link, pos: [0.0, 0.0, 0.0133]}
     r_wrist: {body: right_wrist_pitch_link, pos: [0.0, 0.0, -0.0237]}
     r_hand: {site: right_ee_center}
+    l_palm: {body: left_wrist_roll_link, pos: [0.0045, -0.02325, -0.019]}    # hand box centre
+    r_palm: {body: right_wrist_roll_link, pos: [0.0045, -0.02325, -0.019]}
+    head: {body: head, pos: [-0.0451, -0.0116, -0.0009]}                  # head box centre
   # Four joints to the wrist (shoulder pitch/roll/yaw, elbow): hand and elbow can both be matched, so the
   # upper arm's direction gets a real weight.
   terms:
@@ -145,19 +161,21 @@ retarget:
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
     head: {kind: orientation, human: head, robot: head, weight: 0.5}
-    torso: {kind: orientation, human: chest, robot: torso, weight: 1.0,
-            frame: {human: "heading:pelvis", robot: waist_link}}
-  # Self-collision: arm points stay outside a box around the torso's collision geom, by the 2XL430 case
-  # spheres' radius (3.1 cm) plus 4 mm.
+  # Self-collision: arm points stay 4.5 cm outside boxes around the torso's, hips', thighs' and shins'
+  # collision geoms (legs at the standing pose): the 2XL430 spheres' radius 3.1 cm, plus what the limiter's
+  # lag behind the solved path needed on twh_sample1. `apart` keeps hands, wrists and forearms 9 cm from
+  # each other and from the head's centre (hand box and head box half-diagonals are 5.6 and 5.9 cm).
   keep_out:
-    bodies: [torso]
-    points: [l_upper_arm, l_elbow, l_forearm, l_wrist, l_hand, r_upper_arm, r_elbow, r_forearm, r_wrist, r_hand]
-    margin: 0.035
+    bodies: [torso, waist_link, left_hip_yaw_link, right_hip_yaw_link, left_ank_pitch_link, right_ank_pitch_link]
+    points: [l_shoulder_case, l_upper_arm, l_elbow, l_forearm, l_wrist, l_palm, l_hand,
+             r_shoulder_case, r_upper_arm, r_elbow, r_forearm, r_wrist, r_palm, r_hand]
+    margin: 0.045
     weight: 100000.0
   apart:
-    pairs: [[l_wrist, r_wrist], [l_hand, r_hand], [l_forearm, r_forearm]]
-    distance: 0.065
-    weight: 1000.0
+    pairs: [[l_wrist, r_wrist], [l_palm, r_palm], [l_hand, r_hand], [l_forearm, r_forearm],
+            [l_palm, head], [r_palm, head], [l_hand, head], [r_hand, head], [l_wrist, head], [r_wrist, head]]
+    distance: 0.09
+    weight: 3000.0
   posture_weight: 0.01
   continuity_weight: 0.1
   iterations: 2
