@@ -13,15 +13,19 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser("validate", help="replay a joint trajectory in MuJoCo and check it is safe")
     p.add_argument("trajectory", metavar="TRAJ.npz", help="joint trajectory (names, positions rad, fps)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument("--report", metavar="R.json", help="write the JSON report here")
     p.add_argument("--render", metavar="OUT.mp4", help="render the replay to an h264 mp4 (offscreen)")
     p.add_argument("--audio", metavar="WAV", help="speech to mux into the --render video")
     p.add_argument("--avatar", metavar="BVH", help="draw this source motion beside the robot in --render")
     p.add_argument("--size", default="640x360", help="--render size WxH (default 640x360)")
     p.add_argument("--view", action="store_true", help="open MuJoCo's interactive viewer on the replay")
+    p.add_argument("--gains", metavar="P,I,D", help="validate with the one-off position-loop gains that "
+                   "`embody stream --gains` will write (the MJCF's kp are scaled by the P ratio)")
     p.set_defaults(func=run)
 
 
@@ -36,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
     if args.avatar and not args.render and not args.view:
         raise UsageError("--avatar needs --render OUT.mp4 or --view")
     size = _size(args.size)
-    spec = load_robot(args.robot)
+    from embody.robot import parse_gains_option
+
+    spec = load_robot(args.robot).with_gains(parse_gains_option(args.gains))  # as `embody stream --gains`
     traj = load_trajectory(args.trajectory)
     if args.audio and not Path(args.audio).is_file():
         raise UsageError(f"{args.audio}: no such audio file")
