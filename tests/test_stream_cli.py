@@ -80,6 +80,6 @@ def test_wrong_servo_model_on_the_bus(capsys, traj):
 
 def test_bad_gains_and_speed(capsys, traj):
     rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", "sim", "--gains", "1,2"])
-    assert rc == 2 and "--gains expects three integers" in err
+    assert rc == 2 and "--gains expects three non-negative integers P,I,D, got '1,2'" in err
     rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", "sim", "--speed", "2"])
     assert rc == 2 and "--speed must be in (0, 1]" in err
