@@ -50,12 +50,14 @@ def test_trajectory_joint_the_robot_lacks(capsys, tmp_path):
 
 
 def test_port_that_does_not_exist(capsys, tmp_path, traj):
-    rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", str(tmp_path / "ttyUSB9")])
+    rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", str(tmp_path / "ttyUSB9"),
+                                "--unvalidated", "--yes"])
     assert rc == 2 and "cannot open serial port" in err
 
 
 def test_unsupported_baud(capsys, traj):
-    rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", "sim", "--baud", "4500000"])
+    rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", "sim", "--baud", "4500000",
+                                "--unvalidated"])
     assert rc == 2 and "baud rate 4500000" in err
 
 
@@ -74,7 +76,8 @@ def test_audio_without_sounddevice(capsys, traj, tmp_path):
 def test_wrong_servo_model_on_the_bus(capsys, traj):
     runner = pytest.importorskip("sim.servos.runner")
     with runner.start_process(servos="1..20:XL430-W250", baud=2_000_000) as proc:
-        rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", proc.port])
+        rc, err = run_err(capsys, ["stream", traj, "--robot", "op3", "--port", proc.port,
+                                    "--unvalidated", "--yes"])
     assert rc == 2 and "servo 1 is XL430-W250 (model 1060), configured XM430-W350 (1020)" in err
 
 

@@ -83,7 +83,8 @@ def stream(tmp_path, traj, faults=None, extra=(), physics=False):
     sim = start_simulator("op3", faults=faults, record=rec, physics=physics)
     try:
         rc = main(
-            ["stream", str(traj), "--robot", "op3", "--port", sim.port, "--telemetry", str(tel), *extra]
+            ["stream", str(traj), "--robot", "op3", "--port", sim.port, "--telemetry", str(tel),
+             "--unvalidated", "--yes", *extra]
         )
     finally:
         sim.close()
@@ -94,7 +95,9 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
     rc, tel, cmds = stream(tmp_path, write_traj(tmp_path / "t.npz", seconds=2.0))
     assert rc == 0
     header, ticks, summary = read_telemetry(tel)
-    assert header == {"names": NAMES, "rate_hz": RATE, "robot": "op3", "port": header["port"]}
+    assert {k: header[k] for k in ("names", "rate_hz", "robot", "torque_off", "speed", "gains")} == {
+        "names": NAMES, "rate_hz": RATE, "robot": "op3", "torque_off": False, "speed": 1.0, "gains": None}
+    assert header["baud"] == ROBOT.bus.baudrate and header["validation"]["unvalidated"] is True
     assert set(ticks[0]) == {"tick", "t_sched", "t_sent", "late_ms", "goal", "present"}
     assert set(summary) == {"ticks", "missed_deadlines", "jitter_ms", "clamps", "aborted", "reason"}
     assert summary["aborted"] is False and summary["reason"] is None
@@ -202,6 +205,8 @@ def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
                 sim.port,
                 "--telemetry",
                 str(tel),
+                "--unvalidated",
+                "--yes",
             ],
             stderr=subprocess.PIPE,
             stdout=subprocess.PIPE,

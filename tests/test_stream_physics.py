@@ -43,7 +43,8 @@ def test_present_positions_end_within_2_degrees_of_the_final_pose(tmp_path):
     save_trajectory(Trajectory(names, pos, rate), traj)
     sim = start_simulator("op3", physics=True)
     try:
-        rc = main(["stream", str(traj), "--robot", "op3", "--port", sim.port, "--no-ramp"])
+        rc = main(["stream", str(traj), "--robot", "op3", "--port", sim.port, "--no-ramp",
+                   "--unvalidated", "--yes"])
         assert rc == 0
         # Ask the emulator (through the protocol, as any program on the port would) where servos are.
         sink = DynamixelSink(robot, sim.port)

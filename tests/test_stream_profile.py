@@ -205,7 +205,7 @@ def _stream_genea(path, tel, capsys):
     sim = start_simulator("op3", physics=True)
     try:
         rc = main(["stream", str(path), "--robot", "op3", "--port", sim.port, "--no-ramp",
-                   "--telemetry", str(tel)])
+                   "--telemetry", str(tel), "--unvalidated", "--yes"])
         err = capsys.readouterr().err
         regs = _read_back(robot, sim.port, ("Drive_Mode", "Profile_Velocity", "Profile_Acceleration",
                                             "Feedforward_1st_Gain", "Feedforward_2nd_Gain"))
@@ -254,7 +254,7 @@ def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_cl
     tel = tmp_path / "tel.jsonl"
     with start_process(robot="op3", physics=True, registers=old) as proc:
         rc = main(["stream", str(path), "--robot", "op3", "--port", proc.port, "--no-ramp",
-                   "--no-configure", "--telemetry", str(tel)])
+                   "--no-configure", "--telemetry", str(tel), "--unvalidated", "--yes"])
     if rc == 1:
         # The servo lags so far behind that the streamer's monitor may stop it first (seen when a loaded
         # host delayed a few ticks: 0.353 rad for 3 ticks): the same verdict, from the safety side.

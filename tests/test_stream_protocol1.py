@@ -26,7 +26,8 @@ def test_poppy_torso_streams_on_protocol_1(tmp_path):
     traj = save_trajectory(Trajectory(robot.joint_names, pos, 30.0), tmp_path / "p.npz")
     sim = start_simulator("poppy_torso", record=tmp_path / "rec.jsonl")
     try:
-        rc = main(["stream", str(traj), "--robot", "poppy_torso", "--port", sim.port])
+        rc = main(["stream", str(traj), "--robot", "poppy_torso", "--port", sim.port,
+                   "--unvalidated", "--yes"])
     finally:
         sim.close()
     assert rc == 0

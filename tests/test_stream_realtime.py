@@ -57,6 +57,7 @@ def test_cli_streams_under_sched_fifo(tmp_path):
             "--realtime",
             "30",
             "--no-soft-start",
+            "--unvalidated",
         ],
         capture_output=True,
         text=True,

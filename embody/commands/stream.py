@@ -1,4 +1,9 @@
-"""``embody stream TRAJ.npz --robot NAME --port DEVICE|sim``: play a trajectory on servos at 30 Hz."""
+"""``embody stream TRAJ.npz --robot NAME --port DEVICE|sim``: play a trajectory on servos at 30 Hz.
+
+Only a trajectory `embody validate` passed for this robot and these settings is played (its verdict,
+``embody.verdict``); ``--unvalidated`` overrides that after a confirmation on a real port, and the
+telemetry header records it. The verdict and the port are checked before anything is sent.
+"""
 
 from __future__ import annotations
 
@@ -82,7 +87,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=1.0,
         help="play the trajectory at this fraction of its speed (e.g. 0.25 for a first run)",
     )
+    p.add_argument(
+        "--unvalidated",
+        action="store_true",
+        help="stream without a passing `embody validate` verdict (asks to confirm on a real port)",
+    )
+    p.add_argument("--yes", action="store_true", help="with --unvalidated: do not ask (scripts)")
     p.set_defaults(func=run)
+
+
+def _validation(args: argparse.Namespace, robot, traj, gains, rate: float) -> dict:
+    """The verdict check before anything moves; returns what the telemetry header records."""
+    from embody import verdict
+    from embody.errors import SafeAbort, UsageError
+
+    run_settings = verdict.settings(gains, rate)
+    try:
+        found = verdict.check_verdict(args.trajectory, robot, traj, run_settings)
+        return {"verdict": "passed", "validated_at": found.validated_at, "unvalidated": args.unvalidated,
+                "settings": run_settings}
+    except verdict.VerdictError as exc:
+        if not args.unvalidated:
+            raise
+        reason = str(exc)
+    if args.port == "sim":
+        confirmed = "not needed (--port sim)"
+    elif args.yes:
+        confirmed = "--yes"
+    elif not sys.stdin.isatty():
+        raise UsageError(
+            f"--unvalidated on {args.port} asks for confirmation: run it in a terminal, or add --yes"
+        )
+    else:
+        print(f"warning: {reason}", file=sys.stderr)
+        answer = input(f"stream it to {args.port} anyway, through the safety gate only? [type yes] ")
+        if answer.strip().lower() != "yes":
+            raise SafeAbort("not confirmed: nothing was streamed")
+        confirmed = "typed yes"
+    print(f"warning: streaming UNVALIDATED ({reason.split(': ', 1)[-1].split(';')[0]})", file=sys.stderr)
+    return {"verdict": None, "unvalidated": True, "reason": reason, "confirmed": confirmed,
+            "settings": run_settings}
 
 
 def _audio_hook(path: str):
@@ -107,7 +151,7 @@ def _audio_hook(path: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    from embody.errors import SafeAbort, UsageError
+    from embody.errors import EmbodyError, SafeAbort, UsageError
     from embody.robot import load_robot
     from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
     from embody.stream.simport import start_simulator
@@ -135,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--gains expects three integers P,I,D in 0..16383, got {args.gains!r}")
     if not 0 < args.speed <= 1:
         raise UsageError(f"--speed must be in (0, 1], got {args.speed}")
+    validated = traj  # the file's content, as `embody validate` saw it (before --speed)
     if args.speed != 1.0:
         from embody.trajectory import Trajectory
 
@@ -144,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
     start_at = args.start_at
     if start_at is not None and start_at < time.time() - 3600:
         raise UsageError(f"--start-at {start_at} is more than an hour in the past (Unix seconds expected)")
+    validation = _validation(args, robot, validated, gains, rate)
 
     sim = (
         start_simulator(args.robot, baudrate=args.baud, physics=args.physics, faults=args.faults)
@@ -174,7 +220,9 @@ def run(args: argparse.Namespace) -> int:
             import math
 
             thresholds = dataclasses.replace(thresholds, max_tracking_error=math.inf)
-        header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port}
+        header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port,
+                  "baud": sink.bus.baudrate, "torque_off": args.torque_off, "speed": args.speed,
+                  "gains": None if gains is None else list(gains), "validation": validation}
         options = StreamOptions(
             rate_hz=rate,
             soft_start=not args.no_soft_start,
@@ -202,6 +250,10 @@ def run(args: argparse.Namespace) -> int:
             summary = streamer.run(frames)
         except SafeAbort:
             print(streamer.tel.summary.human(rate), file=sys.stderr)
+            raise
+        except EmbodyError as exc:  # bad port or configuration (exit 2): nothing moved, nothing to keep
+            if exc.exit_code == 2:
+                streamer.tel.discard()
             raise
         print(summary.human(rate))
         if sink.bus.latency is not None and sink.bus.latency.warning:

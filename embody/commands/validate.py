@@ -1,14 +1,17 @@
 """``embody validate TRAJ.npz --robot NAME``: replay a trajectory in MuJoCo and check it is safe to stream.
 
 Exit 0 when every hard check passes, 1 when one fails, 2 for bad input (unknown joints, NaN, empty
-file, wrong fps). ``--render`` writes an mp4 of the replay (``--audio`` muxes speech in, ``--avatar``
-draws the source BVH beside the robot); ``--view`` opens MuJoCo's viewer when a display exists.
+file, wrong fps). Every run leaves its verdict beside the trajectory (``T.verdict.json``, see
+``embody.verdict``), which `embody stream` requires. ``--render`` writes an mp4 of the replay
+(``--audio`` muxes speech in, ``--avatar`` draws the source BVH beside the robot); ``--view`` opens
+MuJoCo's viewer when a display exists.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -42,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.audio}: no such audio file")
     report = validate(spec, traj, source=str(args.trajectory))
     print(format_table(report))
+    _record_verdict(args, spec, traj, report)
     if args.report:
         path = Path(args.report)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -58,6 +62,18 @@ def run(args: argparse.Namespace) -> int:
                                       audio=args.audio, avatar=avatar)
             print(f"video: {out}")
     return 0 if report.passed else 1
+
+
+def _record_verdict(args: argparse.Namespace, spec, traj, report) -> None:
+    """Leave the verdict `embody stream` checks (embody.verdict; beside the trajectory)."""
+    from embody import verdict
+
+    try:
+        path = verdict.write_verdict(args.trajectory, verdict.from_report(spec, traj, report))
+    except OSError as exc:  # a read-only folder: the report stands, but stream will refuse the file
+        print(f"warning: cannot write the verdict beside {args.trajectory} ({exc})", file=sys.stderr)
+        return
+    print(f"verdict: {path} ({'passed' if report.passed else 'FAILED'})")
 
 
 def _size(text: str) -> tuple[int, int]:

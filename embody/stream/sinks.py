@@ -43,6 +43,7 @@ class Reading:
     temperature: np.ndarray | None = None  # (n,) degrees C, NaN where missing
     velocity: np.ndarray | None = None  # (n,) rad/s
     voltage: np.ndarray | None = None  # (n,) volts at each servo
+    current: np.ndarray | None = None  # (n,) amperes, NaN where the model reports load instead
     hw_errors: dict[int, str] = field(default_factory=dict)  # joint index -> what the servo reported
     corrupt: bool = False
 
@@ -244,6 +245,9 @@ class DynamixelSink:
             dtype=np.float64,
         )
         volts = np.array([state.voltage.get(i, math.nan) / 10.0 for i in self.ids], dtype=np.float64)
+        amps = np.array([state.current[c.servo_id] * c.table.current_unit_ma / 1000.0
+                         if c.table.current_unit_ma and c.servo_id in state.current else math.nan
+                         for c in self.codecs], dtype=np.float64)
         hw: dict[int, str] = {}
         if self.bus.protocol >= 2.0:
             for sid in state.alerts:  # the status packet's Alert bit: ask the servo what happened
@@ -263,6 +267,7 @@ class DynamixelSink:
             temperature=temp,
             velocity=vel,
             voltage=volts,
+            current=amps,
             hw_errors=hw,
             corrupt=state.corrupt,
         )

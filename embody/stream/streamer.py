@@ -208,7 +208,7 @@ class Streamer:
             raise _Abort(str(exc)) from None
         self.monitor.sent(goal)
         present = None if reading is None else reading.position
-        self.tel.tick(k, t_sched, t_sent, goal, present, self.dt)
+        self.tel.tick(k, t_sched, t_sent, goal, present, self.dt, reading)
         if frame is not None:
             for fs in self.opt.frame_sinks:  # after the bus write: an avatar never delays the robot
                 fs.send(frame, frame * self.dt, goal)

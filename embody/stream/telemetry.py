@@ -1,9 +1,14 @@
-"""Telemetry: JSON lines (the format in DESIGN.md) and the summary figures shared with the bench.
+"""Telemetry: JSON lines (the format in docs/formats.md) and the summary figures shared with the bench.
 
 ``{"header": {...}}`` first, one ``{"tick": ...}`` line per goal put on the bus (soft start, trajectory
 and ramps alike: the file records every command), and a last ``{"summary": {...}}`` line. Times are on the
 monotonic clock, seconds. ``late_ms`` is ``t_sent - t_sched``; a *missed deadline* is a tick whose goal went
 out after the next tick was due, or that was skipped because the loop fell a whole period behind.
+
+Every ``status_every`` ticks (and on any tick whose reading reports a hardware error) the tick line also
+carries ``status``: each servo's temperature, supply voltage, current and error bits from that tick's
+state read. The state read already returns those registers every tick (one contiguous block), so this
+costs one longer line per second, no bus traffic.
 """
 
 from __future__ import annotations
@@ -16,10 +21,20 @@ from typing import IO
 import numpy as np
 
 
-def _rounded(values: np.ndarray | None) -> list[float] | None:
+def _rounded(values: np.ndarray | None, digits: int = 6) -> list[float | None] | None:
     if values is None:
         return None
-    return [round(float(v), 6) for v in values]
+    return [round(float(v), digits) if np.isfinite(v) else None for v in values]
+
+
+def status_of(reading) -> dict:
+    """A reading's servo status for the telemetry (joint order; null where a servo gave no value)."""
+    return {
+        "temperature_c": _rounded(reading.temperature, 1),
+        "voltage_v": _rounded(reading.voltage, 2),
+        "current_a": _rounded(getattr(reading, "current", None), 3),
+        "errors": {str(i): what for i, what in sorted(reading.hw_errors.items())},
+    }
 
 
 @dataclass
@@ -64,9 +79,11 @@ class Summary:
 class Telemetry:
     """Writes the JSONL file (or nothing, when no path is given) and keeps the summary figures."""
 
-    def __init__(self, path: str | Path | None, header: dict) -> None:
+    def __init__(self, path: str | Path | None, header: dict, status_every: int = 30) -> None:
         self.summary = Summary()
         self._fh: IO[str] | None = None
+        self.path = None if path is None else Path(path)
+        self.status_every = max(1, int(status_every))
         if path is not None:
             path = Path(path)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -86,6 +103,7 @@ class Telemetry:
         goal: np.ndarray,
         present: np.ndarray | None,
         period: float,
+        reading=None,
     ) -> None:
         late = (t_sent - t_sched) * 1000.0
         s = self.summary
@@ -96,20 +114,27 @@ class Telemetry:
         if self._fh is not None:
             if present is not None and not np.isfinite(present).all():
                 present = None
-            self._write(
-                {
-                    "tick": k,
-                    "t_sched": round(t_sched, 6),
-                    "t_sent": round(t_sent, 6),
-                    "late_ms": round(late, 4),
-                    "goal": _rounded(goal),
-                    "present": _rounded(present),
-                }
-            )
+            line = {
+                "tick": k,
+                "t_sched": round(t_sched, 6),
+                "t_sent": round(t_sent, 6),
+                "late_ms": round(late, 4),
+                "goal": _rounded(goal),
+                "present": _rounded(present),
+            }
+            if reading is not None and (s.ticks % self.status_every == 0 or reading.hw_errors):
+                line["status"] = status_of(reading)
+            self._write(line)
             self._since_flush += 1
             if self._since_flush >= 30:
                 self._fh.flush()
                 self._since_flush = 0
+
+    def discard(self) -> None:
+        """Close and delete the file: the run never started (bad port or configuration, exit 2)."""
+        self.close()
+        if self.path is not None:
+            self.path.unlink(missing_ok=True)
 
     def skipped(self) -> None:
         self.summary.missed_deadlines += 1
