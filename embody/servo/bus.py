@@ -317,7 +317,20 @@ class DynamixelBus:
         return found
 
     def check_models(self) -> None:
-        """Every configured id answers, with the configured model; else ServoMismatch naming them."""
+        """Every configured id answers, with the configured model; else ServoMismatch naming them.
+
+        First one ping per servo: when none answers the bus is at another baud rate, unpowered or not
+        this robot's, and one line saying so (and to run `embody scan`) beats a retried ping per id."""
+        first = {}
+        for servo_id in self.ids:
+            model, result, _err = self._setup_try(self.ph.ping, servo_id)
+            if result == COMM_SUCCESS:
+                first[servo_id] = int(model)
+        if self.ids and not first:
+            raise ServoMismatch(
+                f"{self.port_name}: no servo answers at {self.baudrate} baud (Protocol {self.protocol:.1f}): "
+                f"wrong baud rate, bus unpowered or another bus? Run `embody scan --port {self.port_name}`"
+            )
         problems = []
         for servo_id in self.ids:
             table = self.tables[servo_id]
@@ -420,6 +433,40 @@ class DynamixelBus:
                 if bits:
                     out[servo_id] = bits
         return out
+
+    def read_raw(self, servo_id: int, name: str) -> tuple[int | None, int]:
+        """(value or None, status error byte) of one register, without treating the error byte as a
+        failure: a Protocol 1.0 servo in overload still answers, with its error bits set (bring-up)."""
+        table = self.tables[servo_id]
+        if name not in table:
+            return None, 0
+        item = table[name]
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self._before_retry(drain=True)
+            data, result, error = self._setup_try(self.ph.readTxRx, servo_id, item.address, item.size)
+            if result == COMM_SUCCESS and len(data) == item.size:
+                value = int.from_bytes(bytes(data), "little")
+                return (_signed(value, item.size) if item.signed else value), int(error)
+        return None, 0
+
+    def read_hardware_errors_best_effort(self, ids: Iterable[int] | None = None) -> dict[int, int]:
+        """Like :meth:`read_hardware_errors`, skipping servos that do not answer (never raises)."""
+        out = {}
+        for servo_id in self.ids if ids is None else ids:
+            if "Hardware_Error_Status" in self.tables[servo_id]:
+                bits, _ = self.read_raw(servo_id, "Hardware_Error_Status")
+                if bits:
+                    out[servo_id] = bits
+        return out
+
+    def wait_for(self, ids: Iterable[int], timeout_s: float = 3.0) -> list[int]:
+        """Ping until every id answers again (after a reboot) or ``timeout_s``; returns the silent ones."""
+        left = list(ids)
+        deadline = time.monotonic() + timeout_s
+        while left and time.monotonic() < deadline:
+            left = [i for i in left if self.ping(i) is None]
+        return left
 
     def reboot(self, servo_id: int) -> None:
         """Clear a latched hardware error (P2.0 only); the servo comes back with torque off."""

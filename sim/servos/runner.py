@@ -49,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                                   "(see docs/servos.md)")
     p.add_argument("--registers", default=None,
                    help="register overrides for every servo, e.g. 'Return_Delay_Time=0'")
+    p.add_argument("--servo-registers", default=None,
+                   help="register overrides for single servos, e.g. '3:Baud_Rate=1,5:Return_Delay_Time=250' "
+                        "(with --strict-baud: a servo left at another baud rate)")
     p.add_argument("--trace", action="store_true", help="print every instruction and reply (hex) on stderr")
     p.add_argument("--record", default=None,
                    help="write every command the servos received to this JSONL at exit")
@@ -90,11 +93,25 @@ def parse_registers(text: str | None) -> dict[str, int]:
     return out
 
 
+def parse_servo_registers(text: str | None) -> dict[int, dict[str, int]]:
+    """``'3:Baud_Rate=1,5:Return_Delay_Time=250'`` -> ``{3: {"Baud_Rate": 1}, 5: {...}}``."""
+    out: dict[int, dict[str, int]] = {}
+    for part in (text or "").split(","):
+        if not part.strip():
+            continue
+        sid, sep, rest = part.partition(":")
+        if not sep or not sid.strip().isdigit():
+            raise SimServosError(f"--servo-registers: expected ID:NAME=INT, got {part.strip()!r}")
+        out.setdefault(int(sid), {}).update(parse_registers(rest))
+    return out
+
+
 def bus_from_args(args: argparse.Namespace) -> SimulatedBus:
     """Build (not start) the bus the options describe; every problem is a one-line SimServosError."""
     registers = parse_registers(getattr(args, "registers", None))
     kwargs = dict(wire_timing=args.wire_timing, faults=args.faults, registers=registers,
-                  strict_baud=getattr(args, "strict_baud", False))
+                  strict_baud=getattr(args, "strict_baud", False),
+                  servo_registers=parse_servo_registers(getattr(args, "servo_registers", None)))
     try:
         if args.robot:
             from embody.robot import load_robot
@@ -205,7 +222,8 @@ class BusProcess:
 def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str]] | None = None,
                   protocol: float | None = None, baud: int | None = None, wire_timing: bool = False,
                   physics: bool = False, faults: str | None = None, registers: dict[str, int] | None = None,
-                  record: str | os.PathLike | None = None, timeout: float = 20.0) -> BusProcess:
+                  record: str | os.PathLike | None = None, timeout: float = 20.0,
+                  strict_baud: bool = False, servo_registers: str | None = None) -> BusProcess:
     """Start ``python -m sim.servos`` and return once it printed its pty path."""
     cmd = [sys.executable, "-m", "sim.servos"]
     if robot is not None:
@@ -228,6 +246,10 @@ def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str
         cmd += ["--registers", ",".join(f"{k}={v}" for k, v in registers.items())]
     if record is not None:
         cmd += ["--record", str(record)]
+    if strict_baud:
+        cmd.append("--strict-baud")
+    if servo_registers:
+        cmd += ["--servo-registers", servo_registers]
     repo = Path(__file__).resolve().parents[2]
     env = dict(os.environ)
     env["PYTHONPATH"] = str(repo) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")

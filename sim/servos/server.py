@@ -70,9 +70,11 @@ class SimulatedBus:
                     wire_timing: bool = False, faults: str | list[Fault] | None = None,
                     clock: Callable[[], float] = time.monotonic, registers: dict[str, int] | None = None,
                     initial_angles: dict[int, float] | None = None,
-                    strict_baud: bool = False) -> SimulatedBus:
+                    strict_baud: bool = False,
+                    servo_registers: dict[int, dict[str, int]] | None = None) -> SimulatedBus:
         """A bus with these ``(id, model)`` servos. ``registers`` overrides factory values on every
-        servo (e.g. ``{"Return_Delay_Time": 0}``), ``faults`` is a spec string or a fault list."""
+        servo (e.g. ``{"Return_Delay_Time": 0}``), ``servo_registers`` on one servo each (``{3:
+        {"Baud_Rate": 1}}``: a servo left at another baud), ``faults`` is a spec string or a fault list."""
         fl = parse_faults(faults) if isinstance(faults, str) or faults is None else list(faults)
         bus = Bus(servos, protocol=protocol, clock=clock, faults=fl, initial_angles=initial_angles)
         from embody.servo import tables as T
@@ -80,10 +82,14 @@ class SimulatedBus:
         for s in bus.servos.values():
             with contextlib.suppress(KeyError):
                 s.set("Baud_Rate", T.baud_value(int(baudrate), bus.protocol))
-            for name, value in (registers or {}).items():
+            own = (servo_registers or {}).get(s.id, {})
+            for name, value in {**(registers or {}), **own}.items():
                 if name not in s.table:
                     raise BusConfigError(f"servo {s.id} ({s.table.key}) has no register {name!r}")
                 s.poke(name, value)
+        absent = sorted(set(servo_registers or {}) - set(bus.servos))
+        if absent:
+            raise BusConfigError(f"register overrides for absent servo id(s) {absent}")
         return cls(bus, baudrate=baudrate, wire_timing=wire_timing, strict_baud=strict_baud)
 
     @classmethod
