@@ -262,7 +262,8 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
     _say(opts, f"generating motion ({'server ' + opts.server if opts.server else 'checkpoint'}) ...")
     res.motion = generate_motion(speech, transcript, opts)
     _say(opts, f"motion: {res.motion.n_frames} frames at {res.motion.fps:g} fps "
-               f"({time.perf_counter() - t:.1f} s)")  # fmt: skip
+               f"({res.motion.n_frames / res.motion.fps:.1f} s of motion, generated in "
+               f"{time.perf_counter() - t:.1f} s)")  # fmt: skip
     if opts.motion_out:
         from embody.motion import save_motion
 

@@ -249,3 +249,53 @@ def test_malformed_requests_get_4xx_and_the_server_keeps_serving(server, speech)
     assert out["404"] == 404
     assert out["ws_binary_first"]["type"] == "error" and out["ws_binary_first"]["status"] == 400
     assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)
+
+
+def test_serve_on_a_port_in_use_is_one_error_line(capsys):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code = main(["serve", "--checkpoint", "no-such.pt", "--port", str(port)])  # refused before loading
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "Traceback" not in err[0]
+    assert err[0] == (f"error: --port {port}: 127.0.0.1:{port} is already in use (another `embody serve`?); "
+                      "stop it or choose another --port")
+
+
+def test_an_abandoned_http_job_is_dropped_from_the_queue(server, speech):
+    import socket
+    import time
+
+    wav, tsv, seconds = speech
+    worker = server.app[WORKER]
+    release = threading.Event()
+    running = worker.submit(release.wait, 60)  # the GPU is busy: the next request waits in the queue
+    try:
+        boundary = "xyzBOUNDARY"
+        parts = b""
+        for name, path in (("audio", wav), ("transcript", tsv)):
+            disposition = f'form-data; name="{name}"; filename="{name}"'
+            parts += (f"--{boundary}\r\nContent-Disposition: {disposition}\r\n"
+                      "Content-Type: application/octet-stream\r\n\r\n").encode() + path.read_bytes() + b"\r\n"
+        parts += f"--{boundary}--\r\n".encode()
+        head = (f"POST /v1/gestures?sampler=ddim&steps=3 HTTP/1.1\r\nHost: x\r\n"
+                f"Authorization: Bearer {TOKEN}\r\nContent-Type: multipart/form-data; boundary={boundary}\r\n"
+                f"Content-Length: {len(parts)}\r\n\r\n")
+        sock = socket.create_connection((server.host, server.port))
+        sock.sendall(head.encode() + parts)
+        deadline = time.monotonic() + 30  # a bound on a busy machine, not a timing assertion
+        while worker.jobs < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert worker.jobs == 2, "the request never reached the queue"
+        sock.close()  # the client gives up
+        deadline = time.monotonic() + 30
+        while worker.jobs > 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert worker.jobs == 1  # dropped while waiting: only the running job is left
+    finally:
+        release.set()
+        running.result(timeout=30)
+    assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)

@@ -49,6 +49,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _check_bus(args: argparse.Namespace) -> None:
+    """Open the port and ping the robot's servos before minutes of generation (exit 2 when the port
+    cannot be opened or the servos are not there; `embody stream` checks again when it starts)."""
+    from embody.robot import load_robot
+    from embody.servo.bus import DynamixelBus
+
+    robot = load_robot(args.robot)
+    bus = DynamixelBus(args.port, args.baud or robot.bus.baudrate, robot.bus.protocol,
+                       {j.servo_id: j.model for j in robot.joints})  # fmt: skip
+    try:
+        bus.open(probe=False)
+        bus.check_models()
+    finally:
+        bus.close()
+
+
 def run(args: argparse.Namespace) -> int:
     from embody.errors import UsageError
     from embody.perform import PerformOptions, perform
@@ -65,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         token = args.token_file.read_text().strip()
     if args.checkpoint is not None and args.live:
         raise UsageError("--live streams from a server: use --server URL (`embody serve` a checkpoint)")
+    if args.port not in (None, "sim"):
+        _check_bus(args)
     opts = PerformOptions(
         robot=args.robot, checkpoint=args.checkpoint, server=args.server, token=token, port=args.port,
         baud=args.baud, physics=args.physics, live=args.live, render=args.render, avatar=args.avatar,

@@ -26,6 +26,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _check_port_free(host: str, port: int) -> None:
+    """An address already in use is one line, before the model loads (not aiohttp's OSError 98)."""
+    import errno
+    import socket
+
+    from embody.errors import UsageError
+
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise UsageError(f"--host {host}: cannot resolve ({exc.strerror})") from None
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as aiohttp binds
+        try:
+            sock.bind(addr)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise UsageError(f"--port {port}: {host}:{port} is already in use (another `embody serve`?); "
+                                 "stop it or choose another --port") from None
+            raise UsageError(f"--host {host} --port {port}: cannot listen ({exc.strerror})") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from embody.errors import UsageError
     from embody.serve.auth import check_bind, read_token_file
@@ -37,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--max-upload-mb and --max-speech-s must be positive, --queue >= 0")
     token = read_token_file(args.token_file) if args.token_file else None
     check_bind(args.host, token)  # before loading anything: a refused start is instant
+    _check_port_free(args.host, args.port)
     limits = Limits(max_upload_bytes=int(args.max_upload_mb * 1024 * 1024), max_speech_s=args.max_speech_s,
                     queue_size=args.queue)  # fmt: skip
 
@@ -54,5 +78,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"model {info['model']} ({info['checkpoint']}) on {info['device']}, "
           f"{info['skeleton']['n_joints']} joints at {info['fps']:g} fps; "
           f"token {'required' if token else 'not required (loopback)'}", file=sys.stderr, flush=True)
-    serve_forever(make_app(engine, limits, token), args.host, args.port)
+    try:
+        serve_forever(make_app(engine, limits, token), args.host, args.port)
+    except OSError as exc:  # taken while the model loaded
+        raise UsageError(f"--host {args.host} --port {args.port}: cannot listen "
+                         f"({exc.strerror or exc})") from None
     return 0

@@ -126,13 +126,37 @@ async def gestures(request: web.Request) -> web.StreamResponse:
     with up:
         await _prepare(app, up)
         t0 = time.perf_counter()
-        motion = await app[WORKER].run(app[ENGINE].generate, up, opts)
+        motion = await _job_unless_client_gone(request, app[WORKER], app[ENGINE].generate, up, opts)
         seconds = time.perf_counter() - t0
         body = await asyncio.to_thread(motion_bytes, motion, fmt)
     headers = {"X-Embody-Frames": str(motion.n_frames), "X-Embody-Fps": f"{motion.fps:g}",
                "X-Embody-Seconds": f"{seconds:.3f}"}  # fmt: skip
     ctype = "text/plain" if fmt == "bvh" else "application/octet-stream"
     return web.Response(body=body, content_type=ctype, headers=headers)
+
+
+def _client_gone(request: web.Request) -> bool:
+    transport = request.transport
+    return transport is None or transport.is_closing()
+
+
+async def _job_unless_client_gone(request: web.Request, worker: GpuWorker, fn, *args):
+    """Run ``fn`` as a GPU job, watching the client: one that hangs up while its job still waits in the
+    queue gets the job dropped (as the WebSocket path cancels its stream), so abandoned requests do
+    not fill the queue for those still waiting."""
+    future = worker.submit(fn, *args)
+    wrapped = asyncio.wrap_future(future)
+    while True:
+        done, _ = await asyncio.wait({wrapped}, timeout=0.2)
+        if done:
+            return wrapped.result()
+        if _client_gone(request):
+            dropped = worker.cancel(future)
+            log.info("gestures client gone; job %s", "dropped from the queue" if dropped else
+                     "already running, left to finish")  # fmt: skip
+            if dropped:
+                raise asyncio.CancelledError
+            return await wrapped
 
 
 async def stream(request: web.Request) -> web.StreamResponse:

@@ -62,6 +62,14 @@ class GpuWorker:
     async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
         return await asyncio.wrap_future(self.submit(fn, *args))
 
+    def cancel(self, future: concurrent.futures.Future) -> bool:
+        """Drop a job that has not started (its client went away): True if it will never run. A
+        running job cannot be stopped inside the sampler; it ends normally and frees its slot then."""
+        if future.cancel():
+            self._release()  # the job's own ``finally`` never runs for a cancelled future
+            return True
+        return False
+
     def stream(self, make: Callable[[], Iterator[Any]], cancel: threading.Event) -> asyncio.Queue:
         """Run the iterator ``make()`` as one job; its items (then ``StopIteration`` or the exception
         it raised) arrive on the returned asyncio queue. ``cancel`` stops it between items."""
