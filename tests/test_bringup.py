@@ -166,3 +166,17 @@ def test_ports_lists_and_names_the_adapter_that_appeared(capsys, monkeypatch):
         assert main(["ports", proc.port]) == 0
         assert "pty (none)" in capsys.readouterr().out
     assert main(["ports"]) == 1 and "no serial adapter found" in capsys.readouterr().out
+
+
+def test_scan_can_leave_the_opencr_out_and_power_on_needs_one(capsys):
+    with bus(servos="1..20:XM430-W350,200:XM430-W350") as proc:  # an id-200 device stands in for it
+        args = ["scan", "--port", proc.port, "--robot", "op3", "--protocol", "2", "--baud", "2000000"]
+        assert main(args) == 1 and "200" in capsys.readouterr().out
+        assert main([*args, "--ignore-ids", "200"]) == 0
+        capsys.readouterr()
+    with bus(servos="1..20:XM430-W350") as proc:
+        assert main(["servo", "power-on", "--robot", "op3", "--port", proc.port]) == 1
+    assert "the OpenCR (id 200) did not accept it" in capsys.readouterr().out
+    with bus(servos="1:XM430-W350", baud=57600) as proc:
+        assert main(["scan", "--port", proc.port, "--protocol", "2", "--baud", "1000000"]) == 1
+    assert "no servo answered" in capsys.readouterr().out

@@ -1,9 +1,10 @@
 """``embody scan --port P [--robot R]``: find every servo on a bus, at any baud rate and protocol.
 
 Lists id, model, firmware, baud, protocol, return delay, operating mode, voltage, temperature and
-hardware errors. With ``--robot``, a table of each configured joint against what answered: missing,
-wrong model, baud, protocol or mode, a hardware error, and servos the robot lacks (extra); exit 1
-when anything does not match, 0 when all do. ``--json`` prints the same as one JSON object.
+hardware errors; exit 1 when nothing answered. With ``--robot``, a table of each configured joint
+against what answered: missing, wrong model, baud, protocol or mode, a hardware error, and servos the
+robot lacks (extra; ``--ignore-ids`` leaves out devices such as the OP3's OpenCR); exit 1 when
+anything does not match, 0 when all do. ``--json`` prints the same as one JSON object.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                   "115200, 9600; with --robot its own first)")
     p.add_argument("--protocol", choices=("1", "2", "1.0", "2.0"), help="only this protocol (default both)")
     p.add_argument("--ids", help="ids to ping, e.g. 1..20 (default 0..252)")
+    p.add_argument("--ignore-ids", help="with --robot: devices to leave out of the comparison, e.g. 200 "
+                                        "(the OP3's OpenCR answers on the same bus)")
     p.add_argument("--latency-ms", type=float, help="adapter latency timer to assume (default: sysfs)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=run)
@@ -29,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def sweep_options(args: argparse.Namespace, robot=None) -> tuple[list[int], list[float], list[int]]:
     """(bauds, protocols, ids) from --baud/--protocol/--ids; the robot's own baud and protocol first."""
     from embody.errors import UsageError
-    from embody.servo.scan import PROTOCOLS, STANDARD_BAUDS, parse_ids
+    from embody.servo.scan import PROTOCOLS, STANDARD_BAUDS
 
     try:
         bauds = [int(b) for b in args.baud.split(",") if b.strip()] if args.baud else list(STANDARD_BAUDS)
@@ -43,11 +46,18 @@ def sweep_options(args: argparse.Namespace, robot=None) -> tuple[list[int], list
             bauds.remove(robot.bus.baudrate)
             bauds.insert(0, robot.bus.baudrate)
         protocols.sort(key=lambda p: p != robot.bus.protocol)
-    try:
-        ids = parse_ids(args.ids) if args.ids else list(range(253))
-    except ValueError as exc:
-        raise UsageError(f"--ids: {exc}") from None
+    ids = _parse(args.ids, "--ids") if args.ids else list(range(253))
     return bauds, protocols, ids
+
+
+def _parse(text: str, option: str) -> list[int]:
+    from embody.errors import UsageError
+    from embody.servo.scan import parse_ids
+
+    try:
+        return parse_ids(text)
+    except ValueError as exc:
+        raise UsageError(f"{option}: {exc}") from None
 
 
 def _mode(f) -> str:
@@ -100,8 +110,9 @@ def run(args: argparse.Namespace) -> int:
                   flush=True)
 
     found = sweep(args.port, bauds, protocols, ids, args.latency_ms, on_step=step)
-    rows = compare(robot, found) if robot is not None else []
-    ok = all(not r.problems for r in rows)
+    ignored = set(_parse(args.ignore_ids, "--ignore-ids")) if args.ignore_ids else set()
+    rows = compare(robot, [f for f in found if f.id not in ignored]) if robot is not None else []
+    ok = bool(found) and all(not r.problems for r in rows)
     if args.json:
         doc = {"port": args.port, "bauds": bauds, "protocols": protocols,
                "servos": [f.as_dict() for f in found]}  # fmt: skip

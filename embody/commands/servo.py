@@ -4,14 +4,19 @@
 bits (exit 1 when one is silent or reports an error); ``torque-off`` relaxes the robot (support it
 first); ``reboot`` restarts the servos (Protocol 2.0: torque comes back off, a latched hardware error
 is cleared); ``clear`` reboots only the servos that report a hardware error and reads them again
-(exit 1 when an error stays: the cause is still there).
+(exit 1 when an error stays: the cause is still there); ``power-on`` asks the OP3's OpenCR (id 200) to
+switch the servos' power on, as ROBOTIS' op3_manager does at start-up, then pings them.
 """
 
 from __future__ import annotations
 
 import argparse
 
-ACTIONS = ("status", "torque-off", "reboot", "clear")
+ACTIONS = ("status", "torque-off", "reboot", "clear", "power-on")
+#: The OP3's OpenCR (its OP3 firmware) sits on the servo bus as this id and switches the servos' power
+#: with this register: ROBOTIS' op3_manager writes 1 there, up to 5 tries, then waits 100 ms.
+OPENCR_ID = 200
+OPENCR_DXL_POWER = 24
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,6 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
     p.add_argument("--ids", help="only these servo ids, e.g. 1..6 or 3,5 (default: all of the robot's)")
     p.add_argument("--latency-ms", type=float, help="adapter latency timer to assume (default: sysfs)")
+    p.add_argument("--controller-id", type=int, default=OPENCR_ID,
+                   help=f"power-on: the OpenCR's id on the bus (default {OPENCR_ID})")
     p.set_defaults(func=run)
 
 
@@ -114,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"torque off: {len(ids) - len(failed)} of {len(ids)} servos"
                   + (f"; no answer from {', '.join(map(str, failed))}" if failed else ""))
             return 1 if failed else 0
+        if args.action == "power-on":
+            return _power_on(bus, args.controller_id, ids)
         if bus.protocol < 2.0:
             raise UsageError("Protocol 1.0 servos have no reboot instruction: switch the bus power off "
                              "and on to clear their errors")
@@ -138,6 +147,29 @@ def run(args: argparse.Namespace) -> int:
         return 1 if failed or left else 0
     finally:
         bus.close()
+
+
+def _power_on(bus, controller: int, ids: list[int]) -> int:
+    """Write 1 to the OpenCR's Dynamixel-power register, then wait for the servos to answer."""
+    import time
+
+    from dynamixel_sdk import COMM_SUCCESS
+
+    result = error = None
+    for _ in range(5):
+        result, error = bus._setup_try(bus.ph.write1ByteTxRx, controller, OPENCR_DXL_POWER, 1)  # noqa: SLF001
+        if result == COMM_SUCCESS:
+            break
+    if result != COMM_SUCCESS or error:
+        why = bus.ph.getTxRxResult(result) if result != COMM_SUCCESS else bus.ph.getRxPacketError(error)
+        print(f"power-on: the OpenCR (id {controller}) did not accept it ({why.split('] ')[-1]}); is it on, "
+              "with the OP3 firmware, at this baud rate?")
+        return 1
+    time.sleep(0.1)
+    silent = bus.wait_for(ids)
+    print(f"power-on: servo power on; {len(ids) - len(silent)} of {len(ids)} servos answer"
+          + (f" (silent: {', '.join(map(str, silent))})" if silent else ""))
+    return 1 if silent else 0
 
 
 def _hw(bits: int) -> str:
