@@ -2,7 +2,7 @@
 
 ``Streamer`` (streamer.py) drives any ``Sink`` (sinks.py: the Dynamixel bus; an avatar later) at the
 robot's rate; ``SafetyGate`` (gate.py) is the only way to the sink; ``Monitor`` (monitor.py) turns
-thresholds into abort reasons; ``Telemetry`` (telemetry.py) writes the JSONL of DESIGN.md.
+thresholds into abort reasons; ``Telemetry`` (telemetry.py) writes the JSONL of docs/formats.md.
 """
 
 from embody.stream.gate import SafetyGate
