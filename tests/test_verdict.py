@@ -121,3 +121,20 @@ def test_an_exit_2_port_error_leaves_no_telemetry_file(tmp_path, capsys):
                "--yes", "--telemetry", str(tel)])
     assert rc == 2 and "cannot open serial port" in last_error(capsys)
     assert not tel.exists()
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_unvalidated_on_a_real_port_asks_and_a_no_moves_nothing(tmp_path, capsys, monkeypatch):
+    path = gesture(tmp_path / "g.npz")
+    monkeypatch.setattr(sys, "stdin", _Terminal("no\n"))
+    rc, goals = stream(tmp_path, path, "--unvalidated")
+    assert rc == 1 and goals == [] and "not confirmed: nothing was streamed" in last_error(capsys)
+    monkeypatch.setattr(sys, "stdin", _Terminal("yes\n"))
+    tel = tmp_path / "tel.jsonl"
+    rc, goals = stream(tmp_path, path, "--unvalidated", "--telemetry", str(tel))
+    assert rc == 0 and goals
+    assert json.loads(tel.read_text().splitlines()[0])["header"]["validation"]["confirmed"] == "typed yes"

@@ -104,7 +104,7 @@ def _validation(args: argparse.Namespace, robot, traj, gains, rate: float) -> di
     run_settings = verdict.settings(gains, rate)
     try:
         found = verdict.check_verdict(args.trajectory, robot, traj, run_settings)
-        return {"verdict": "passed", "validated_at": found.validated_at, "unvalidated": args.unvalidated,
+        return {"verdict": "passed", "validated_at": found.validated_at, "unvalidated": False,
                 "settings": run_settings}
     except verdict.VerdictError as exc:
         if not args.unvalidated:

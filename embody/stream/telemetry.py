@@ -14,6 +14,7 @@ costs one longer line per second, no bus traffic.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -21,18 +22,24 @@ from typing import IO
 import numpy as np
 
 
-def _rounded(values: np.ndarray | None, digits: int = 6) -> list[float | None] | None:
+def _rounded(values: np.ndarray | None) -> list[float] | None:
     if values is None:
         return None
-    return [round(float(v), digits) if np.isfinite(v) else None for v in values]
+    return [round(float(v), 6) for v in values]
+
+
+def _finite_or_none(values: np.ndarray | None, digits: int) -> list[float | None] | None:
+    if values is None:
+        return None
+    return [round(v, digits) if math.isfinite(v) else None for v in np.asarray(values, dtype=float).tolist()]
 
 
 def status_of(reading) -> dict:
     """A reading's servo status for the telemetry (joint order; null where a servo gave no value)."""
     return {
-        "temperature_c": _rounded(reading.temperature, 1),
-        "voltage_v": _rounded(reading.voltage, 2),
-        "current_a": _rounded(getattr(reading, "current", None), 3),
+        "temperature_c": _finite_or_none(reading.temperature, 1),
+        "voltage_v": _finite_or_none(reading.voltage, 2),
+        "current_a": _finite_or_none(getattr(reading, "current", None), 3),
         "errors": {str(i): what for i, what in sorted(reading.hw_errors.items())},
     }
 
