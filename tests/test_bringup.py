@@ -180,3 +180,36 @@ def test_scan_can_leave_the_opencr_out_and_power_on_needs_one(capsys):
     with bus(servos="1:XM430-W350", baud=57600) as proc:
         assert main(["scan", "--port", proc.port, "--protocol", "2", "--baud", "1000000"]) == 1
     assert "no servo answered" in capsys.readouterr().out
+
+
+def test_ports_says_how_to_get_permission(monkeypatch, tmp_path):
+    from embody.commands import ports
+
+    dev = tmp_path / "ttyUSB0"
+    dev.write_text("")
+    monkeypatch.setattr(ports.os, "access", lambda *_a: False)
+    hint = ports.access(str(dev))
+    assert hint.startswith("no permission: sudo usermod -aG ") and "log in again" in hint
+
+
+def test_setup_servos_asks_before_each_servo(capsys, monkeypatch):
+    with bus(servos="1:XM430-W350", baud=57600) as proc:
+        monkeypatch.setattr(sys, "stdin", _Terminal("\nn\n"))  # connected; then: do not write
+        rc = main(["setup-servos", "--robot", "op3", "--port", proc.port, "--joint", "r_el",
+                   "--baud", "57600"])
+        assert rc == 1 and "r_el: not set up: skipped" in capsys.readouterr().out
+        monkeypatch.setattr(sys, "stdin", _Terminal("\ny\n"))
+        rc = main(["setup-servos", "--robot", "op3", "--port", proc.port, "--joint", "r_el", "--baud",
+                   "57600,2000000"])
+    assert rc == 0 and "r_el: servo 5 set" in capsys.readouterr().out
+
+
+def test_scan_of_a_protocol_1_bus_names_the_error_bits(capsys):
+    with runner.start_process(servos="1..3:MX-28", protocol=1.0, baud=1_000_000, strict_baud=True,
+                              faults="hwerror:2=overload@0") as proc:
+        rc = main(["scan", "--port", proc.port, "--protocol", "1", "--baud", "1000000", "--ids", "1..4",
+                   "--json"])
+    servos = {s["id"]: s for s in json.loads(capsys.readouterr().out)["servos"]}
+    assert rc == 0 and sorted(servos) == [1, 2, 3]
+    assert servos[1]["model"] == "MX-28" and servos[1]["protocol"] == 1.0 and servos[1]["mode"] is None
+    assert servos[2]["hw_error_text"] == "overload"
