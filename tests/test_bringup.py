@@ -213,3 +213,10 @@ def test_scan_of_a_protocol_1_bus_names_the_error_bits(capsys):
     assert rc == 0 and sorted(servos) == [1, 2, 3]
     assert servos[1]["model"] == "MX-28" and servos[1]["protocol"] == 1.0 and servos[1]["mode"] is None
     assert servos[2]["hw_error_text"] == "overload"
+
+
+def test_exercise_on_a_port_that_does_not_open_leaves_no_telemetry(tmp_path, capsys):
+    tel = tmp_path / "ex.jsonl"
+    rc = main(["exercise", "--robot", "op3", "--port", str(tmp_path / "ttyUSB9"), "--joint", "head_pan",
+               "--period-s", "1", "--cycles", "1", "--telemetry", str(tel)])
+    assert rc == 2 and "cannot open serial port" in last_error(capsys) and not tel.exists()

@@ -77,7 +77,7 @@ def tracking(ticks: list[dict], index: int, rate: float) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from embody.errors import CheckFailed, UsageError
+    from embody.errors import CheckFailed, EmbodyError, UsageError
     from embody.robot import load_robot
     from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
     from embody.stream.simport import start_simulator
@@ -93,6 +93,10 @@ def run(args: argparse.Namespace) -> int:
                          f"({', '.join(robot.joint_names)})")
     if args.joint in robot.standing_pose:
         raise UsageError(f"--joint {args.joint}: held by {robot.name}'s standing pose (it carries the robot)")
+    if args.port != "sim":  # before the validation: a wrong port or baud fails at once
+        from embody.servo.bus import check_bus
+
+        check_bus(robot, args.port, args.baud)
     traj, amp = sine_trajectory(robot, args.joint, math.radians(args.amplitude_deg), args.period_s,
                                 args.cycles)
     report = validate(robot, traj, source=f"exercise {args.joint}")
@@ -115,7 +119,12 @@ def run(args: argparse.Namespace) -> int:
                       "validation": {"verdict": "passed", "unvalidated": False}}  # fmt: skip
             options = StreamOptions(rate_hz=rate, thresholds=Thresholds.from_mapping(robot.monitoring))
             streamer = Streamer.for_robot(sink, robot, options, Telemetry(tel_path, header))
-            summary = streamer.run(plan_frames(traj, robot.joint_names, robot.rest, rate))
+            try:
+                summary = streamer.run(plan_frames(traj, robot.joint_names, robot.rest, rate))
+            except EmbodyError as exc:  # refused before anything moved (port, servos): keep no file
+                if exc.exit_code == 2:
+                    streamer.tel.discard()
+                raise
         finally:
             if sim is not None:
                 sim.close()

@@ -53,16 +53,9 @@ def _check_bus(args: argparse.Namespace) -> None:
     """Open the port and ping the robot's servos before minutes of generation (exit 2 when the port
     cannot be opened or the servos are not there; `embody stream` checks again when it starts)."""
     from embody.robot import load_robot
-    from embody.servo.bus import DynamixelBus
+    from embody.servo.bus import check_bus
 
-    robot = load_robot(args.robot)
-    bus = DynamixelBus(args.port, args.baud or robot.bus.baudrate, robot.bus.protocol,
-                       {j.servo_id: j.model for j in robot.joints})  # fmt: skip
-    try:
-        bus.open(probe=False)
-        bus.check_models()
-    finally:
-        bus.close()
+    check_bus(load_robot(args.robot), args.port, args.baud)
 
 
 def run(args: argparse.Namespace) -> int:

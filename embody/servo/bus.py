@@ -734,3 +734,16 @@ class DynamixelBus:
             f"{self.port_name}: servo(s) {', '.join(map(str, missing))} do not answer state reads "
             f"(tried {', '.join(candidates)})"
         )
+
+
+def check_bus(robot, port: str, baudrate: int | None = None) -> None:
+    """Open ``port`` and check every servo of ``robot`` answers with its model, then close it: the
+    check a command makes before a slow step (generation, validation), so a wrong port, baud rate or
+    unpowered bus fails at once (exit 2)."""
+    bus = DynamixelBus(port, int(baudrate or robot.bus.baudrate), float(robot.bus.protocol),
+                       {j.servo_id: j.model for j in robot.joints})  # fmt: skip
+    try:
+        bus.open(probe=False)
+        bus.check_models()
+    finally:
+        bus.close()
