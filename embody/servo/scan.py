@@ -89,9 +89,9 @@ def probe(port: str, baud: int, protocol: float, ids: Iterable[int] = range(253)
             with bus._setup_transfer():  # noqa: SLF001 - the SDK's broadcast ping waits its own timeout
                 data, result = bus._io(bus.ph.broadcastPing)  # noqa: SLF001
             numbers = {i: int(v[0]) for i, v in data.items() if i in wanted} if result == COMM_SUCCESS else {}
-            # A reply lost in the chain of answers: ask the ids that stayed silent one more time, singly,
-            # only where they were asked for explicitly (a sweep of 253 ids would take seconds per baud).
-            if len(wanted) <= 32:
+            # A reply lost in the chain of answers: where some servos did answer at this baud rate, ask
+            # the silent ones of a short explicit id list once more, singly (253 ids would take seconds).
+            if numbers and len(wanted) <= 32:
                 for i in sorted(wanted - set(numbers)):
                     number = bus.ping(i)
                     if number is not None:
