@@ -326,6 +326,8 @@ class DynamixelBus:
             model, result, _err = self._setup_try(self.ph.ping, servo_id)
             if result == COMM_SUCCESS:
                 first[servo_id] = int(model)
+        if len(first) < len(self.ids):
+            self._before_retry(drain=True)  # once: a late reply must not pass for a retry's
         if self.ids and not first:
             raise ServoMismatch(
                 f"{self.port_name}: no servo answers at {self.baudrate} baud (Protocol {self.protocol:.1f}): "
@@ -334,6 +336,8 @@ class DynamixelBus:
         problems = []
         for servo_id in self.ids:
             table = self.tables[servo_id]
+            if first.get(servo_id) == table.model_number:
+                continue  # answered the first ping with its model
             number = None
             for _ in range(self.retries + 1):  # a late stale status packet can pass for a ping reply
                 number = self.ping(servo_id)
