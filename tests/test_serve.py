@@ -265,37 +265,74 @@ def test_serve_on_a_port_in_use_is_one_error_line(capsys):
                       "stop it or choose another --port")
 
 
-def test_an_abandoned_http_job_is_dropped_from_the_queue(server, speech):
+def _raw_gestures_request(server, wav, tsv, query):
+    """Send a POST /v1/gestures on a plain socket (so the test can hang up); returns the socket."""
     import socket
+
+    boundary = "xyzBOUNDARY"
+    parts = b""
+    for name, path in (("audio", wav), ("transcript", tsv)):
+        disposition = f'form-data; name="{name}"; filename="{name}"'
+        parts += (f"--{boundary}\r\nContent-Disposition: {disposition}\r\n"
+                  "Content-Type: application/octet-stream\r\n\r\n").encode() + path.read_bytes() + b"\r\n"
+    parts += f"--{boundary}--\r\n".encode()
+    head = (f"POST /v1/gestures?{query} HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\n"
+            f"Content-Type: multipart/form-data; boundary={boundary}\r\nContent-Length: {len(parts)}\r\n\r\n")
+    sock = socket.create_connection((server.host, server.port))
+    sock.sendall(head.encode() + parts)
+    return sock
+
+
+def _wait_until(condition, what, bound_s=30.0):
     import time
 
+    deadline = time.monotonic() + bound_s  # a bound for a busy machine, not a timing assertion
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert condition(), what
+
+
+def test_an_abandoned_http_job_is_dropped_from_the_queue(server, speech):
     wav, tsv, seconds = speech
     worker = server.app[WORKER]
     release = threading.Event()
     running = worker.submit(release.wait, 60)  # the GPU is busy: the next request waits in the queue
     try:
-        boundary = "xyzBOUNDARY"
-        parts = b""
-        for name, path in (("audio", wav), ("transcript", tsv)):
-            disposition = f'form-data; name="{name}"; filename="{name}"'
-            parts += (f"--{boundary}\r\nContent-Disposition: {disposition}\r\n"
-                      "Content-Type: application/octet-stream\r\n\r\n").encode() + path.read_bytes() + b"\r\n"
-        parts += f"--{boundary}--\r\n".encode()
-        head = (f"POST /v1/gestures?sampler=ddim&steps=3 HTTP/1.1\r\nHost: x\r\n"
-                f"Authorization: Bearer {TOKEN}\r\nContent-Type: multipart/form-data; boundary={boundary}\r\n"
-                f"Content-Length: {len(parts)}\r\n\r\n")
-        sock = socket.create_connection((server.host, server.port))
-        sock.sendall(head.encode() + parts)
-        deadline = time.monotonic() + 30  # a bound on a busy machine, not a timing assertion
-        while worker.jobs < 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert worker.jobs == 2, "the request never reached the queue"
+        sock = _raw_gestures_request(server, wav, tsv, "sampler=ddim&steps=3")
+        _wait_until(lambda: worker.jobs == 2, "the request never reached the queue")
         sock.close()  # the client gives up
-        deadline = time.monotonic() + 30
-        while worker.jobs > 1 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert worker.jobs == 1  # dropped while waiting: only the running job is left
+        _wait_until(lambda: worker.jobs == 1, "the abandoned job stayed in the queue")
     finally:
         release.set()
         running.result(timeout=30)
+    assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)
+
+
+def test_an_abandoned_running_http_job_stops_sampling(server, speech):
+    import time
+
+    from embody.serve.app import ENGINE
+
+    wav, tsv, seconds = speech
+    worker = server.app[WORKER]
+    calls, started = [], threading.Event()
+
+    def slow_gpu(_module, _inputs):  # each denoiser call takes 50 ms: a job long enough to walk away from
+        calls.append(1)
+        started.set()
+        time.sleep(0.05)
+
+    hook = server.app[ENGINE].gen.model.register_forward_pre_hook(slow_gpu)
+    try:
+        client(server).generate(wav, tsv, sampler="ddim", steps=20)
+        full = len(calls)
+        calls.clear()
+        started.clear()
+        sock = _raw_gestures_request(server, wav, tsv, "sampler=ddim&steps=20")
+        assert started.wait(30), "the job never started"
+        sock.close()
+        _wait_until(lambda: worker.jobs == 0, "the abandoned job kept its slot")
+    finally:
+        hook.remove()
+    assert len(calls) < full / 2, f"{len(calls)} of {full} denoiser calls ran after the client left"
     assert client(server).generate(wav, tsv, **FAST).n_frames == round(seconds * 30)

@@ -141,22 +141,23 @@ def _client_gone(request: web.Request) -> bool:
 
 
 async def _job_unless_client_gone(request: web.Request, worker: GpuWorker, fn, *args):
-    """Run ``fn`` as a GPU job, watching the client: one that hangs up while its job still waits in the
-    queue gets the job dropped (as the WebSocket path cancels its stream), so abandoned requests do
-    not fill the queue for those still waiting."""
-    future = worker.submit(fn, *args)
+    """Run ``fn(*args, cancel)`` as a GPU job, watching the client: when it hangs up, a job still
+    waiting in the queue is dropped and a running one is told to stop (``cancel``), as the WebSocket
+    path stops its stream, so abandoned requests do not hold up those still waiting."""
+    cancel = threading.Event()
+    future = worker.submit(fn, *args, cancel)
     wrapped = asyncio.wrap_future(future)
     while True:
         done, _ = await asyncio.wait({wrapped}, timeout=0.2)
         if done:
             return wrapped.result()
         if _client_gone(request):
+            cancel.set()
             dropped = worker.cancel(future)
-            log.info("gestures client gone; job %s", "dropped from the queue" if dropped else
-                     "already running, left to finish")  # fmt: skip
-            if dropped:
-                raise asyncio.CancelledError
-            return await wrapped
+            log.info("gestures client gone; job %s", "dropped from the queue" if dropped else "stopped")
+            # nobody reads the stopped job's JobCancelled; retrieve it so asyncio does not warn
+            wrapped.add_done_callback(lambda f: f.cancelled() or f.exception())
+            raise asyncio.CancelledError
 
 
 async def stream(request: web.Request) -> web.StreamResponse:

@@ -8,9 +8,11 @@ bad audio, timings and over-long speech *before* the job takes the GPU; ``Engine
 
 from __future__ import annotations
 
+import contextlib
 import io
 import shutil
 import tempfile
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,6 +80,10 @@ class SampleOptions:
     def kwargs(self) -> dict[str, Any]:
         return {"seed": self.seed, "guidance_scale": self.guidance_scale, "sampler": self.sampler,
                 "steps": self.steps}  # fmt: skip
+
+
+class JobCancelled(Exception):
+    """A job stopped because nobody waits for its result any more."""
 
 
 class Engine:
@@ -202,11 +208,34 @@ class Engine:
         except GestureError as exc:
             raise RequestError(str(exc)) from None
 
-    def generate(self, up: Upload, opts: SampleOptions):
-        """The whole motion (``embody.motion.Motion``), as ``embody generate`` makes it."""
+    def generate(self, up: Upload, opts: SampleOptions, cancel: threading.Event | None = None):
+        """The whole motion (``embody.motion.Motion``), as ``embody generate`` makes it. Setting
+        ``cancel`` (its client went away) stops the sampling at the next denoiser call (JobCancelled)."""
         self._checked_options(opts)
         main, other = self._speech(up)
-        return self.gen.to_motion(self.gen.sample(main, other, **opts.kwargs()))
+        with self._cancellable(cancel):
+            return self.gen.to_motion(self.gen.sample(main, other, **opts.kwargs()))
+
+    @contextlib.contextmanager
+    def _cancellable(self, cancel: threading.Event | None):
+        """While inside, every forward call of the denoiser first checks ``cancel`` (a torch forward
+        pre-hook: the sampler itself has no cancellation point). One job runs at a time (GpuWorker)."""
+        if cancel is None:
+            yield
+            return
+
+        def check(_module, _inputs):
+            if cancel.is_set():
+                raise JobCancelled("the client went away; generation stopped")
+
+        partner = getattr(self.gen, "partner", None)  # "separate" guidance: a second generator's denoiser
+        models = [self.gen.model] + ([partner.model] if partner is not None else [])
+        handles = [m.register_forward_pre_hook(check) for m in models]
+        try:
+            yield
+        finally:
+            for h in handles:
+                h.remove()
 
     def stream(self, up: Upload, opts: SampleOptions) -> Iterator[tuple[int, Any]]:
         """``(start_frame, Motion chunk)`` as each window is denoised; the chunks join into one motion.

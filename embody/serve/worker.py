@@ -64,7 +64,7 @@ class GpuWorker:
 
     def cancel(self, future: concurrent.futures.Future) -> bool:
         """Drop a job that has not started (its client went away): True if it will never run. A
-        running job cannot be stopped inside the sampler; it ends normally and frees its slot then."""
+        running job is stopped by its own cancel flag (``Engine.generate``) and frees its slot then."""
         if future.cancel():
             self._release()  # the job's own ``finally`` never runs for a cancelled future
             return True
