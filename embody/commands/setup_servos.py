@@ -58,7 +58,7 @@ def setup_one(args, robot, joint) -> str | None:
     if found is None:
         return why
     model = T.canonical_model(joint.model)
-    if found.model != model:
+    if model not in T.models_with_number(found.model_number):
         seen = found.model or f"model {found.model_number}"
         return f"the connected servo is {seen}, {joint.name} needs {model}"
     if found.protocol != robot.bus.protocol:

@@ -166,7 +166,7 @@ def compare(robot, found: list[FoundServo]) -> list[Row]:
         if f is None:
             row.problems.append("missing")
         else:
-            if f.model != model:
+            if model not in T.models_with_number(f.model_number):  # models may share a number
                 row.problems.append(f"wrong model: {f.model or 'unknown'} (model {f.model_number})")
             if f.protocol != protocol:
                 row.problems.append(f"wrong protocol: {f.protocol:.1f}, the robot's bus is {protocol:.1f}")

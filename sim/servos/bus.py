@@ -28,15 +28,26 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from embody.servo import tables as T
+from embody.servo.tables import (
+    ACTION,
+    BULK_READ,
+    BULK_WRITE,
+    CLEAR,
+    FACTORY_RESET,
+    FAST_BULK_READ,
+    FAST_SYNC_READ,
+    PING,
+    READ,
+    REBOOT,
+    REG_WRITE,
+    SYNC_READ,
+    SYNC_WRITE,
+    WRITE,
+)
 from sim.servos import packets as P
 from sim.servos.faults import Fault, FaultSet
 from sim.servos.servo import ERR_P1_ANGLE_LIMIT, SimServo
 
-# Protocol 2.0 instructions
-PING, READ, WRITE, REG_WRITE, ACTION = 0x01, 0x02, 0x03, 0x04, 0x05
-FACTORY_RESET, REBOOT, CLEAR = 0x06, 0x08, 0x10
-SYNC_READ, SYNC_WRITE, FAST_SYNC_READ = 0x82, 0x83, 0x8A
-BULK_READ, BULK_WRITE, FAST_BULK_READ = 0x92, 0x93, 0x9A
 CLEAR_MAGIC = bytes([0x01, 0x44, 0x58, 0x4C, 0x22])
 
 
@@ -101,8 +112,10 @@ class Bus:
     def rel(self, t: float) -> float:
         return t - self.t_start
 
-    def tick(self, now: float | None = None) -> None:
-        """Fire due instantaneous faults and step the physics; the server calls this between packets."""
+    def tick(self, now: float | None = None, catch_up: bool = True) -> None:
+        """Fire due instantaneous faults and step the physics; the server calls this between packets.
+        ``catch_up`` also advances every servo's model to ``now`` (a packet skips that: the servos it
+        addresses advance themselves, and the rest can wait until its replies are out)."""
         now = self.clock() if now is None else now
         for f in self.faults.due_events(self.rel(now)):
             if f.kind == "hwerror":
@@ -116,7 +129,7 @@ class Bus:
                     self.on_vanish()
         if self.physics is not None:
             self.physics.sync(self, now)
-        if now - self._advanced > 0.004:
+        if catch_up and now - self._advanced > 0.004:
             # keep every servo's model close to now, so a packet never pays for a long lazy catch-up
             for s in self.servos.values():
                 s.advance(now)
@@ -164,7 +177,7 @@ class Bus:
     # --- entry point -------------------------------------------------------------------------------
     def handle(self, pkt: P.Packet, now: float | None = None) -> list[Reply]:
         now = self.clock() if now is None else now
-        self.tick(now)
+        self.tick(now, catch_up=False)
         self.received.append(Received(now, pkt.id, pkt.instruction, pkt.params, pkt.ok))
         replies = self._handle2(pkt, now) if self.protocol >= 2.0 else self._handle1(pkt, now)
         self._rekey()
@@ -427,7 +440,7 @@ class Bus:
         if pkt.id == P.BROADCAST_ID:
             if not pkt.ok:
                 return []
-            if inst == 0x83:  # sync write
+            if inst == SYNC_WRITE:
                 if len(prm) < 2 or prm[1] == 0 or len(prm[2:]) % (prm[1] + 1):
                     return []
                 addr, length, body = prm[0], prm[1], prm[2:]
@@ -437,14 +450,14 @@ class Bus:
                         s.note_rx(now)
                         s.write(now, addr, body[k + 1: k + 1 + length], SYNC_WRITE)
                 return []
-            if inst == 0x92:  # bulk read (MX): 0x00, then [LEN, ID, ADDR] per servo
+            if inst == BULK_READ:  # MX only: 0x00, then [LEN, ID, ADDR] per servo
                 if len(prm) < 4 or (len(prm) - 1) % 3:
                     return []
                 out = []
                 for k in range(1, len(prm), 3):
                     length, dxl_id, addr = prm[k], prm[k + 1], prm[k + 2]
                     s = self.present(dxl_id, now)
-                    if s is None or not s.table.model.startswith("MX") or s.status_return_level() < 1:
+                    if s is None or not s.table.bulk_read or s.status_return_level() < 1:
                         continue
                     s.note_rx(now)
                     err, data = s.read(now, addr, length)
@@ -495,7 +508,7 @@ class Bus:
             s.advance(now)
             s.factory_reset(0xFF)
             return 0
-        if inst == REBOOT and s.table.model.startswith("MX"):
+        if inst == REBOOT and s.table.reboot:
             s.reboot(now)
             return 0
         return T.P1_ERR_INSTRUCTION
