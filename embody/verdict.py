@@ -48,12 +48,13 @@ def _sha256_json(obj: Any) -> str:
 
 
 def robot_digest(spec) -> str:
-    """Hash of the resolved robot: every setting of ``to_dict()`` but where its files lie, plus the MJCF
-    file's bytes (the model validation replayed). Moving a checkout keeps it; editing the YAML or the
-    MJCF changes it."""
+    """Hash of the resolved robot: every setting of ``to_dict()`` (per-joint gains included) but where
+    its files lie and the one-off ``--gains`` override (a run setting), plus the MJCF file's bytes (the
+    model validation replayed). Moving a checkout keeps it; editing the YAML or the MJCF changes it."""
     data = dict(spec.to_dict())
     data.pop("path", None)
     data.pop("mjcf", None)
+    data.pop("gains_override", None)  # a run setting (``--gains``): compared in ``settings``, by name
     try:
         data["mjcf_sha256"] = hashlib.sha256(Path(spec.mjcf).read_bytes()).hexdigest()
     except OSError:
@@ -98,10 +99,12 @@ class Verdict:
         return self.robot_sha256, _sha256_json(self.settings)
 
 
-def from_report(spec, traj, report, gains: Sequence[int] | None = None) -> Verdict:
-    """The verdict of a ``sim.validate.ValidationReport`` for this robot, trajectory and settings."""
+def from_report(spec, traj, report) -> Verdict:
+    """The verdict of a ``sim.validate.ValidationReport`` for this robot (with its ``--gains``
+    override, ``RobotSpec.with_gains``, as validated), trajectory and settings."""
     from embody import __version__
 
+    gains = getattr(spec, "gains_override", None)
     failed = [c.name for c in report.checks if c.hard and not c.passed]
     return Verdict(
         robot=spec.name, robot_sha256=robot_digest(spec), trajectory_sha256=trajectory_digest(traj),

@@ -96,7 +96,8 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys):
     assert rc == 0
     header, ticks, summary = read_telemetry(tel)
     assert {k: header[k] for k in ("names", "rate_hz", "robot", "torque_off", "speed", "gains")} == {
-        "names": NAMES, "rate_hz": RATE, "robot": "op3", "torque_off": False, "speed": 1.0, "gains": None}
+        "names": NAMES, "rate_hz": RATE, "robot": "op3", "torque_off": False, "speed": 1.0,
+        "gains": {n: "factory" for n in NAMES}}  # the OP3's YAML sets no gains
     assert header["baud"] == ROBOT.bus.baudrate and header["validation"]["unvalidated"] is True
     assert set(ticks[0]) == {"tick", "t_sched", "t_sent", "late_ms", "goal", "present"}
     assert set(summary) == {"ticks", "missed_deadlines", "jitter_ms", "clamps", "aborted", "reason"}

@@ -138,3 +138,14 @@ def test_unvalidated_on_a_real_port_asks_and_a_no_moves_nothing(tmp_path, capsys
     rc, goals = stream(tmp_path, path, "--unvalidated", "--telemetry", str(tel))
     assert rc == 0 and goals
     assert json.loads(tel.read_text().splitlines()[0])["header"]["validation"]["confirmed"] == "typed yes"
+
+
+def test_a_gains_override_is_a_setting_the_verdict_must_match(tmp_path, capsys):
+    good = gesture(tmp_path / "g.npz")
+    assert main(["validate", str(good), "--robot", "op3", "--gains", "640,0,0"]) == 0
+    capsys.readouterr()
+    rc, goals = stream(tmp_path, good)
+    assert rc == 2 and goals == []
+    assert "validated with gains 640,0,0 at 30 Hz, not with the robot's gains at 30 Hz" in last_error(capsys)
+    rc, goals = stream(tmp_path, good, "--gains", "640,0,0")
+    assert rc == 0 and goals

@@ -14,11 +14,13 @@ import time
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser(
         "stream", help="stream a joint trajectory to Dynamixel servos (or the emulator)"
     )
     p.add_argument("trajectory", metavar="TRAJ.npz", help="trajectory file (names, positions rad, fps)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument(
         "--port", required=True, help="serial device (/dev/ttyUSB0) or 'sim' to start the emulator"
     )
@@ -169,14 +171,10 @@ def run(args: argparse.Namespace) -> int:
     rate = float(args.rate or robot.rate_hz)
     if not rate > 0:
         raise UsageError(f"--rate must be positive, got {rate}")
-    gains = None
-    if args.gains is not None:
-        try:
-            gains = tuple(int(v) for v in args.gains.split(","))
-        except ValueError:
-            gains = ()
-        if len(gains) != 3 or not all(0 <= g <= 16383 for g in gains):
-            raise UsageError(f"--gains expects three integers P,I,D in 0..16383, got {args.gains!r}")
+    from embody.robot import parse_gains_option
+
+    robot = robot.with_gains(parse_gains_option(args.gains))  # validation must use the same override
+    gains = robot.gains_override
     if not 0 < args.speed <= 1:
         raise UsageError(f"--speed must be in (0, 1], got {args.speed}")
     validated = traj  # the file's content, as `embody validate` saw it (before --speed)
@@ -222,7 +220,8 @@ def run(args: argparse.Namespace) -> int:
             thresholds = dataclasses.replace(thresholds, max_tracking_error=math.inf)
         header = {"names": list(robot.joint_names), "rate_hz": rate, "robot": robot.name, "port": port,
                   "baud": sink.bus.baudrate, "torque_off": args.torque_off, "speed": args.speed,
-                  "gains": None if gains is None else list(gains), "validation": validation}
+                  "gains": {j.name: robot.effective_gains(j) or "factory" for j in robot.joints},
+                  "validation": validation}
         options = StreamOptions(
             rate_hz=rate,
             soft_start=not args.no_soft_start,
