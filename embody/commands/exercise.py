@@ -88,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
     if not 0 < args.amplitude_deg <= 45 or not 1 <= args.period_s <= 60 or not 1 <= args.cycles <= 20:
         raise UsageError("--amplitude-deg must be in (0, 45], --period-s in [1, 60], --cycles in [1, 20]")
     robot = load_robot(args.robot)
+    if robot.buses:
+        raise UsageError(f"robot {robot.name} has {len(robot.buses)} buses: exercise streams to one port, "
+                         "and multi-bus streaming is not wired into the command line yet")
     if args.joint not in robot.joint_names:
         raise UsageError(f"--joint {args.joint}: not a joint of {robot.name} "
                          f"({', '.join(robot.joint_names)})")

@@ -26,7 +26,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                         "(the OP3's OpenCR answers on the same bus)")
     p.add_argument("--latency-ms", type=float, help="adapter latency timer to assume (default: sysfs)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    add_bus_argument(p)
     p.set_defaults(func=run)
+
+
+def add_bus_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bus", help="for a robot with several buses (`buses:` in its YAML): the one on --port")
+
+
+def one_bus(robot, bus: str | None):
+    """The part of ``robot`` on the bus the port is: the robot itself, or for a multi-bus robot the
+    named bus (``RobotSpec.on_bus``); bring-up talks to one adapter at a time."""
+    from embody.errors import UsageError
+
+    if not robot.buses:
+        if bus is not None:
+            raise UsageError(f"--bus {bus}: robot {robot.name} has one bus")
+        return robot
+    if bus not in robot.buses:
+        raise UsageError(f"robot {robot.name} has {len(robot.buses)} buses: give --bus "
+                         f"({', '.join(robot.buses)})" if bus is None else
+                         f"--bus {bus}: not a bus of {robot.name} ({', '.join(robot.buses)})")
+    return robot.on_bus(bus)
 
 
 def sweep_options(args: argparse.Namespace, robot=None) -> tuple[list[int], list[float], list[int]]:
@@ -100,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     from embody.robot import load_robot
     from embody.servo.scan import compare, sweep
 
-    robot = load_robot(args.robot) if args.robot else None
+    robot = one_bus(load_robot(args.robot), args.bus) if args.robot else None
     bauds, protocols, ids = sweep_options(args, robot)
     quiet = args.json
 

@@ -27,6 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
     p.add_argument("--ids", help="only these servo ids, e.g. 1..6 or 3,5 (default: all of the robot's)")
     p.add_argument("--latency-ms", type=float, help="adapter latency timer to assume (default: sysfs)")
+    from embody.commands.scan import add_bus_argument
+
+    add_bus_argument(p)
     p.add_argument("--controller-id", type=int, default=OPENCR_ID,
                    help=f"power-on: the OpenCR's id on the bus (default {OPENCR_ID})")
     p.set_defaults(func=run)
@@ -100,12 +103,12 @@ def _load(raw: int, protocol: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from embody.commands.scan import _format
+    from embody.commands.scan import _format, one_bus
     from embody.errors import UsageError
     from embody.robot import load_robot
     from embody.servo.bus import ServoError
 
-    robot = load_robot(args.robot)
+    robot = one_bus(load_robot(args.robot), args.bus)
     ids = _ids(args, robot)
     bus = _bus(args, robot, ids)
     try:

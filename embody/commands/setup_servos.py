@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", help="baud rates to look for the servo at (default: all standard ones)")
     p.add_argument("--latency-ms", type=float, help="adapter latency timer to assume (default: sysfs)")
     p.add_argument("--yes", action="store_true", help="no questions: the right servo is connected (scripts)")
+    from embody.commands.scan import add_bus_argument
+
+    add_bus_argument(p)
     p.set_defaults(func=run)
 
 
@@ -95,11 +98,12 @@ def setup_one(args, robot, joint) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from embody.commands.scan import one_bus
     from embody.errors import UsageError
     from embody.robot import load_robot
     from embody.servo.bus import ServoError
 
-    robot = load_robot(args.robot)
+    robot = one_bus(load_robot(args.robot), args.bus)
     joints = robot.joints
     if args.joint:
         unknown = [j for j in args.joint if j not in robot.joint_names]

@@ -743,7 +743,9 @@ class DynamixelBus:
 def check_bus(robot, port: str, baudrate: int | None = None) -> None:
     """Open ``port`` and check every servo of ``robot`` answers with its model, then close it: the
     check a command makes before a slow step (generation, validation), so a wrong port, baud rate or
-    unpowered bus fails at once (exit 2)."""
+    unpowered bus fails at once (exit 2). A robot on several buses is left to its sink's own checks."""
+    if getattr(robot, "buses", None):
+        return
     bus = DynamixelBus(port, int(baudrate or robot.bus.baudrate), float(robot.bus.protocol),
                        {j.servo_id: j.model for j in robot.joints})  # fmt: skip
     try:
