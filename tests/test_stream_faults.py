@@ -82,11 +82,11 @@ def assert_bus_side_safe(commands):
 
 
 def stream(tmp_path, loopback, traj, faults=None, extra=()):
-    """``embody stream`` to the in-process emulator on the skipping clock: (exit code, telemetry, record)."""
+    """``embody stream`` to the in-process emulator on the simulated clock: (exit code, telemetry, record)."""
     tel = tmp_path / "tel.jsonl"
     loopback.start("op3", faults=faults)
     rc = main(["stream", str(traj), "--robot", "op3", "--port", loopback.port, "--latency-ms", "1",
-               "--telemetry", str(tel), *extra])
+               "--telemetry", str(tel), "--unvalidated", "--yes", *extra])
     return rc, tel, loopback.commands()
 
 
@@ -94,8 +94,10 @@ def test_clean_stream_completes_and_telemetry_matches_design(tmp_path, capsys, l
     rc, tel, cmds = stream(tmp_path, loopback, write_traj(tmp_path / "t.npz", seconds=2.0))
     assert rc == 0
     header, ticks, summary = read_telemetry(tel)
-    assert header == {"names": NAMES, "rate_hz": RATE, "robot": "op3", "port": header["port"],
-                      "gains": {n: "factory" for n in NAMES}}  # the OP3's YAML sets no gains
+    assert {k: header[k] for k in ("names", "rate_hz", "robot", "torque_off", "speed", "gains")} == {
+        "names": NAMES, "rate_hz": RATE, "robot": "op3", "torque_off": False, "speed": 1.0,
+        "gains": {n: "factory" for n in NAMES}}  # the OP3's YAML sets no gains
+    assert header["baud"] == ROBOT.bus.baudrate and header["validation"]["unvalidated"] is True
     assert set(ticks[0]) == {"tick", "t_sched", "t_sent", "late_ms", "goal", "present"}
     assert set(summary) == {"ticks", "missed_deadlines", "jitter_ms", "clamps", "aborted", "reason"}
     assert summary["aborted"] is False and summary["reason"] is None
@@ -193,7 +195,8 @@ def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
     rec, tel = tmp_path / "record.jsonl", tmp_path / "tel.jsonl"
     sim = start_simulator("op3", record=rec)
     try:
-        cmd = ["stream", str(traj), "--robot", "op3", "--port", sim.port, "--telemetry", str(tel)]
+        cmd = ["stream", str(traj), "--robot", "op3", "--port", sim.port, "--telemetry", str(tel),
+               "--unvalidated", "--yes"]
         proc = subprocess.Popen([sys.executable, "-m", "embody", *cmd], stderr=subprocess.PIPE,
                                 stdout=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 30

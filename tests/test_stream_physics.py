@@ -45,7 +45,7 @@ def test_present_positions_end_within_2_degrees_of_the_final_pose(tmp_path, loop
     save_trajectory(Trajectory(names, pos, rate), traj)
     loopback.start("op3", physics=True)
     rc = main(["stream", str(traj), "--robot", "op3", "--port", loopback.port, "--latency-ms", "1",
-               "--no-ramp"])
+               "--no-ramp", "--unvalidated", "--yes"])
     assert rc == 0
     # Ask the emulator (through the protocol, as any program on the port would) where servos are.
     sink = DynamixelSink(robot, loopback.port, latency_ms=1.0)

@@ -202,7 +202,7 @@ def _read_back(robot, port, names):
 
 def _stream_genea(path, tel, capsys, loopback, *extra):
     rc = main(["stream", str(path), "--robot", "op3", "--port", loopback.port, "--latency-ms", "1",
-               "--no-ramp", "--telemetry", str(tel), *extra])
+               "--no-ramp", "--telemetry", str(tel), "--unvalidated", "--yes", *extra])
     return rc, capsys.readouterr().err
 
 

@@ -24,7 +24,8 @@ def test_poppy_torso_streams_on_protocol_1(tmp_path, loopback):
     pos[:, k] = 0.3 * np.sin(2 * np.pi * t)
     traj = save_trajectory(Trajectory(robot.joint_names, pos, 30.0), tmp_path / "p.npz")
     loopback.start("poppy_torso")  # the emulator in this process, on the loop's simulated clock
-    rc = main(["stream", str(traj), "--robot", "poppy_torso", "--port", loopback.port, "--latency-ms", "1"])
+    rc = main(["stream", str(traj), "--robot", "poppy_torso", "--port", loopback.port, "--latency-ms", "1",
+               "--unvalidated", "--yes"])
     assert rc == 0
     goals = [c for c in loopback.commands() if c.get("item") == "Goal_Position"]
     head = [c["value"] for c in goals if c["id"] == robot.joint("head_z").servo_id]
