@@ -181,29 +181,64 @@ def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar |
         renderer.close()
 
 
+def check_audio(path: str | Path) -> float:
+    """Seconds of speech in ``path``, or ``RenderError`` naming the file: missing, not audio (a BVH, say),
+    no samples, or truncated (libsndfile finds fewer bytes than the WAV header declares). Called before
+    any rendering, so ffmpeg never meets a file it would choke on half-way through an mp4."""
+    import soundfile as sf
+
+    path = Path(path)
+    if not path.is_file():
+        raise RenderError(f"{path}: no such audio file")
+    try:
+        info = sf.info(str(path))
+    except (sf.LibsndfileError, RuntimeError) as exc:
+        raise RenderError(f"{path}: not a readable audio file ({_sf_reason(exc)})") from None
+    if info.frames <= 0 or info.samplerate <= 0:
+        raise RenderError(f"{path}: the audio file holds no samples")
+    truncated = [ln.strip() for ln in (info.extra_info or "").splitlines()
+                 if ln.strip().startswith("data") and "should be" in ln]
+    if truncated:
+        raise RenderError(f"{path}: truncated audio file (libsndfile: {truncated[0]})")
+    return info.frames / info.samplerate
+
+
+def _sf_reason(exc: Exception) -> str:
+    text = str(exc)
+    return text.split(": ", 1)[-1] if text.startswith("Error opening") else text
+
+
 def render_video(
     replay: Replay, out: str | Path, *, width: int = 640, height: int = 360, audio: str | Path | None = None,
     avatar: Avatar | None = None,
 ) -> Path:
-    """Write the replay as an h264 mp4 at the trajectory's fps, muxing ``audio`` (AAC) when given."""
+    """Write the replay as an h264 mp4 at the trajectory's fps, muxing ``audio`` (AAC) when given.
+
+    The audio is checked first (``check_audio``); a failure half-way leaves no partial mp4 behind."""
     import imageio_ffmpeg
 
     out = Path(out)
+    if audio is not None:
+        check_audio(audio)
     out.parent.mkdir(parents=True, exist_ok=True)
-    if audio is not None and not Path(audio).is_file():
-        raise UsageError(f"{audio}: no such audio file")
     writer = imageio_ffmpeg.write_frames(
         str(out), (width, height), fps=replay.fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
         bitrate=None, macro_block_size=2, ffmpeg_log_level="error",
         output_params=["-crf", "23", "-preset", "veryfast"] + (["-shortest"] if audio else []),
         audio_path=str(audio) if audio else None, audio_codec="aac" if audio else None,
     )
-    writer.send(None)
     try:
+        writer.send(None)
         for rgb in frames(replay, width, height, avatar):
             writer.send(np.ascontiguousarray(rgb))
-    finally:
         writer.close()
+    except BaseException:
+        try:
+            writer.close()
+        except OSError:  # ffmpeg already gone (broken pipe): the original error says why
+            pass
+        out.unlink(missing_ok=True)
+        raise
     return out
 
 

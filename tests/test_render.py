@@ -98,3 +98,47 @@ def test_cli_bad_size_exits_2(tmp_path, capsys):
     traj = save_trajectory(Trajectory(spec.joint_names, np.tile(spec.rest, (4, 1)), 30.0), tmp_path / "t.npz")
     assert main(["validate", str(traj), "--robot", "poppy_torso", "--render", "x.mp4", "--size", "big"]) == 2
     assert "expected WxH" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- bad --audio: one error line, no mp4
+def _bad_audio(kind: str, tmp_path, shared_file):
+    import soundfile as sf
+
+    if kind == "bvh":
+        return shared_file("genea2023", "welcome.bvh"), "not a readable audio file"
+    path = tmp_path / f"{kind}.wav"
+    if kind == "empty":
+        sf.write(str(path), np.zeros(0, np.float32), 16000, "PCM_16")
+        return path, "the audio file holds no samples"
+    full = tmp_path / "full.wav"
+    sf.write(str(full), np.full(16000, 0.1, np.float32), 16000, "PCM_16")
+    data = full.read_bytes()
+    path.write_bytes(data[: len(data) // 2])  # the header still promises a second of samples
+    return path, "truncated audio file"
+
+
+@pytest.mark.parametrize("kind", ["empty", "truncated", "bvh"])
+def test_cli_bad_audio_is_one_error_line_and_no_mp4(tmp_path, capsys, kind, shared_file):
+    spec = load_robot("poppy_torso")
+    q = np.tile(spec.rest, (40, 1))
+    traj = save_trajectory(Trajectory(spec.joint_names, q, 30.0), tmp_path / "t.npz")
+    audio, why = _bad_audio(kind, tmp_path, shared_file)
+    out = tmp_path / "x.mp4"
+    assert main(["validate", str(traj), "--robot", "poppy_torso", "--render", str(out), "--audio", str(audio),
+                 "--size", "160x90"]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert lines == [lines[0]] and lines[0].startswith(f"error: {audio}: {why}"), captured.err
+    assert "Traceback" not in captured.err and not out.exists()
+
+
+def test_a_render_that_fails_half_way_leaves_no_mp4(replay, tmp_path, monkeypatch):
+    def broken(*a, **k):
+        yield np.zeros((90, 160, 3), np.uint8)
+        raise render.RenderError("GL went away")
+
+    monkeypatch.setattr(render, "frames", broken)
+    out = tmp_path / "half.mp4"
+    with pytest.raises(render.RenderError, match="GL went away"):
+        render.render_video(replay, out, width=160, height=90)
+    assert not out.exists()

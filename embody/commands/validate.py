@@ -38,8 +38,10 @@ def run(args: argparse.Namespace) -> int:
     size = _size(args.size)
     spec = load_robot(args.robot)
     traj = load_trajectory(args.trajectory)
-    if args.audio and not Path(args.audio).is_file():
-        raise UsageError(f"{args.audio}: no such audio file")
+    if args.audio:
+        from sim.render import check_audio
+
+        check_audio(args.audio)  # before validating: a bad file is bad input, and no mp4 is started
     report = validate(spec, traj, source=str(args.trajectory))
     print(format_table(report))
     if args.report:
