@@ -38,6 +38,7 @@ class Replay:
     unstable_step: int | None  # first step with NaN/inf or runaway velocity
     timestep: float
     lead: np.ndarray | None = None  # (n,) s, velocity feedforward as a target lead (None: pure P)
+    saturated_joints: np.ndarray | None = None  # (S, n) which spec joint's actuator is at its force limit
 
     @property
     def n_frames(self) -> int:
@@ -102,6 +103,7 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0,
     after = np.minimum(np.round(np.arange(n_frames) / fps / dt).astype(int), n_steps)
     all_qpos = np.vstack([state0[1 : 1 + nq][None], step_qpos])
     qpos = all_qpos[after]
+    saturated, saturated_joints = _saturation(sim, ctrl, step_qpos, step_qvel)
     bad = _diverged(states, nq, nv, state0[0])
     unstable = int(np.argmax(bad)) if bad.any() else None
     if settle_bad.any():
@@ -114,10 +116,11 @@ def run(sim: SimModel, commanded: np.ndarray, fps: float, settle_s: float = 0.0,
         qpos=qpos,
         step_q=step_qpos[:, sim.qpos_adr],
         step_frame=np.minimum(k0 + 1, n_frames - 1),
-        saturated=_saturation(m, ctrl, step_qpos, step_qvel),
+        saturated=saturated,
         unstable_step=unstable,
         timestep=dt,
         lead=None if lead is None else np.asarray(lead, dtype=np.float64),
+        saturated_joints=saturated_joints,
     )
 
 
@@ -132,16 +135,19 @@ def _diverged(states: np.ndarray, nq: int, nv: int, t0: float) -> np.ndarray:
     return bad
 
 
-def _saturation(m: mujoco.MjModel, ctrl: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray | None:
-    """Per step: is any joint actuator's (affine) force at its force limit? None if not computable."""
+def _saturation(sim: SimModel, ctrl: np.ndarray, qpos: np.ndarray,
+                qvel: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Per step: is any joint actuator's (affine) force at its force limit (S,), and which spec joint's
+    actuator is (S, n)? (None, None) if not computable (an actuator of another kind, or no steps)."""
+    m = sim.model
     acts = [a for a in range(m.nu) if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)]
     if not acts or len(ctrl) == 0:
-        return None
+        return None, None
     affine = (int(mujoco.mjtBias.mjBIAS_AFFINE), int(mujoco.mjtBias.mjBIAS_NONE))
     if any(int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED)
            or int(m.actuator_biastype[a]) not in affine
            or int(m.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE) for a in acts):
-        return None
+        return None, None
     acts = np.array(acts)
     jid = m.actuator_trnid[acts, 0]
     gear = m.actuator_gear[acts, 0]
@@ -156,4 +162,9 @@ def _saturation(m: mujoco.MjModel, ctrl: np.ndarray, qpos: np.ndarray, qvel: np.
     flimited = m.actuator_forcelimited[acts].astype(bool)
     flo, fhi = m.actuator_forcerange[acts, 0], m.actuator_forcerange[acts, 1]
     at_limit = flimited & ((force <= flo * 0.999) | (force >= fhi * 0.999))
-    return at_limit.any(axis=1)
+    per_joint = np.zeros((len(ctrl), len(sim.actuator)), dtype=bool)
+    col = {int(a): k for k, a in enumerate(acts)}
+    for j, a in enumerate(sim.actuator):
+        if int(a) in col:
+            per_joint[:, j] = at_limit[:, col[int(a)]]
+    return at_limit.any(axis=1), per_joint

@@ -20,10 +20,11 @@ def floor_contacts(m: mujoco.MjModel, d: mujoco.MjData, floor_geom: int) -> set[
     return {int(b) for b in m.geom_bodyid[other]}
 
 
-def check(
-    m: mujoco.MjModel, qpos: np.ndarray, root_body: int, floor_geom: int, *, tilt_max_deg: float,
-    slide_max_mm: float, contact_min_share: float,
-) -> list[CheckResult]:
+def floor_series(
+    m: mujoco.MjModel, qpos: np.ndarray, root_body: int, floor_geom: int,
+) -> tuple[np.ndarray, list[set[int]], np.ndarray]:
+    """Per frame of ``qpos`` (F, nq): the root's tilt (deg from vertical), the bodies on the floor, and
+    every body's xy position (F, nbody, 2)."""
     d = mujoco.MjData(m)
     n = len(qpos)
     tilt = np.zeros(n)
@@ -37,6 +38,15 @@ def check(
         tilt[k] = np.degrees(np.arccos(np.clip(z[2], -1.0, 1.0)))
         touching.append(floor_contacts(m, d, floor_geom))
         xy[k] = d.xpos[:, :2]
+    return tilt, touching, xy
+
+
+def check(
+    m: mujoco.MjModel, qpos: np.ndarray, root_body: int, floor_geom: int, *, tilt_max_deg: float,
+    slide_max_mm: float, contact_min_share: float,
+) -> list[CheckResult]:
+    n = len(qpos)
+    tilt, touching, xy = floor_series(m, qpos, root_body, floor_geom)
     feet = touching[0] if touching else set()
     names = [m.body(b).name for b in sorted(feet)]
     off_feet = np.array([bool(t - feet) for t in touching])  # something other than a foot on the floor

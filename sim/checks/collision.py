@@ -62,3 +62,50 @@ def check(
         "self_collision", first is None, round(float(depth_mm.max()) if n_frames else 0.0, 4), tolerance_mm,
         "mm penetration", first, frames, True, {"n_bad_frames": count, "pairs": pair_list},
     )
+
+
+def candidate_pairs(m: mujoco.MjModel, floor_geom: int) -> list[tuple[int, int]]:
+    """Robot geom pairs that MuJoCo's collision filter lets touch: compatible contype/conaffinity, on
+    bodies that are neither welded together, parent and child (the world excepted), nor ``<exclude>``d."""
+    excluded = {int(s) for s in m.exclude_signature}
+    weld, parent = m.body_weldid, m.body_parentid
+    geoms = [g for g in range(m.ngeom) if g != floor_geom and m.geom_bodyid[g] != 0
+             and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    pairs = []
+    for i, g1 in enumerate(geoms):
+        for g2 in geoms[i + 1:]:
+            ct, ca = m.geom_contype, m.geom_conaffinity
+            if not (ct[g1] & ca[g2] or ct[g2] & ca[g1]):
+                continue
+            w1, w2 = int(weld[m.geom_bodyid[g1]]), int(weld[m.geom_bodyid[g2]])
+            if w1 == w2 or (w2 and int(weld[parent[w1]]) == w2) or (w1 and int(weld[parent[w2]]) == w1):
+                continue
+            b1, b2 = sorted((int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])))
+            if (b1 << 16) + b2 in excluded or (b2 << 16) + b1 in excluded:
+                continue
+            pairs.append((g1, g2))
+    return pairs
+
+
+def closest_pairs(
+    m: mujoco.MjModel, qpos: np.ndarray, floor_geom: int, n_pairs: int = 6, distmax: float = 0.1,
+) -> dict[tuple[str, str], np.ndarray]:
+    """The ``n_pairs`` body pairs that come closest over ``qpos`` (F, nq): (body, body) -> (F,) distance
+    in m between their nearest geoms (negative: penetration; capped at ``distmax``), closest first."""
+    pairs = candidate_pairs(m, floor_geom)
+    d = mujoco.MjData(m)
+    fromto = np.zeros(6)
+    by_body: dict[tuple[str, str], np.ndarray] = {}
+    keys = [tuple(sorted((m.body(int(m.geom_bodyid[a])).name, m.body(int(m.geom_bodyid[b])).name)))
+            for a, b in pairs]
+    for key in set(keys):
+        by_body[key] = np.full(len(qpos), distmax)
+    for k, q in enumerate(qpos):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        for (a, b), key in zip(pairs, keys, strict=True):
+            dist = mujoco.mj_geomDistance(m, d, a, b, distmax, fromto)
+            if dist < by_body[key][k]:
+                by_body[key][k] = dist
+    order = sorted(by_body, key=lambda key: float(by_body[key].min()))
+    return {key: by_body[key] for key in order[:n_pairs]}
