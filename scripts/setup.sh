@@ -5,13 +5,14 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
-# MuJoCo renders offscreen through EGL (Mesa llvmpipe) or OSMesa, and espeak-ng synthesises the
-# synthetic corpus's speech; install them when missing and we may.
-if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1' || ! ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || ! command -v espeak-ng >/dev/null; then
+# MuJoCo renders offscreen through EGL (Mesa llvmpipe) or OSMesa, espeak-ng synthesises the
+# synthetic corpus's speech, and headless Chromium opens the report pages in the tests; install them
+# when missing and we may.
+if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1' || ! ldconfig -p 2>/dev/null | grep -q 'libOSMesa.so' || ! command -v espeak-ng >/dev/null || ! command -v chromium >/dev/null; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-        echo "setup: installing Mesa EGL/OSMesa (offscreen rendering) and espeak-ng" >&2
+        echo "setup: installing Mesa EGL/OSMesa (offscreen rendering), espeak-ng and chromium" >&2
         (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-            libegl1 libgl1-mesa-dri libosmesa6 espeak-ng >/dev/null) || echo "setup: apt-get failed; rendering and speech-synthesis tests will skip" >&2
+            libegl1 libgl1-mesa-dri libosmesa6 espeak-ng chromium >/dev/null) || echo "setup: apt-get failed; rendering, speech-synthesis and browser tests will skip" >&2
     else
         echo "setup: no libEGL/libOSMesa and not root; rendering will be unavailable" >&2
     fi

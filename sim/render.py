@@ -141,8 +141,15 @@ def _visual_model(replay: Replay) -> mujoco.MjModel:
     return model
 
 
-def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar | None = None):
-    """Yield one RGB frame (H, W, 3) uint8 per trajectory frame."""
+def still(replay: Replay, frame: int, width: int = 640, height: int = 360,
+          avatar: Avatar | None = None) -> np.ndarray:
+    """One RGB image (H, W, 3) of the replay at ``frame``, framed as the video frames it."""
+    return next(frames(replay, width, height, avatar, only=[frame]))
+
+
+def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar | None = None,
+           only: list[int] | None = None):
+    """Yield one RGB frame (H, W, 3) uint8 per trajectory frame (or per frame index in ``only``)."""
     model = _visual_model(replay)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
@@ -170,7 +177,7 @@ def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar |
         scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
-        for k in range(replay.n_frames):
+        for k in range(replay.n_frames) if only is None else only:
             data.qpos[:] = replay.qpos[k]
             mujoco.mj_kinematics(model, data)
             renderer.update_scene(data, camera=cam, scene_option=opt)

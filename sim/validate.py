@@ -211,9 +211,12 @@ def _fmt(value: float | None) -> str:
     return f"{value:.3f}".rstrip("0").rstrip(".") if not math.isnan(value) else "nan"
 
 
-def format_table(report: ValidationReport) -> str:
-    """The short table: check, worst value, limit, unit, first bad frame, verdict."""
-    rows = [("check", "worst", "limit", "unit", "first bad", "verdict")]
+TABLE_HEADER = ("check", "worst", "limit", "unit", "first bad", "verdict")
+
+
+def table_rows(report: ValidationReport) -> list[tuple[str, ...]]:
+    """One row per check: name, worst value, limit, unit, first bad frame (and where), verdict."""
+    rows = []
     for c in report.checks:
         verdict = "pass" if c.passed else ("FAIL" if c.hard else "warn")
         where = "-" if c.first_bad_frame is None else str(c.first_bad_frame)
@@ -224,13 +227,23 @@ def format_table(report: ValidationReport) -> str:
             p = c.details["pairs"][0]
             where += f" ({p['bodies'][0]}/{p['bodies'][1]})"
         rows.append((c.name, _fmt(c.worst), _fmt(c.limit), c.unit, where, verdict))
+    return rows
+
+
+def format_table(report: ValidationReport) -> str:
+    """The short table: check, worst value, limit, unit, first bad frame, verdict."""
+    rows = [TABLE_HEADER, *table_rows(report)]
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
-    verdict = "PASSED" if report.passed else "FAILED"
-    lines.append(f"{verdict}: {report.robot}, {report.n_frames} frames at {report.fps:g} fps "
-                 f"({report.n_frames / report.fps:.2f} s), replayed at {report.timestep * 1000:g} ms steps")
+    lines.append(verdict_line(report))
     return "\n".join(lines)
+
+
+def verdict_line(report: ValidationReport) -> str:
+    verdict = "PASSED" if report.passed else "FAILED"
+    return (f"{verdict}: {report.robot}, {report.n_frames} frames at {report.fps:g} fps "
+            f"({report.n_frames / report.fps:.2f} s), replayed at {report.timestep * 1000:g} ms steps")
 
 
 class ValidationFailed(EmbodyError):

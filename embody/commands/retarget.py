@@ -27,6 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--amplitude", type=float, metavar="A",
                    help="play this share (0, 1] of the motion's rotations from the rest pose "
                         "(default: the robot's or the profile's amplitude)")
+    p.add_argument("--html", metavar="PAGE.html",
+                   help="write the report as a self-contained HTML page of plots (hand directions over time)")
     p.set_defaults(func=run)
 
 
@@ -55,6 +57,12 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         Path(args.report).parent.mkdir(parents=True, exist_ok=True)
         Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
+    if args.html:
+        from embody.report import write_page
+
+        page = write_page(args.html, retarget=report, motion=motion, trajectory=traj, spec=spec,
+                          title=f"embody retarget {Path(args.input).name}")
+        print(f"page: {page}")
     print(f"wrote {args.output}: {traj.n_frames} frames at {traj.fps:g} Hz, {len(traj.names)} joints "
           f"({len(report['solved_joints'])} retargeted) for {spec.name}")
     print(f"  played with {describe_playback(report['playback'])}")

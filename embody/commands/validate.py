@@ -1,7 +1,8 @@
 """``embody validate TRAJ.npz --robot NAME``: replay a trajectory in MuJoCo and check it is safe to stream.
 
 Exit 0 when every hard check passes, 1 when one fails, 2 for bad input (unknown joints, NaN, empty
-file, wrong fps). ``--render`` writes an mp4 of the replay (``--audio`` muxes speech in, ``--avatar``
+file, wrong fps). ``--html`` writes the report as a page of plots (``embody.report``); ``--render``
+writes an mp4 of the replay (``--audio`` muxes speech in, ``--avatar``
 draws the source BVH beside the robot); ``--view`` opens MuJoCo's viewer when a display exists.
 """
 
@@ -22,6 +23,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--avatar", metavar="BVH", help="draw this source motion beside the robot in --render")
     p.add_argument("--size", default="640x360", help="--render size WxH (default 640x360)")
     p.add_argument("--view", action="store_true", help="open MuJoCo's interactive viewer on the replay")
+    p.add_argument("--html", metavar="PAGE.html",
+                   help="write the report as one self-contained HTML page of plots (passing or failing)")
+    p.add_argument("--retarget-report", metavar="R.json",
+                   help="with --html: add `embody retarget --report`'s figures to the page")
+    p.add_argument("--motion", metavar="BVH",
+                   help="with --retarget-report: the source motion, for the per-frame hand directions "
+                        "(default: --avatar)")
     p.set_defaults(func=run)
 
 
@@ -35,6 +43,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--audio needs --render OUT.mp4")
     if args.avatar and not args.render and not args.view:
         raise UsageError("--avatar needs --render OUT.mp4 or --view")
+    if (args.retarget_report or args.motion) and not args.html:
+        raise UsageError("--retarget-report and --motion need --html PAGE.html")
+    if args.motion and not args.retarget_report:
+        raise UsageError("--motion needs --retarget-report R.json")
     size = _size(args.size)
     spec = load_robot(args.robot)
     traj = load_trajectory(args.trajectory)
@@ -42,8 +54,20 @@ def run(args: argparse.Namespace) -> int:
         from sim.render import check_audio
 
         check_audio(args.audio)  # before validating: a bad file is bad input, and no mp4 is started
+    retarget_report = _read_retarget_report(args.retarget_report) if args.retarget_report else None
     report = validate(spec, traj, source=str(args.trajectory))
     print(format_table(report))
+    if args.html:
+        from embody.report import write_page
+
+        motion = None
+        if retarget_report is not None and (args.motion or args.avatar):
+            from embody.motion import load_motion
+
+            motion = load_motion(args.motion or args.avatar)
+        page = write_page(args.html, report, retarget=retarget_report, motion=motion, trajectory=traj,
+                          spec=spec, title=f"embody validate {Path(args.trajectory).name}")
+        print(f"page: {page}")
     if args.report:
         path = Path(args.report)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -60,6 +84,21 @@ def run(args: argparse.Namespace) -> int:
                                       audio=args.audio, avatar=avatar)
             print(f"video: {out}")
     return 0 if report.passed else 1
+
+
+def _read_retarget_report(path: str) -> dict:
+    from embody.errors import UsageError
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such retarget report") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path}: not a JSON retarget report ({exc})") from None
+    if not isinstance(data, dict) or "terms" not in data:
+        raise UsageError(f"{path}: not a retarget report (no 'terms'; write one with `embody retarget "
+                         "--report`)")
+    return data
 
 
 def _size(text: str) -> tuple[int, int]:
