@@ -7,6 +7,7 @@ Menagerie's (``mjcf: menagerie:robotis_op3/op3.xml`` with ``MENAGERIE_ROOT`` set
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -39,8 +40,10 @@ class SimModel:
         return self.spec.base == "floating"
 
 
-def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = False) -> SimModel:
-    """Compile ``spec.mjcf`` for simulation. ``visual`` adds a light and a floor colour for rendering."""
+def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = False,
+          decorate: Callable[[mujoco.MjSpec], None] | None = None) -> SimModel:
+    """Compile ``spec.mjcf`` for simulation. ``visual`` adds lights, a sky and a floor colour for rendering;
+    ``decorate`` may add more for the eye (meshes without contacts) before the model compiles."""
     mspec = mujoco.MjSpec.from_file(str(spec.mjcf))
     if timestep is not None:
         mspec.option.timestep = float(timestep)
@@ -50,6 +53,7 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
         floor.type = mujoco.mjtGeom.mjGEOM_PLANE
         floor.size = [5.0, 5.0, 0.05]
         floor.rgba = [0.78, 0.80, 0.83, 1.0]
+        floor.group = 0  # drawn whichever geom groups a renderer shows (the MJCF's default may be 3)
         floor.contype = 1
         floor.conaffinity = 1
     if visual and spec.base == "fixed":
@@ -63,6 +67,7 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
         table.size = [5.0, 5.0, 0.05]
         table.pos = [0.0, 0.0, _lowest_point(model0, data0, exclude=-1)]
         table.rgba = [0.78, 0.80, 0.83, 1.0]
+        table.group = 0
         table.contype = 0
         table.conaffinity = 0
     if visual:
@@ -70,11 +75,22 @@ def build(spec: RobotSpec, *, timestep: float | None = None, visual: bool = Fals
         light.pos = [0.6, -0.8, 1.6]
         light.dir = [-0.35, 0.5, -0.8]
         light.castshadow = False
+        light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL  # the whole floor lit, not a spot on it
         light2 = mspec.worldbody.add_light()
         light2.pos = [-0.5, 0.6, 1.5]
         light2.dir = [0.3, -0.4, -0.8]
         light2.castshadow = False
+        light2.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
         light2.diffuse = [0.35, 0.35, 0.35]
+        sky = mspec.add_texture()
+        sky.name = "embody_sky"
+        sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
+        sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
+        sky.rgb1 = [0.93, 0.95, 0.98]
+        sky.rgb2 = [0.62, 0.68, 0.76]
+        sky.width = sky.height = 256
+    if decorate is not None:
+        decorate(mspec)
     _add_missing_actuators(spec, mspec)
     model = mspec.compile()
     if _exclude_world_children(mspec, model):

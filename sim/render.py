@@ -1,10 +1,14 @@
-"""Render a validation replay: offscreen h264 mp4 (speech muxed in), or MuJoCo's interactive viewer.
+"""Render a validation replay: offscreen h264 mp4 (speech muxed in), a still frame, or MuJoCo's viewer.
 
 Offscreen rendering works on a machine without display or GPU: ``MUJOCO_GL=egl`` (Mesa llvmpipe) is
-defaulted by ``embody``; set ``MUJOCO_GL=osmesa`` where EGL is missing. Shadows and reflections are
-off and the collision primitives are drawn, which keeps 640x360 well above real time on a CPU. The
-optional avatar is the source human motion (BVH or motion npz), drawn as capsules beside the robot,
-scaled to its height, so people can compare what was generated with what the robot does.
+defaulted by ``embody``; set ``MUJOCO_GL=osmesa`` where EGL is missing. Shadows and reflections are off.
+The robot is drawn with its real look where its MJCF names a visual source (``<custom><text
+name="embody_visual" data="menagerie:..."/>``) that is installed: that model's visual meshes are
+attached to the bodies of the same names, for the eye only (kinematics and contacts stay the robot's
+own MJCF); otherwise the collision primitives are drawn. The optional avatar is the source human
+motion (BVH or motion npz), drawn as capsules at the robot's height beside it (or over it). A strip
+under the scene shows the speech waveform with a playhead, the current word and a caption
+(``sim.overlay``).
 """
 
 from __future__ import annotations
@@ -32,7 +36,6 @@ class Avatar:
     ends: np.ndarray  # (F, B, 3)
 
 
-ROBOT_RGBA = (0.30, 0.32, 0.36, 1.0)
 AVATAR_RGBA = np.array([0.90, 0.45, 0.20, 1.0], dtype=np.float32)
 
 
@@ -57,9 +60,10 @@ def load_avatar(path: str | Path, fps: float, n_frames: int) -> Avatar:
     return Avatar(starts=zup[:, bones[:, 0]], ends=zup[:, bones[:, 1]])
 
 
-def _place_avatar(avatar: Avatar, model: mujoco.MjModel, data: mujoco.MjData, replay: Replay) -> Avatar:
-    """Scale the avatar to the robot's height and stand it beside the robot (to its right)."""
-    robot_top = float(data.xpos[1:, 2].max())
+def _place_avatar(avatar: Avatar, model: mujoco.MjModel, data: mujoco.MjData, replay: Replay,
+                  overlay: bool = False) -> Avatar:
+    """Scale the avatar to the robot's height and stand it beside the robot (to its right), or on it."""
+    robot_top = _extent(model, data)[0]
     robot_y = data.xpos[1:, 1]
     pts = np.concatenate([avatar.starts[0], avatar.ends[0]])
     human_h = float(pts[:, 2].max() - pts[:, 2].min()) or 1.0
@@ -69,6 +73,8 @@ def _place_avatar(avatar: Avatar, model: mujoco.MjModel, data: mujoco.MjData, re
     root_xy = pts[:, :2].mean(axis=0)
     gap = (robot_y.max() - robot_y.min()) * 0.5 + 0.25 * (robot_top - floor)
     offset = np.array([0.0, -(robot_y.max() - robot_y.min()) / 2 - gap, floor])
+    if overlay:
+        offset = np.array([float(data.xpos[1:, 0].mean()), float(robot_y.mean()), floor])
 
     def tf(p: np.ndarray) -> np.ndarray:
         q = p.copy()
@@ -79,39 +85,50 @@ def _place_avatar(avatar: Avatar, model: mujoco.MjModel, data: mujoco.MjData, re
     return Avatar(starts=tf(avatar.starts), ends=tf(avatar.ends))
 
 
-def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None) -> mujoco.MjvCamera:
-    """A free camera in front of the robot framing its upper body (and the avatar when drawn)."""
+def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None, aspect: float,
+            fovy: float) -> mujoco.MjvCamera:
+    """A free camera in front of the robot framing it whole, from the floor to above raised hands, and
+    the avatar beside it when drawn (the distance fits whichever of height and width needs more)."""
     cfg = (replay.sim.spec.validation or {}).get("camera", {}) or {}
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     top, bottom, centre = _extent(replay.sim.model, data)
-    height = max(top - bottom, 0.1)
-    lookat = np.array([centre[0], centre[1], bottom + 0.72 * height])
-    span = height * 0.62  # the upper body, with room for raised arms
+    floor = 0.0 if replay.sim.floating else bottom
+    height = max(top - floor, 0.1)
+    lookat = np.array([centre[0], centre[1], floor + 0.55 * height])
+    half_h = 0.66 * height  # the figure, raised arms and a little floor
+    half_w = 0.0
     if avatar is not None:
-        ay = float(np.mean(avatar.starts[0][:, 1]))
-        lookat[1] = (lookat[1] + ay) / 2
-        span = max(span, abs(ay - centre[1]) * 1.25)
+        ys = np.concatenate([avatar.starts[:, :, 1].ravel(), avatar.ends[:, :, 1].ravel()])
+        lo = min(float(np.percentile(ys, 1)), float(data.xpos[1:, 1].min()))
+        hi = max(float(np.percentile(ys, 99)), float(data.xpos[1:, 1].max()))
+        lookat[1] = (lo + hi) / 2
+        half_w = (hi - lo) / 2 + 0.12 * height
+    tan = np.tan(np.radians(fovy) / 2)
     cam.lookat[:] = lookat
-    cam.distance = float(cfg.get("distance_scale", 1.0)) * span * 2.0
+    cam.distance = float(cfg.get("distance_scale", 1.0)) * max(half_h / tan, half_w / (tan * aspect))
     cam.azimuth = float(cfg.get("azimuth", 180.0))  # looking along -x: at the front of an x-forward robot
-    cam.elevation = float(cfg.get("elevation", -12.0))
+    cam.elevation = float(cfg.get("elevation", -8.0))
     return cam
 
 
 def _extent(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[float, float, np.ndarray]:
-    """Top and bottom (z) of the robot's geoms by bounding sphere, and the centre of its bodies."""
+    """Top and bottom (z) of the robot's drawn geoms (their bounding boxes turned into the world), and
+    the centre of its bodies."""
     robot = [g for g in range(model.ngeom)
              if model.geom_bodyid[g] != 0 and int(model.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_PLANE)]
     if not robot:
         xyz = data.xpos[1:]
         return float(xyz[:, 2].max()), float(xyz[:, 2].min()), xyz.mean(axis=0)
-    z = data.geom_xpos[robot, 2]
-    r = model.geom_rbound[robot]
-    return float((z + r).max()), float((z - r).min()), data.xpos[1:].mean(axis=0)
+    rot = data.geom_xmat[robot].reshape(-1, 3, 3)
+    centre = data.geom_xpos[robot] + np.einsum("gij,gj->gi", rot, model.geom_aabb[robot, :3])
+    reach = np.einsum("gj,gj->g", np.abs(rot[:, 2, :]), model.geom_aabb[robot, 3:])
+    z = centre[:, 2]
+    return float((z + reach).max()), float((z - reach).min()), data.xpos[1:].mean(axis=0)
 
 
-def _draw_avatar(scene: mujoco.MjvScene, avatar: Avatar, frame: int, radius: float) -> None:
+def _draw_avatar(scene: mujoco.MjvScene, avatar: Avatar, frame: int, radius: float,
+                 rgba: np.ndarray = AVATAR_RGBA) -> None:
     for a, b in zip(avatar.starts[frame], avatar.ends[frame], strict=True):
         if scene.ngeom >= scene.maxgeom:
             return
@@ -119,52 +136,187 @@ def _draw_avatar(scene: mujoco.MjvScene, avatar: Avatar, frame: int, radius: flo
             continue
         g = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                            AVATAR_RGBA)
+                            rgba)
         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, a, b)
         scene.ngeom += 1
 
 
-def _scene_option() -> mujoco.MjvOption:
+def _scene_option(meshes: bool) -> mujoco.MjvOption:
+    """Groups 0-3 (the primitives are the MJCF's group 3); with meshes attached (group 2) 3 is hidden."""
     opt = mujoco.MjvOption()
     for group in range(6):
-        opt.geomgroup[group] = 1 if group in (0, 1, 2, 3) else 0
+        opt.geomgroup[group] = 1 if group in ((0, 1, 2) if meshes else (0, 1, 2, 3)) else 0
     return opt
 
 
-def _visual_model(replay: Replay) -> mujoco.MjModel:
-    """The replay's model with lights added (same qpos layout, so the replay's states apply)."""
+VISUAL_TEXT = "embody_visual"
+VISUAL_PREFIX = "embody_visual_"
+LOOKS = ("auto", "meshes", "primitives")
+
+
+def visual_source(replay: Replay) -> Path | None:
+    """The installed model whose meshes give this robot its real look, or None (not named, or absent)."""
+    from embody.robot import resolve_mjcf
+
+    m = replay.sim.model
+    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TEXT, VISUAL_TEXT)
+    if i < 0:
+        return None
+    a = int(m.text_adr[i])
+    value = bytes(m.text_data[a : a + int(m.text_size[i])]).split(b"\0", 1)[0].decode()
+    try:
+        path = resolve_mjcf(value, Path(replay.sim.spec.mjcf).parent)
+    except FileNotFoundError:
+        return None
+    return path if path.is_file() else None
+
+
+#: Share of each visual mesh's triangles kept (CAD meshes carry ~1M triangles for the OP3, which a CPU
+#: rasteriser draws at a frame every few seconds; a twelfth is indistinguishable at 720p).
+MESH_KEEP = 1.0 / 12.0
+
+
+@dataclass
+class VisualMesh:
+    body: str
+    vert: np.ndarray  # (V, 3) float32, the mesh's own frame
+    face: np.ndarray  # (T, 3) int32
+    pos: np.ndarray  # geom position in the body
+    quat: np.ndarray  # geom orientation in the body
+    rgba: np.ndarray
+
+
+def visual_meshes(source: Path) -> list[VisualMesh]:
+    """The visual meshes (mesh geoms without contacts) of the model ``source``, decimated to ``MESH_KEEP``
+    of their triangles with fast-simplification when installed; cached on disk (compiling the CAD meshes
+    takes seconds) under ``$XDG_CACHE_HOME/embody/visual`` (default ``~/.cache``)."""
+    import hashlib
+
+    try:
+        import fast_simplification
+    except ImportError:  # the meshes as they are: correct, only slower to draw
+        fast_simplification = None
+    st = source.stat()
+    key = hashlib.sha256(f"{source.resolve()}|{st.st_mtime_ns}|{st.st_size}|{MESH_KEEP}|"
+                         f"{fast_simplification is not None}|{mujoco.__version__}".encode()).hexdigest()[:16]
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "embody" / "visual"
+    path = cache / f"{source.parent.name}-{key}.npz"
+    if path.is_file():
+        with np.load(path, allow_pickle=False) as z:
+            return [VisualMesh(str(z[f"body{i}"]), z[f"vert{i}"], z[f"face{i}"], z[f"pos{i}"], z[f"quat{i}"],
+                               z[f"rgba{i}"]) for i in range(int(z["n"]))]
+    m = mujoco.MjModel.from_xml_path(str(source))
+    out = []
+    for g in range(m.ngeom):
+        is_mesh = int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_MESH)
+        if not is_mesh or m.geom_contype[g] or m.geom_conaffinity[g]:
+            continue
+        k = int(m.geom_dataid[g])
+        va, vn = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
+        fa, fn = int(m.mesh_faceadr[k]), int(m.mesh_facenum[k])
+        vert, face = m.mesh_vert[va : va + vn].astype(np.float64), m.mesh_face[fa : fa + fn].astype(np.int64)
+        if fast_simplification is not None and fn > 2000:
+            vert, face = fast_simplification.simplify(vert, face, target_reduction=1.0 - MESH_KEEP)
+        mat = int(m.geom_matid[g])
+        rgba = m.mat_rgba[mat] if mat >= 0 else m.geom_rgba[g]
+        out.append(VisualMesh(m.body(int(m.geom_bodyid[g])).name, vert.astype(np.float32),
+                              face.astype(np.int32), m.geom_pos[g].copy(), m.geom_quat[g].copy(),
+                              np.asarray(rgba, dtype=np.float64).copy()))
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        arrays = {"n": np.array(len(out))}
+        for i, v in enumerate(out):
+            arrays.update({f"body{i}": np.array(v.body), f"vert{i}": v.vert, f"face{i}": v.face,
+                           f"pos{i}": v.pos, f"quat{i}": v.quat, f"rgba{i}": v.rgba})
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, **arrays)
+        tmp.replace(path)
+    except OSError:  # a read-only home: render without the cache
+        pass
+    return out
+
+
+def _attach_meshes(source: Path):
+    """An ``MjSpec`` decorator adding ``source``'s visual meshes (no contacts, no mass) to the bodies of
+    the same names."""
+    meshes = visual_meshes(source)
+
+    def decorate(mspec: mujoco.MjSpec) -> None:
+        ours = {b.name for b in mspec.bodies}
+        n = 0
+        for i, v in enumerate(meshes):
+            if v.body not in ours:
+                continue
+            mesh = mspec.add_mesh()
+            mesh.name = f"{VISUAL_PREFIX}{i}"
+            mesh.uservert = v.vert.ravel().tolist()
+            mesh.userface = v.face.ravel().tolist()
+            geom = mspec.body(v.body).add_geom()
+            geom.type = mujoco.mjtGeom.mjGEOM_MESH
+            geom.meshname = mesh.name
+            geom.pos, geom.quat = v.pos, v.quat
+            geom.contype = geom.conaffinity = 0
+            geom.group = 2
+            geom.mass = 0.0
+            geom.rgba = v.rgba
+            n += 1
+        if not n:
+            raise RenderError(f"{source}: no visual meshes on bodies of this robot's MJCF")
+
+    return decorate
+
+
+def look_used(replay: Replay, look: str = "auto") -> str:
+    """What ``look`` draws for this robot here: ``meshes`` or ``primitives``."""
+    return "meshes" if look != "primitives" and visual_source(replay) is not None else "primitives"
+
+
+def _visual_model(replay: Replay, look: str = "auto") -> tuple[mujoco.MjModel, bool]:
+    """The replay's model with lights and sky (same qpos layout, so the replay's states apply), with the
+    robot's meshes attached when ``look`` allows and they are installed; (model, meshes attached)."""
     from sim.model import build
 
-    model = build(replay.sim.spec, visual=True).model
+    if look not in LOOKS:
+        raise UsageError(f"look {look!r}: expected one of {', '.join(LOOKS)}")
+    source = visual_source(replay) if look != "primitives" else None
+    if look == "meshes" and source is None:
+        raise RenderError(f"{replay.sim.spec.name}: no visual meshes installed for this robot (its MJCF "
+                          "names none, or Menagerie is missing: pip install 'embody[menagerie]' or set "
+                          "MENAGERIE_ROOT)")
+    decorate = _attach_meshes(source) if source is not None else None
+    model = build(replay.sim.spec, visual=True, decorate=decorate).model
     if model.nq != replay.sim.model.nq:  # pragma: no cover  (only if the MJCF changed underneath)
-        return replay.sim.model
-    return model
+        return replay.sim.model, False
+    return model, decorate is not None
 
 
 def still(replay: Replay, frame: int, width: int = 640, height: int = 360,
-          avatar: Avatar | None = None) -> np.ndarray:
+          avatar: Avatar | None = None, look: str = "auto") -> np.ndarray:
     """One RGB image (H, W, 3) of the replay at ``frame``, framed as the video frames it."""
-    return next(frames(replay, width, height, avatar, only=[frame]))
+    return next(frames(replay, width, height, avatar, only=[frame], look=look))
 
 
 def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar | None = None,
-           only: list[int] | None = None):
+           only: list[int] | None = None, look: str = "auto", overlay: bool = False):
     """Yield one RGB frame (H, W, 3) uint8 per trajectory frame (or per frame index in ``only``)."""
-    model = _visual_model(replay)
+    model, meshes = _visual_model(replay, look)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     model.vis.quality.shadowsize = 0
-    model.vis.quality.numslices = 12  # capsule tessellation: plenty at 640x360, a third of the triangles
-    model.vis.quality.numstacks = 6
+    model.vis.quality.numslices = 16  # capsule tessellation: smooth at 720p, half the default triangles
+    model.vis.quality.numstacks = 8
     data = mujoco.MjData(model)
     data.qpos[:] = replay.qpos[0]
     mujoco.mj_forward(model, data)
     if avatar is not None:
-        avatar = _place_avatar(avatar, model, data, replay)
-    cam = _camera(replay, data, avatar)
-    opt = _scene_option()
+        avatar = _place_avatar(avatar, model, data, replay, overlay)
+    cam = _camera(replay, data, avatar, width / height, float(model.vis.global_.fovy))
+    opt = _scene_option(meshes)
     radius = 0.012 * max(float(data.xpos[1:, 2].max()) - (0.0 if replay.sim.floating else
                                                           float(data.xpos[1:, 2].min())), 0.1) / 0.5
+    rgba = AVATAR_RGBA.copy()
+    if overlay:
+        rgba[3] = 0.55
     try:
         renderer = mujoco.Renderer(model, height=height, width=width)
     except Exception as exc:  # noqa: BLE001  (GL errors come as several types)
@@ -176,13 +328,12 @@ def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar |
         scn = renderer.scene
         scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
         for k in range(replay.n_frames) if only is None else only:
             data.qpos[:] = replay.qpos[k]
             mujoco.mj_kinematics(model, data)
             renderer.update_scene(data, camera=cam, scene_option=opt)
             if avatar is not None:
-                _draw_avatar(renderer.scene, avatar, k, radius)
+                _draw_avatar(renderer.scene, avatar, k, radius, rgba)
             yield renderer.render()
     finally:
         renderer.close()
@@ -215,18 +366,34 @@ def _sf_reason(exc: Exception) -> str:
     return text.split(": ", 1)[-1] if text.startswith("Error opening") else text
 
 
+STRIP_SHARE = 0.2  # of the video's height, for waveform, word and caption
+
+
 def render_video(
-    replay: Replay, out: str | Path, *, width: int = 640, height: int = 360, audio: str | Path | None = None,
-    avatar: Avatar | None = None,
+    replay: Replay, out: str | Path, *, width: int = 1280, height: int = 720, audio: str | Path | None = None,
+    avatar: Avatar | None = None, words: list[tuple[float, float, str]] | None = None,
+    caption: list[str] | None = None, look: str = "auto", overlay: bool = False,
 ) -> Path:
-    """Write the replay as an h264 mp4 at the trajectory's fps, muxing ``audio`` (AAC) when given.
+    """Write the replay as an h264 mp4 at the trajectory's fps, muxing ``audio`` (AAC) when given: the
+    scene on top, and, when there is speech or a caption, a strip under it (waveform, playhead, the
+    word of ``words`` being spoken, up to two caption lines).
 
     The audio is checked first (``check_audio``); a failure half-way leaves no partial mp4 behind."""
     import imageio_ffmpeg
 
+    from sim.overlay import Strip, load_speech
+
     out = Path(out)
+    speech = None
     if audio is not None:
         check_audio(audio)
+        speech = load_speech(audio, words)
+    strip = None
+    scene_h = height
+    if speech is not None or caption:
+        strip_h = max(int(round(height * STRIP_SHARE / 2)) * 2, 16)
+        scene_h = height - strip_h
+        strip = Strip(width, strip_h, replay.n_frames / replay.fps, speech, caption)
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = imageio_ffmpeg.write_frames(
         str(out), (width, height), fps=replay.fps, codec="libx264", pix_fmt_out="yuv420p", quality=None,
@@ -236,7 +403,9 @@ def render_video(
     )
     try:
         writer.send(None)
-        for rgb in frames(replay, width, height, avatar):
+        for k, rgb in enumerate(frames(replay, width, scene_h, avatar, look=look, overlay=overlay)):
+            if strip is not None:
+                rgb = np.vstack([rgb, strip.frame(k / replay.fps)])
             writer.send(np.ascontiguousarray(rgb))
         writer.close()
     except BaseException:

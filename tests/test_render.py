@@ -142,3 +142,67 @@ def test_a_render_that_fails_half_way_leaves_no_mp4(replay, tmp_path, monkeypatc
     with pytest.raises(render.RenderError, match="GL went away"):
         render.render_video(replay, out, width=160, height=90)
     assert not out.exists()
+
+
+# ------------------------------------------------------------------- the video: strip, size, streams
+def _speech(tmp_path, seconds: float = 1.0):
+    import soundfile as sf
+
+    t = np.arange(int(16000 * seconds)) / 16000
+    wav = tmp_path / "speech.wav"
+    sf.write(str(wav), (0.3 * np.sin(2 * np.pi * 220 * t) * (t % 0.5 < 0.3)).astype(np.float32), 16000)
+    return wav
+
+
+def test_video_has_the_size_duration_and_streams_asked_for(replay, tmp_path):
+    from tests.media import probe
+
+    out = render.render_video(replay, tmp_path / "s.mp4", width=320, height=180, audio=_speech(tmp_path),
+                              words=[(0.0, 0.2, "hello"), (0.2, 0.4, "robot")], caption=["a caption"])
+    p = probe(out)
+    assert (p.video_codec, p.width, p.height, p.fps, p.audio_codec) == ("h264", 320, 180, 30.0, "aac")
+    assert abs(p.duration_s - replay.n_frames / 30.0) < 0.1  # -shortest: the video's length, not the wav's
+
+
+def test_strip_moves_its_playhead_and_shows_the_word(tmp_path):
+    from sim.overlay import Strip, load_speech
+
+    speech = load_speech(_speech(tmp_path), [(0.1, 0.3, "hello")])
+    strip = Strip(640, 128, 1.0, speech, ["validation PASSED"])
+    early, mid, late = strip.frame(0.0), strip.frame(0.2), strip.frame(0.8)
+    assert early.shape == (128, 640, 3) and early.dtype == np.uint8
+    assert strip.word_at(0.2).text == "hello" and strip.word_at(0.5) is None
+    played = lambda img: int((img[..., 2] > 200).sum())  # noqa: E731  (the played waveform is light blue)
+    assert played(early) < played(mid) < played(late)
+    word_rows = slice(strip.word_y, strip.word_y + 24)
+    assert not np.array_equal(mid[word_rows], late[word_rows])  # "hello" drawn at 0.2 s, gone at 0.8 s
+    assert early[-30:].std() > 5  # the caption
+
+
+def test_video_frame_has_no_black_band(replay, tmp_path):
+    img = render.still(replay, 0, 320, 144, look="primitives")
+    rows_black = (img.max(axis=2) < 30).mean(axis=1)
+    assert rows_black.max() < 0.5, "a band of black rows (no sky, or an unlit floor)"
+
+
+def test_overlay_draws_the_skeleton_on_the_robot(replay, shared_file):
+    bvh = shared_file("genea2023", "welcome.bvh")
+    avatar = render.load_avatar(bvh, 30.0, replay.n_frames)
+    beside = next(render.frames(replay, 320, 180, avatar, look="primitives"))
+    over = next(render.frames(replay, 320, 180, avatar, look="primitives", overlay=True))
+    def orange_centre(img):  # mean column of the skeleton's pixels
+        cols = np.flatnonzero(((img[..., 0].astype(int) - img[..., 2]) > 60).any(axis=0))
+        assert len(cols)
+        return float(cols.mean())
+
+    # beside: off to one side of a camera framing both; over the robot: in the middle of the frame
+    assert abs(orange_centre(over) - 160) < 30 < abs(orange_centre(beside) - 160)
+
+
+def test_bad_look_exits_2(tmp_path, capsys):
+    spec = load_robot("poppy_torso")
+    traj = save_trajectory(Trajectory(spec.joint_names, np.tile(spec.rest, (4, 1)), 30.0), tmp_path / "t.npz")
+    assert main(["validate", str(traj), "--robot", "poppy_torso", "--render", str(tmp_path / "x.mp4"),
+                 "--look", "meshes", "--size", "160x90"]) == 2
+    assert "no visual meshes installed for this robot" in capsys.readouterr().err
+    assert not (tmp_path / "x.mp4").exists()

@@ -15,7 +15,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Run the whole chain with no robot, no GPU and no network: the bundled speech and the bundled "
             "demo checkpoint (trained on a synthetic corpus with random-feature speech encoders: it shows "
             "the machinery, not human-likeness) -> motion -> OP3 trajectory -> MuJoCo validation -> 30 Hz "
-            "stream to emulated servos with physics -> video. Exit 1 if validation fails (nothing streamed)."
+            "stream to emulated servos with physics -> video and a report page. Exit 1 if validation fails "
+            "(nothing streamed)."
         ),
     )
     p.add_argument("--out", type=Path, default=Path("demo"), help="output folder (default: demo)")
@@ -29,6 +30,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="share of the motion's size the robot plays (default: op3.yaml's retarget.profiles.generated)",
     )
+    p.add_argument("--look", choices=["auto", "meshes", "primitives"], default="auto",
+                   help="the robot in the video: its meshes (Menagerie's, when installed; `auto` then uses "
+                        "them) or its collision primitives (default auto)")
+    p.add_argument("--overlay", action="store_true",
+                   help="draw the source skeleton over the robot instead of beside it")
     p.set_defaults(func=run)
 
 
@@ -43,5 +49,6 @@ def run(args: argparse.Namespace) -> int:
 
         raise UsageError(f"{args.out}: --out must be a folder, and this is a file")
     say = lambda s: print(s, flush=True)  # noqa: E731
-    run_demo(args.out, seconds=args.seconds, say=say, seed=args.seed, amplitude=args.amplitude)
+    run_demo(args.out, seconds=args.seconds, say=say, seed=args.seed, amplitude=args.amplitude,
+             look=args.look, overlay=args.overlay)
     return 0

@@ -21,7 +21,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--render", metavar="OUT.mp4", help="render the replay to an h264 mp4 (offscreen)")
     p.add_argument("--audio", metavar="WAV", help="speech to mux into the --render video")
     p.add_argument("--avatar", metavar="BVH", help="draw this source motion beside the robot in --render")
-    p.add_argument("--size", default="640x360", help="--render size WxH (default 640x360)")
+    p.add_argument("--transcript", metavar="TSV",
+                   help="with --audio: word timings (GENEA TSV or Gentle JSON) to show under the waveform")
+    p.add_argument("--size", default="1280x720", help="--render size WxH (default 1280x720)")
+    p.add_argument("--look", choices=["auto", "meshes", "primitives"], default="auto",
+                   help="--render the robot's visual meshes (auto: when installed, e.g. Menagerie's OP3) or "
+                        "its collision primitives")
+    p.add_argument("--overlay", action="store_true", help="--render the --avatar over the robot, not beside")
     p.add_argument("--view", action="store_true", help="open MuJoCo's interactive viewer on the replay")
     p.add_argument("--html", metavar="PAGE.html",
                    help="write the report as one self-contained HTML page of plots (passing or failing)")
@@ -41,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.audio and not args.render:
         raise UsageError("--audio needs --render OUT.mp4")
+    if args.transcript and not args.audio:
+        raise UsageError("--transcript needs --audio WAV")
     if args.avatar and not args.render and not args.view:
         raise UsageError("--avatar needs --render OUT.mp4 or --view")
     if (args.retarget_report or args.motion) and not args.html:
@@ -50,10 +58,15 @@ def run(args: argparse.Namespace) -> int:
     size = _size(args.size)
     spec = load_robot(args.robot)
     traj = load_trajectory(args.trajectory)
+    words = None
     if args.audio:
         from sim.render import check_audio
 
         check_audio(args.audio)  # before validating: a bad file is bad input, and no mp4 is started
+        if args.transcript:
+            from embody.gesture.features import read_word_timings
+
+            words = [(w.start, w.end, w.text) for w in read_word_timings(args.transcript)]
     retarget_report = _read_retarget_report(args.retarget_report) if args.retarget_report else None
     report = validate(spec, traj, source=str(args.trajectory))
     print(format_table(report))
@@ -80,9 +93,13 @@ def run(args: argparse.Namespace) -> int:
         if args.view:
             render.view(report.replay, avatar=avatar)
         if args.render:
+            from sim.validate import verdict_line
+
             out = render.render_video(report.replay, args.render, width=size[0], height=size[1],
-                                      audio=args.audio, avatar=avatar)
-            print(f"video: {out}")
+                                      audio=args.audio, avatar=avatar, words=words,
+                                      caption=[f"validation {verdict_line(report)}"], look=args.look,
+                                      overlay=args.overlay)
+            print(f"video: {out} (robot drawn with its {render.look_used(report.replay, args.look)})")
     return 0 if report.passed else 1
 
 

@@ -16,7 +16,10 @@ Outputs in OUT (default ``demo/``):
 - ``motion.bvh``: the generated motion on the TWH-layout skeleton
 - ``trajectory.npz``: the OP3 joint trajectory (``names``, ``positions`` rad, ``fps``)
 - ``validation.json``: the MuJoCo validation report
-- ``demo.mp4``: the validation replay, robot beside the source skeleton, speech muxed
+- ``demo.mp4``: the validation replay at 1280x720, robot beside the source skeleton (the OP3's meshes
+  where Menagerie is installed, else its collision primitives), a strip with the speech waveform, a
+  playhead and the current word, the verdict and the stream's telemetry as a caption; speech muxed
+- ``report.html``: the validation and retarget reports as one self-contained page of plots
 - ``telemetry.jsonl``: the streamer's per-tick record (goal, present position read back, lateness)
 - ``summary.json``: what the terminal summary says, machine-readable
 
@@ -47,6 +50,7 @@ OUTPUTS = {
     "trajectory": "trajectory.npz",
     "validation": "validation.json",
     "video": "demo.mp4",
+    "report": "report.html",
     "telemetry": "telemetry.jsonl",
     "summary": "summary.json",
 }
@@ -133,13 +137,18 @@ def run_demo(
     say: Callable[[str], None] = print,
     seed: int = 0,
     amplitude: float | None = None,
+    look: str = "auto",
+    overlay: bool = False,
 ) -> DemoResult:
     """The demo chain into ``out``; raises ``ValidationRejected`` (exit 1) without streaming on a failed
-    validation, after writing the motion, trajectory and report. ``amplitude`` overrides the profile's."""
+    validation, after writing the motion, trajectory, report and report page. ``amplitude`` overrides the
+    profile's; ``look`` and ``overlay`` are the video's (``sim.render``)."""
     from embody.demo.assets import DEMO_CHECKPOINT
+    from embody.gesture.features import read_word_timings
     from embody.gesture.generate import GestureGenerator
     from embody.motion import write_bvh
     from embody.perform import ValidationRejected
+    from embody.report import write_page
     from embody.robot import load_robot
     from embody.trajectory import save_trajectory
     from retarget import playback_settings, retarget_motion
@@ -148,6 +157,8 @@ def run_demo(
 
     if amplitude is not None and not (0 < amplitude <= 1):
         raise UsageError(f"--amplitude must be in (0, 1], got {amplitude}")
+    if look not in render.LOOKS:
+        raise UsageError(f"--look must be one of {', '.join(render.LOOKS)}, got {look!r}")
     spec = load_robot("op3")
     playback_settings(spec, PROFILE, amplitude)  # a bad profile fails here, before any generation
     out = Path(out)
@@ -178,25 +189,48 @@ def run_demo(
     files["validation"].write_text(json.dumps(report.to_dict(), indent=2) + "\n")
     table = format_table(report)
     say(table)
+    step("drawing the report page ...")
+    write_page(files["report"], report, retarget=rt_report, motion=motion, trajectory=traj, spec=spec,
+               title="embody demo: validation and retargeting")
+    step(f"report page -> {files['report']}")
     if not report.passed:
-        say(f"validation FAILED: nothing was streamed; report in {files['validation']}")
+        say(f"validation FAILED: nothing was streamed; report in {files['validation']}, plots in "
+            f"{files['report']}")
         raise ValidationRejected(
-            f"the trajectory failed validation in MuJoCo; nothing was streamed (see {files['validation']})",
+            f"the trajectory failed validation in MuJoCo; nothing was streamed (see {files['report']})",
             report.to_dict(),
         )
-    step("rendering the robot beside the source skeleton, with the speech ...")
-    avatar = render.load_avatar(files["motion"], report.fps, report.n_frames)
-    render.render_video(report.replay, files["video"], audio=speech, avatar=avatar)
-    step(f"video -> {files['video']}")
     summary = _stream(spec, traj, files["telemetry"], step)
     result = DemoResult(out, files, passed=True, amplitude=playback["amplitude"], playback=playback)
     result.stream = summary.as_dict()
     result.tracking = tracking_error(files["telemetry"])
+    step("rendering the robot beside the source skeleton, with the speech and the stream's figures ...")
+    avatar = render.load_avatar(files["motion"], report.fps, report.n_frames)
+    words = [(w.start, w.end, w.text) for w in read_word_timings(transcript)]
+    render.render_video(report.replay, files["video"], audio=speech, avatar=avatar, words=words,
+                        caption=caption(report, result), look=look, overlay=overlay)
+    step(f"video -> {files['video']}")
     result.timings["total_s"] = round(time.perf_counter() - t0, 1)
     _write_summary(result, motion)
     for line in summary_lines(result, motion):
         say(line)
     return result
+
+
+def caption(report, result: DemoResult) -> list[str]:
+    """The video's two caption lines: the verdict, then what the stream to the emulated servos measured."""
+    lines = [f"validation {'PASSED' if report.passed else 'FAILED'} in MuJoCo: {report.robot}, "
+             f"{report.n_frames} frames at {report.fps:g} fps, {len(report.checks)} checks  |  "
+             "demo model (synthetic corpus): the machinery, not human-likeness"]
+    s, t = result.stream, result.tracking
+    if s is not None:
+        line = (f"stream to emulated Dynamixel servos with physics: {s['ticks']} ticks at 30 Hz, "
+                f"{s['missed_deadlines']} missed deadlines, jitter p99 {s['jitter_ms']['p99']:.1f} ms, "
+                f"clamps {s['clamps']}")
+        if t is not None:
+            line += f"  |  tracking p95 {t['stream_p95_deg']:.2f} deg, max {t['stream_max_deg']:.2f} deg"
+        lines.append(line)
+    return lines
 
 
 def _stream(spec, traj, telemetry: Path, step: Callable[[str], None]):
@@ -277,4 +311,19 @@ def summary_lines(result: DemoResult, motion) -> list[str]:
         )
     lines.append(f"  time        {result.timings['total_s']:.1f} s")
     lines.append(f"  note        {DEMO_LABEL}")
+    lines.append("")
+    lines.append(f"  the video:       {result.files['video'].resolve()}")
+    lines.append(f"  the report page: {result.files['report'].resolve()}")
+    lines += open_hints([result.files["report"], result.files["video"]])
     return lines
+
+
+def open_hints(paths: list[Path]) -> list[str]:
+    """How to open the page and the video here, when this machine has a browser (or a desktop opener)."""
+    for opener in ("xdg-open", "open", "chromium", "firefox", "google-chrome"):
+        found = shutil.which(opener)
+        if found:
+            names = " ".join(str(p.resolve()) for p in paths)
+            how = "with" if opener not in ("xdg-open", "open") else "with the desktop's"
+            return [f"  open them {how} {opener}: {Path(found).name} {names}"]
+    return []

@@ -32,6 +32,13 @@
     </default>
   </default>
 
+  <!-- For the eye only: the renderer (sim/render.py) attaches this model's visual meshes to the bodies of
+       the same names when the file is present (Menagerie installed: the `menagerie` extra or
+       MENAGERIE_ROOT), else it draws the collision primitives. Kinematics and contacts stay these. -->
+  <custom>
+    <text name="embody_visual" data="menagerie:robotis_op3/op3.xml"/>
+  </custom>
+
   <worldbody>
     <body name="body_link" pos="0 0 0.3">
       <inertial pos="-0.01501 0.00013 0.06582" quat="0.704708 0.704003 0.0667707 -0.0575246" mass="1.34928" diaginertia="0.00341264 0.00316574 0.00296931"/>
