@@ -90,6 +90,7 @@ class PerformOptions:
     physics: bool = False  # with port "sim"
     live: bool = False
     render: str | Path | None = None
+    html: str | Path | None = None  # the validation + retarget report page (embody.report)
     avatar: str | None = None  # HOST:PORT of a VMC receiver
     play_audio: bool = True  # through sounddevice when installed
     motion_out: str | Path | None = None
@@ -145,6 +146,8 @@ def _check_inputs(speech: Path, transcript: Path, opts: PerformOptions) -> None:
         raise UsageError("--live streams from a server's WebSocket: give --server URL")
     if opts.live and opts.render:
         raise UsageError("--render needs the whole trajectory first; it cannot be combined with --live")
+    if opts.live and opts.html:
+        raise UsageError("--html needs the whole trajectory first; it cannot be combined with --live")
     if opts.live and opts.avatar:
         raise UsageError("--avatar needs the whole motion first; it cannot be combined with --live")
     if opts.live and opts.port is None:
@@ -282,13 +285,19 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
     res.validation = report.to_dict()
     _write_json(opts.report_out, res.validation)
     table = format_table(report)
+    if opts.html:  # passing or failing: a failed verdict is what the page is most useful for
+        from embody.report import write_page
+
+        page = write_page(opts.html, report, retarget=res.retarget_report, motion=res.motion,
+                          trajectory=res.trajectory, spec=spec, title=f"embody perform {speech.name}")
+        _say(opts, f"page: {page}")
     if not report.passed:
         raise ValidationRejected(
             "the trajectory failed validation in MuJoCo; nothing was streamed\n" + table, res.validation
         )
     _say(opts, table)
     if opts.render:
-        res.video = _render(report, res.motion, speech, opts)
+        res.video = _render(report, res.motion, speech, opts, transcript)
         _say(opts, f"video: {res.video}")
     if opts.port is None:
         return res
@@ -296,17 +305,21 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
     return res
 
 
-def _render(report, motion, speech: Path, opts: PerformOptions) -> Path:
+def _render(report, motion, speech: Path, opts: PerformOptions, transcript: Path | None = None) -> Path:
     import tempfile
 
+    from embody.gesture.features import read_word_timings
     from embody.motion import write_bvh
     from sim import render
+    from sim.validate import verdict_line
 
     with tempfile.TemporaryDirectory() as tmp:
         bvh = Path(tmp) / "motion.bvh"
         write_bvh(motion, bvh)
         avatar = render.load_avatar(bvh, report.fps, report.n_frames)
-    return render.render_video(report.replay, opts.render, audio=speech, avatar=avatar)
+    words = [(w.start, w.end, w.text) for w in read_word_timings(transcript)] if transcript else None
+    return render.render_video(report.replay, opts.render, audio=speech, avatar=avatar, words=words,
+                               caption=[f"validation {verdict_line(report)}"])
 
 
 def _stream_offline(spec, res: PerformResult, speech: Path, opts: PerformOptions):

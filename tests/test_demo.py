@@ -113,7 +113,15 @@ def test_demo_end_to_end_writes_every_file(tmp_path, capsys):
     assert json.loads((out / "validation.json").read_text())["passed"] is True
     lines = (out / "telemetry.jsonl").read_text().splitlines()
     assert "header" in json.loads(lines[0]) and "summary" in json.loads(lines[-1])
-    assert (out / "demo.mp4").read_bytes()[4:8] == b"ftyp"
+    from media import probe
+
+    video = probe(out / "demo.mp4")
+    assert (video.video_codec, video.width, video.height, video.fps) == ("h264", 1280, 720, 30.0)
+    assert video.audio_codec == "aac" and abs(video.duration_s - 3.0) < 0.1
+    assert f"the video:       {(out / 'demo.mp4').resolve()}" in text
+    assert f"the report page: {(out / 'report.html').resolve()}" in text
+    page = (out / "report.html").read_text()
+    assert "PASSED: op3" in page and "Retargeting:" in page and "l_hand" in page
 
 
 def test_failed_validation_is_never_streamed(tmp_path, monkeypatch, capsys):
@@ -137,6 +145,7 @@ def test_failed_validation_is_never_streamed(tmp_path, monkeypatch, capsys):
     assert "error: the trajectory failed validation" in captured.err
     assert json.loads((out / "validation.json").read_text())["passed"] is False
     assert not (out / "telemetry.jsonl").exists() and not (out / "demo.mp4").exists()
+    assert "FAILED: op3" in (out / "report.html").read_text()  # the page says where it failed
 
 
 def test_demo_plays_the_robot_files_generated_profile(tmp_path, monkeypatch):

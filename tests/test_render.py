@@ -155,7 +155,7 @@ def _speech(tmp_path, seconds: float = 1.0):
 
 
 def test_video_has_the_size_duration_and_streams_asked_for(replay, tmp_path):
-    from tests.media import probe
+    from media import probe
 
     out = render.render_video(replay, tmp_path / "s.mp4", width=320, height=180, audio=_speech(tmp_path),
                               words=[(0.0, 0.2, "hello"), (0.2, 0.4, "robot")], caption=["a caption"])

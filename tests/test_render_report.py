@@ -9,12 +9,12 @@ import re
 
 import numpy as np
 import pytest
+from browser import open_page
 
 from embody.cli import main
 from embody.report.html import MARKER_RGB
 from embody.robot import load_robot
 from embody.trajectory import Trajectory, save_trajectory
-from tests.browser import open_page
 
 pytest.importorskip("matplotlib")
 FPS = 30.0
@@ -176,3 +176,22 @@ def test_bad_page_options_exit_2(tmp_path, capsys, monkeypatch, args, message):
     traj = save_trajectory(Trajectory(spec.joint_names, np.tile(spec.rest, (4, 1)), FPS), tmp_path / "t.npz")
     assert main(["validate", str(traj), "--robot", "poppy_torso", *args]) == 2
     assert f"error: {message}" in capsys.readouterr().err
+
+
+def test_perform_writes_the_page_even_when_validation_fails(tmp_path_factory, tmp_path, capsys):
+    pytest.importorskip("torch")
+    pytest.importorskip("transformers")
+    from serve_toy import cached_checkpoint, speech_clip, strict_robot
+
+    paths = cached_checkpoint(tmp_path_factory)
+    wav, tsv = speech_clip(tmp_path, 1.0)
+    page = tmp_path / "perform.html"
+    code = main(["perform", str(wav), "--transcript", str(tsv), "--robot", str(strict_robot(tmp_path)),
+                 "--checkpoint", str(paths["calm"]), "--device", "cpu", "--audio-model",
+                 str(paths["audio_model"]), "--text-model", str(paths["text_model"]), "--sampler", "ddim",
+                 "--steps", "2", "--no-audio", "--html", str(page)])
+    assert code == 1 and f"page: {page}" in capsys.readouterr().err
+    text = page.read_text()
+    _self_contained(text)
+    assert "FAILED: op3" in text and "Retargeting:" in text
+    assert any("first-bad-frame" in f for f in _figures(text))

@@ -26,6 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
     p.add_argument("--physics", action="store_true", help="with --port sim: couple the emulator to MuJoCo")
     p.add_argument("--render", type=Path, help="also write the validation replay as mp4 (with the speech)")
+    p.add_argument("--html", type=Path, metavar="PAGE.html",
+                   help="also write the validation and retarget reports as a self-contained page of plots")
     p.add_argument("--avatar", metavar="HOST:PORT", help="also drive a VMC avatar on the same clock")
     p.add_argument("--no-audio", action="store_true", help="do not play the speech")
     p.add_argument("--interlocutor-audio", type=Path, help="the interlocutor's audio (default: silence)")
@@ -67,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--live streams from a server: use --server URL (`embody serve` a checkpoint)")
     opts = PerformOptions(
         robot=args.robot, checkpoint=args.checkpoint, server=args.server, token=token, port=args.port,
-        baud=args.baud, physics=args.physics, live=args.live, render=args.render, avatar=args.avatar,
+        baud=args.baud, physics=args.physics, live=args.live, render=args.render, html=args.html,
+        avatar=args.avatar,
         play_audio=not args.no_audio, motion_out=args.motion_out, trajectory_out=args.trajectory_out,
         report_out=args.report, telemetry=args.telemetry,
         sample={"seed": args.seed, "guidance_scale": args.guidance_scale, "sampler": args.sampler,
