@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 
             motion = load_motion(args.motion or args.avatar)
         page = write_page(args.html, report, retarget=retarget_report, motion=motion, trajectory=traj,
-                          spec=spec, title=f"embody validate {Path(args.trajectory).name}")
+                          spec=spec, title=f"embody validate {Path(args.trajectory).name}", look=args.look)
         print(f"page: {page}")
     if args.report:
         path = Path(args.report)

@@ -191,7 +191,7 @@ def run_demo(
     say(table)
     step("drawing the report page ...")
     write_page(files["report"], report, retarget=rt_report, motion=motion, trajectory=traj, spec=spec,
-               title="embody demo: validation and retargeting")
+               title="embody demo: validation and retargeting", look=look)
     step(f"report page -> {files['report']}")
     if not report.passed:
         say(f"validation FAILED: nothing was streamed; report in {files['validation']}, plots in "

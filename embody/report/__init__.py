@@ -12,7 +12,7 @@ from pathlib import Path
 from embody.report import html
 
 
-def validation_sections(report, still_size: tuple[int, int] = (640, 360)) -> list[str]:
+def validation_sections(report, still_size: tuple[int, int] = (640, 360), look: str = "auto") -> list[str]:
     """Verdict table, the still frame at the first failing (or closest-approach) frame, per-joint
     figures, body-pair distances and balance."""
     import matplotlib
@@ -31,7 +31,7 @@ def validation_sections(report, still_size: tuple[int, int] = (640, 360)) -> lis
     figs = vp.joint_figures(ctx)
     dist = vp.distance_figure(ctx)
     bal = vp.balance_figure(ctx)
-    still = _still(ctx, dist, still_size)
+    still = _still(ctx, still_size, look)
     if still is not None:
         out += ["<h3>The robot at that instant</h3>", html.figure(still)]
     out.append("<h3>Closest body pairs</h3>")
@@ -47,7 +47,7 @@ def validation_sections(report, still_size: tuple[int, int] = (640, 360)) -> lis
     return out
 
 
-def _still(ctx, dist: html.Figure, size: tuple[int, int]) -> html.Figure | None:
+def _still(ctx, size: tuple[int, int], look: str = "auto") -> html.Figure | None:
     """Offscreen render at the first failing frame; a passing run shows its closest approach."""
     import numpy as np
 
@@ -57,13 +57,11 @@ def _still(ctx, dist: html.Figure, size: tuple[int, int]) -> html.Figure | None:
     if ctx.first_bad is not None:
         k, why = ctx.first_bad, f"first failing frame {ctx.first_bad} ({ctx.t[ctx.first_bad]:.2f} s)"
     else:
-        from sim.checks.collision import closest_pairs
-
-        pairs = closest_pairs(rep.sim.model, rep.commanded_qpos(), rep.sim.floor_geom, n_pairs=1)
+        pairs = ctx.pairs()
         k = int(np.argmin(next(iter(pairs.values())))) if pairs else 0
         why = f"frame {k} ({ctx.t[k]:.2f} s), where two bodies come closest; every check passed"
     try:
-        rgb = render.still(rep, k, *size)
+        rgb = render.still(rep, k, *size, look=look)
     except render.RenderError as exc:
         return html.Figure(html.png_of_rgb(np.full((8, 8, 3), 255, np.uint8)), f"no still frame: {exc}")
     return html.Figure(html.png_of_rgb(rgb), f"the simulated robot at {why}", {"frame": k})
@@ -82,13 +80,13 @@ def _held_rows(ctx) -> list[list[str]]:
 
 
 def write_page(path: str | Path, validation=None, *, retarget: dict | None = None, motion=None,
-               trajectory=None, spec=None, title: str | None = None) -> Path:
+               trajectory=None, spec=None, title: str | None = None, look: str = "auto") -> Path:
     """Write the page: the validation sections when a ``ValidationReport`` (with its replay) is given,
     the retarget sections when a retarget report is (its per-frame curves need ``motion``,
-    ``trajectory`` and ``spec`` too)."""
+    ``trajectory`` and ``spec`` too). ``look`` is the still frame's (``sim.render``)."""
     sections = [f"<h1>{html.esc(title or 'embody report')}</h1>"]
     if validation is not None:
-        sections += validation_sections(validation)
+        sections += validation_sections(validation, look=look)
     if retarget is not None:
         from embody.report.retarget_plots import retarget_sections
 

@@ -26,6 +26,17 @@ class Context:
     cfg: dict
     t: np.ndarray  # (F,) s
     first_bad: int | None
+    _pairs: dict | None = None
+
+    def pairs(self, n_pairs: int = 6) -> dict:
+        """The closest body pairs' distances over the commanded poses (computed once: the costly part)."""
+        if self._pairs is None:
+            from sim.checks.collision import closest_pairs
+
+            rep = self.replay
+            self._pairs = closest_pairs(rep.sim.model, rep.commanded_qpos(), rep.sim.floor_geom,
+                                        n_pairs=n_pairs)
+        return self._pairs
 
     @property
     def replay(self):
@@ -141,10 +152,7 @@ def joint_figures(ctx: Context) -> list[Figure]:
 
 def distance_figure(ctx: Context, n_pairs: int = 6) -> Figure:
     """The body pairs that come closest, distance over time on the commanded poses (as the check)."""
-    from sim.checks.collision import closest_pairs
-
-    rep = ctx.replay
-    pairs = closest_pairs(rep.sim.model, rep.commanded_qpos(), rep.sim.floor_geom, n_pairs=n_pairs)
+    pairs = ctx.pairs(n_pairs)
     fig, ax = _figure(ctx, 1, 2.6)
     for ((a, b), dist), color in zip(pairs.items(), PALETTE, strict=False):
         label = f"{a} / {b} (min {dist.min() * 1000:.1f} mm)"
