@@ -293,13 +293,22 @@ def _visual_model(replay: Replay, look: str = "auto") -> tuple[mujoco.MjModel, b
 def still(replay: Replay, frame: int, width: int = 640, height: int = 360,
           avatar: Avatar | None = None, look: str = "auto") -> np.ndarray:
     """One RGB image (H, W, 3) of the replay at ``frame``, framed as the video frames it."""
-    return next(frames(replay, width, height, avatar, only=[frame], look=look))
+    return next(frames(replay, width, height, avatar, only=[frame], look=look, samples=4))
+
+
+#: Multisampling for video frames: off. On a CPU rasteriser 4x MSAA made a 1280x576 frame cost 3.3x the
+#: CPU (153 against 46 ms, measured with the robot and the skeleton drawn); at 720p the edges stay
+#: acceptable. A single still (the report page) keeps 4x.
+VIDEO_SAMPLES = 0
 
 
 def frames(replay: Replay, width: int = 640, height: int = 360, avatar: Avatar | None = None,
-           only: list[int] | None = None, look: str = "auto", overlay: bool = False):
-    """Yield one RGB frame (H, W, 3) uint8 per trajectory frame (or per frame index in ``only``)."""
+           only: list[int] | None = None, look: str = "auto", overlay: bool = False,
+           samples: int = VIDEO_SAMPLES):
+    """Yield one RGB frame (H, W, 3) uint8 per trajectory frame (or per frame index in ``only``);
+    ``samples``: multisampling (antialiasing) per pixel."""
     model, meshes = _visual_model(replay, look)
+    model.vis.quality.offsamples = int(samples)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     model.vis.quality.shadowsize = 0
