@@ -321,9 +321,6 @@ def summary_lines(result: DemoResult, motion) -> list[str]:
 def open_hints(paths: list[Path]) -> list[str]:
     """How to open the page and the video here, when this machine has a browser (or a desktop opener)."""
     for opener in ("xdg-open", "open", "chromium", "firefox", "google-chrome"):
-        found = shutil.which(opener)
-        if found:
-            names = " ".join(str(p.resolve()) for p in paths)
-            how = "with" if opener not in ("xdg-open", "open") else "with the desktop's"
-            return [f"  open them {how} {opener}: {Path(found).name} {names}"]
+        if shutil.which(opener):
+            return [f"  to open:         {opener} {p.resolve()}" for p in paths]
     return []
