@@ -89,7 +89,7 @@ def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None, aspect: 
             fovy: float) -> mujoco.MjvCamera:
     """A free camera in front of the robot framing it whole, from the floor to above raised hands, and
     the avatar beside it when drawn (the distance fits whichever of height and width needs more)."""
-    cfg = (replay.sim.spec.validation or {}).get("camera", {}) or {}
+    cfg = replay.sim.spec.validation.camera
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     top, bottom, centre = _extent(replay.sim.model, data)
@@ -106,9 +106,9 @@ def _camera(replay: Replay, data: mujoco.MjData, avatar: Avatar | None, aspect: 
         half_w = (hi - lo) / 2 + 0.12 * height
     tan = np.tan(np.radians(fovy) / 2)
     cam.lookat[:] = lookat
-    cam.distance = float(cfg.get("distance_scale", 1.0)) * max(half_h / tan, half_w / (tan * aspect))
-    cam.azimuth = float(cfg.get("azimuth", 180.0))  # looking along -x: at the front of an x-forward robot
-    cam.elevation = float(cfg.get("elevation", -8.0))
+    cam.distance = cfg.distance_scale * max(half_h / tan, half_w / (tan * aspect))
+    cam.azimuth = cfg.azimuth  # default 180: looking along -x, at the front of an x-forward robot
+    cam.elevation = cfg.elevation
     return cam
 
 

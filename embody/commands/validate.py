@@ -1,22 +1,27 @@
 """``embody validate TRAJ.npz --robot NAME``: replay a trajectory in MuJoCo and check it is safe to stream.
 
 Exit 0 when every hard check passes, 1 when one fails, 2 for bad input (unknown joints, NaN, empty
-file, wrong fps). ``--html`` writes the report as a page of plots (``embody.report``); ``--render``
-writes an mp4 of the replay (``--audio`` muxes speech in, ``--avatar``
-draws the source BVH beside the robot); ``--view`` opens MuJoCo's viewer when a display exists.
+file, wrong fps). Every run leaves its verdict beside the trajectory (``T.verdict.json``, see
+``embody.verdict``), which `embody stream` requires. ``--html`` writes the report as a page of plots
+(``embody.report``); ``--render`` writes an mp4 of the replay (``--audio`` muxes speech in,
+``--avatar`` draws the source BVH beside the robot); ``--view`` opens MuJoCo's viewer when a display
+exists.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser("validate", help="replay a joint trajectory in MuJoCo and check it is safe")
     p.add_argument("trajectory", metavar="TRAJ.npz", help="joint trajectory (names, positions rad, fps)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument("--report", metavar="R.json", help="write the JSON report here")
     p.add_argument("--render", metavar="OUT.mp4", help="render the replay to an h264 mp4 (offscreen)")
     p.add_argument("--audio", metavar="WAV", help="speech to mux into the --render video")
@@ -29,6 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "its collision primitives")
     p.add_argument("--overlay", action="store_true", help="--render the --avatar over the robot, not beside")
     p.add_argument("--view", action="store_true", help="open MuJoCo's interactive viewer on the replay")
+    p.add_argument("--gains", metavar="P,I,D", help="validate with the one-off position-loop gains that "
+                   "`embody stream --gains` will write (the MJCF's kp are scaled by the P ratio)")
     p.add_argument("--html", metavar="PAGE.html",
                    help="write the report as one self-contained HTML page of plots (passing or failing)")
     p.add_argument("--retarget-report", metavar="R.json",
@@ -56,7 +63,9 @@ def run(args: argparse.Namespace) -> int:
     if args.motion and not args.retarget_report:
         raise UsageError("--motion needs --retarget-report R.json")
     size = _size(args.size)
-    spec = load_robot(args.robot)
+    from embody.robot import parse_gains_option
+
+    spec = load_robot(args.robot).with_gains(parse_gains_option(args.gains))  # as `embody stream --gains`
     traj = load_trajectory(args.trajectory)
     words = None
     if args.audio:
@@ -70,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     retarget_report = _read_retarget_report(args.retarget_report) if args.retarget_report else None
     report = validate(spec, traj, source=str(args.trajectory))
     print(format_table(report))
+    _record_verdict(args, spec, traj, report)
     if args.html:
         from embody.report import write_page
 
@@ -101,6 +111,18 @@ def run(args: argparse.Namespace) -> int:
                                       overlay=args.overlay)
             print(f"video: {out} (robot drawn with its {render.look_used(report.replay, args.look)})")
     return 0 if report.passed else 1
+
+
+def _record_verdict(args: argparse.Namespace, spec, traj, report) -> None:
+    """Leave the verdict `embody stream` checks (embody.verdict; beside the trajectory)."""
+    from embody import verdict
+
+    try:
+        path = verdict.write_verdict(args.trajectory, verdict.from_report(spec, traj, report))
+    except OSError as exc:  # a read-only folder: the report stands, but stream will refuse the file
+        print(f"warning: cannot write the verdict beside {args.trajectory} ({exc})", file=sys.stderr)
+        return
+    print(f"verdict: {path} ({'passed' if report.passed else 'FAILED'})")
 
 
 def _read_retarget_report(path: str) -> dict:

@@ -23,7 +23,7 @@ class Context:
     """What every figure needs: times, the first failing frame, thresholds."""
 
     report: object  # sim.validate.ValidationReport
-    cfg: dict
+    cfg: object  # embody.robot_settings.ValidationSettings
     t: np.ndarray  # (F,) s
     first_bad: int | None
     _pairs: dict | None = None
@@ -105,7 +105,7 @@ def joint_figures(ctx: Context) -> list[Figure]:
     err = np.degrees(np.abs(got - tracking.delayed(cmd, fps, lag)))
     sat = rep.saturated_joints
     steps_t = np.arange(len(rep.step_frame)) * rep.timestep
-    min_steps = max(int(round(float(cfg["saturation_sustained_s"]) / rep.timestep)), 1) if rep.timestep else 1
+    min_steps = max(int(round(float(cfg.saturation_sustained_s) / rep.timestep)), 1) if rep.timestep else 1
     out = []
     for j, name in enumerate(spec.joint_names):
         if name in spec.standing_pose:
@@ -125,9 +125,9 @@ def joint_figures(ctx: Context) -> list[Figure]:
         ax[0].set_ylim(min(lo, q.min()) - pad, max(hi, q.max()) + pad)
         ax[0].set_ylabel("position deg", fontsize=8)
         ax[0].legend(fontsize=7, loc="upper right", ncols=2)
-        vmax = np.degrees(spec.max_velocity[j]) * float(cfg["velocity_factor"])
-        amax = np.degrees(spec.max_acceleration[j]) * float(cfg["acceleration_factor"])
-        emax = float(cfg["tracking_max_deg"])
+        vmax = np.degrees(spec.max_velocity[j]) * float(cfg.velocity_factor)
+        amax = np.degrees(spec.max_acceleration[j]) * float(cfg.acceleration_factor)
+        emax = float(cfg.tracking_max_deg)
         shares = (("speed / max velocity", speed[:, j] / vmax, "#2ca02c"),
                   ("acceleration / max acceleration", accel[:, j] / amax, "#9467bd"),
                   ("tracking error / tracking_max", err[:, j] / emax, "#8c564b"))
@@ -157,7 +157,7 @@ def distance_figure(ctx: Context, n_pairs: int = 6) -> Figure:
     for ((a, b), dist), color in zip(pairs.items(), PALETTE, strict=False):
         label = f"{a} / {b} (min {dist.min() * 1000:.1f} mm)"
         ax[0].plot(ctx.t, dist * 1000.0, lw=1.0, color=color, label=label)
-    tol = float(ctx.cfg["penetration_tolerance_mm"])
+    tol = float(ctx.cfg.penetration_tolerance_mm)
     ax[0].axhline(0.0, color=LIMIT, lw=1.0)
     ax[0].axhline(-tol, color=LIMIT, lw=1.0, ls=":")
     ax[0].set_ylabel("distance mm", fontsize=8)
@@ -183,8 +183,8 @@ def balance_figure(ctx: Context) -> Figure | None:
     feet = sorted(touching[0]) if touching else []
     fig, ax = _figure(ctx, 2, 1.5)
     ax[0].plot(ctx.t, tilt, color=POSITION, lw=1.0)
-    ax[0].axhline(float(ctx.cfg["tilt_max_deg"]), color=LIMIT, lw=1.0, ls=":")
-    ax[0].set_ylim(0, max(float(ctx.cfg["tilt_max_deg"]), float(tilt.max())) * 1.1)
+    ax[0].axhline(float(ctx.cfg.tilt_max_deg), color=LIMIT, lw=1.0, ls=":")
+    ax[0].set_ylim(0, max(float(ctx.cfg.tilt_max_deg), float(tilt.max())) * 1.1)
     ax[0].set_ylabel("tilt deg", fontsize=8)
     ax[0].set_title("balance: tilt from vertical, feet on the floor", fontsize=9)
     rows = [(m.body(b).name, np.array([b in t for t in touching])) for b in feet]
@@ -199,6 +199,6 @@ def balance_figure(ctx: Context) -> Figure | None:
     ax[1].set_ylabel("on the floor", fontsize=8)
     attrs = _mark(ctx, fig, ax)
     share = float(np.mean([set(feet) <= t for t in touching])) if touching else 0.0
-    caption = (f"tilt max {tilt.max():.2f} deg (limit {ctx.cfg['tilt_max_deg']:g}); both feet down on "
+    caption = (f"tilt max {tilt.max():.2f} deg (limit {ctx.cfg.tilt_max_deg:g}); both feet down on "
                f"{100 * share:.0f} % of frames")
     return Figure(png_of(fig), caption, attrs)

@@ -126,13 +126,38 @@ async def gestures(request: web.Request) -> web.StreamResponse:
     with up:
         await _prepare(app, up)
         t0 = time.perf_counter()
-        motion = await app[WORKER].run(app[ENGINE].generate, up, opts)
+        motion = await _job_unless_client_gone(request, app[WORKER], app[ENGINE].generate, up, opts)
         seconds = time.perf_counter() - t0
         body = await asyncio.to_thread(motion_bytes, motion, fmt)
     headers = {"X-Embody-Frames": str(motion.n_frames), "X-Embody-Fps": f"{motion.fps:g}",
                "X-Embody-Seconds": f"{seconds:.3f}"}  # fmt: skip
     ctype = "text/plain" if fmt == "bvh" else "application/octet-stream"
     return web.Response(body=body, content_type=ctype, headers=headers)
+
+
+def _client_gone(request: web.Request) -> bool:
+    transport = request.transport
+    return transport is None or transport.is_closing()
+
+
+async def _job_unless_client_gone(request: web.Request, worker: GpuWorker, fn, *args):
+    """Run ``fn(*args, cancel)`` as a GPU job, watching the client: when it hangs up, a job still
+    waiting in the queue is dropped and a running one is told to stop (``cancel``), as the WebSocket
+    path stops its stream, so abandoned requests do not hold up those still waiting."""
+    cancel = threading.Event()
+    future = worker.submit(fn, *args, cancel)
+    wrapped = asyncio.wrap_future(future)
+    while True:
+        done, _ = await asyncio.wait({wrapped}, timeout=0.2)
+        if done:
+            return wrapped.result()
+        if _client_gone(request):
+            cancel.set()
+            dropped = worker.cancel(future)
+            log.info("gestures client gone; job %s", "dropped from the queue" if dropped else "stopped")
+            # nobody reads the stopped job's JobCancelled; retrieve it so asyncio does not warn
+            wrapped.add_done_callback(lambda f: f.cancelled() or f.exception())
+            raise asyncio.CancelledError
 
 
 async def stream(request: web.Request) -> web.StreamResponse:
