@@ -673,7 +673,7 @@ class DynamixelBus:
                 return
             if result != COMM_SUCCESS:
                 state.corrupt = True
-                if self._require_port().remaining_s() <= 0 and not self.port.ser.in_waiting:
+                if self._require_port().remaining_s() <= 0 and not self.port.getBytesAvailable():
                     return
                 continue
             servo_id = pkt[id_i]
