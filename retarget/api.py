@@ -4,8 +4,16 @@ from __future__ import annotations
 
 from embody.trajectory import Trajectory
 from retarget.mapping import GENERATED_PROFILE
-from retarget.pipeline import check_motion, motion_targets, prepare, retarget_targets, robot_mapping
-from retarget.report import quality_report
+from retarget.optimise import OptimiseSettings
+from retarget.pipeline import (
+    check_motion,
+    motion_targets,
+    optimise_targets,
+    prepare,
+    retarget_targets,
+    robot_mapping,
+)
+from retarget.report import constraint_costs, optimisation_record, quality_report
 from retarget.smoothing import causal_lag_frames
 
 
@@ -40,7 +48,8 @@ def playback_settings(spec, profile: str | None = None, amplitude: float | None 
 
 def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz: float | None = None,
                     online_smoothing: bool = False, source: str = "motion", profile: str | None = None,
-                    amplitude: float | None = None) -> tuple[Trajectory, dict]:
+                    amplitude: float | None = None, optimise: bool = True,
+                    costs: bool = False) -> tuple[Trajectory, dict]:
     """Retarget ``motion`` (an ``embody.motion.Motion``) to the robot ``spec`` (a ``RobotSpec``).
 
     A motion at another frame rate than the robot's stream rate is resampled first (the report's
@@ -48,8 +57,12 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
     the ``retarget:`` section's, or those of its ``profiles.<profile>``; ``amplitude`` and
     ``smoothing_hz`` given here override both (the report's ``playback`` records what was used).
     Smoothing low-passes the joint trajectories before the limits: zero-phase, or causal with
-    ``online_smoothing`` (what ``OnlineRetargeter`` does). Raises ``RetargetError`` (exit 2) for unusable
-    input.
+    ``online_smoothing`` (what ``OnlineRetargeter`` does). ``optimise`` (default) plans the whole
+    trajectory under the limits and self-collision (``retarget.optimise``); ``optimise=False`` or causal
+    smoothing gives the causal per-frame limiter instead (what the online path does without look-ahead).
+    ``costs`` adds what each constraint cost per term (the report's ``optimisation.constraint_cost``;
+    two more optimisations, one without the velocity and acceleration limits, one without collision).
+    Raises ``RetargetError`` (exit 2) for unusable input.
     """
     check_motion(motion, source)
     notes = []
@@ -66,7 +79,11 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
     if smoothing_hz is None:
         smoothing_hz = prep.mapping.smoothing_hz
     targets = motion_targets(prep, motion)
-    ideal, final, active = retarget_targets(prep, targets, rate, smoothing_hz, online=online_smoothing)
+    info = None
+    if optimise and not online_smoothing:
+        ideal, final, active, info = optimise_targets(prep, targets, rate, smoothing_hz)
+    else:
+        ideal, final, active = retarget_targets(prep, targets, rate, smoothing_hz, online=online_smoothing)
     traj = Trajectory(tuple(prep.names), final, rate).validate(source)
     report = {
         "robot": spec.name,
@@ -85,4 +102,11 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
         "notes": notes,
     }
     report.update(quality_report(prep, targets, ideal, final, active, rate))
+    report["optimisation"] = optimisation_record(info)
+    if costs and info is not None:
+        without = {}
+        for name, settings in (("velocity", OptimiseSettings(velocity=False)),
+                               ("collision", OptimiseSettings(collision=False))):
+            without[name] = optimise_targets(prep, targets, rate, smoothing_hz, settings, guard=False)[1]
+        report["optimisation"]["constraint_cost"] = constraint_costs(prep, targets, final, without)
     return traj, report

@@ -32,6 +32,9 @@ Robot ``retarget:`` section::
         # self-collision: the points stay ``margin`` outside the boxes around those bodies' collision
         # geoms (taken at the hold pose, in the frame body; the bodies must not move with solved joints)
     apart: {pairs: [[l_wrist, r_wrist]], distance: 0.05, weight: 1000}   # keep point pairs apart
+    collision:                          # offline/look-ahead optimisation: hard clearance between the
+      margin: 0.005                     # MJCF's collision geoms (m), per body pair where given
+      pairs: [{bodies: [l_el_link, r_el_link], margin: 0.003}]
     profiles:                           # named overlays of the playback settings (``--profile NAME``)
       generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, keep_out: {margin: 0.04}}
 
@@ -189,6 +192,18 @@ class Term:
 
 
 @dataclass(frozen=True)
+class CollisionSettings:
+    """The clearance the whole-trajectory optimisation keeps between any two collision geoms of the
+    MJCF that the solved joints move relative to each other (``retarget.optimise``), per body pair."""
+
+    margin: float = 0.005
+    pairs: tuple[tuple[str, str, float], ...] = ()
+
+    def by_pair(self) -> dict[tuple[str, str], float]:
+        return {(a, b): m for a, b, m in self.pairs}
+
+
+@dataclass(frozen=True)
 class RetargetMapping:
     skeleton: str
     frame_body: str
@@ -212,7 +227,7 @@ class RetargetMapping:
     profiles: tuple[str, ...] = ()  # every profile the section defines
     keys: dict = field(default_factory=dict)  # playback key -> its YAML key path (for errors)
     source: str = "retarget"
-    extra: dict = field(default_factory=dict)
+    collision: CollisionSettings = CollisionSettings()
 
     def playback(self) -> dict:
         """The playback settings as the reports record them (``retarget_motion``'s ``playback``)."""
@@ -456,9 +471,6 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         apart = {"pairs": [(str(a), str(b)) for a, b in pairs],
                  "distance": _number(apart, "distance", 0.05, aw),
                  "weight": _number(apart, "weight", 100.0, aw)}
-    known_keys = {"skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
-                  "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
-                  "amplitude", "joint_margin_deg", "profiles"}
     return RetargetMapping(
         skeleton=str(raw.get("skeleton", "twh")),
         frame_body=str(frame["body"]),
@@ -482,5 +494,22 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         profiles=tuple(profiles),
         keys=keys,
         source=source,
-        extra={k: v for k, v in raw.items() if k not in known_keys},
+        collision=_collision(raw.get("collision"), f"{where}.collision"),
     )
+
+
+def _collision(raw: Any, where: str) -> CollisionSettings:
+    if raw is None:
+        return CollisionSettings()
+    if not isinstance(raw, dict):
+        raise RetargetError(f"{where}: expected {{margin: m, pairs: [{{bodies: [A, B], margin: m}}, ...]}}")
+    default = CollisionSettings.margin
+    margin = _keep_out_margin(raw, default, f"{where}.margin")
+    pairs = []
+    for i, p in enumerate(raw.get("pairs") or ()):
+        pw = f"{where}.pairs[{i}]"
+        bodies = p.get("bodies") if isinstance(p, dict) else None
+        if not isinstance(bodies, list) or len(bodies) != 2 or not all(isinstance(b, str) for b in bodies):
+            raise RetargetError(f"{pw}: expected {{bodies: [BODY, BODY], margin: m}}")
+        pairs.append((bodies[0], bodies[1], _keep_out_margin(p, margin, f"{pw}.margin")))
+    return CollisionSettings(margin, tuple(pairs))

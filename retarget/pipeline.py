@@ -4,7 +4,9 @@ Per frame: human targets (``targets``) -> inverse kinematics within the joint li
 from the previous frame (``solver``) -> optional smoothing (``smoothing``) -> hard velocity,
 acceleration and braking-aware position limits (``limits``). Joints the mapping does not move are
 held at the robot's standing pose (or rest). Offline, the IK pass runs over the whole clip first so
-that smoothing can be zero-phase; without smoothing both paths give identical numbers.
+that smoothing can be zero-phase, and the whole trajectory is then optimised under the limits and
+self-collision (``optimise_targets``); the causal limiter runs on the result as a last guard and
+changes nothing. ``retarget_targets`` is the causal path (online without look-ahead).
 """
 
 from __future__ import annotations
@@ -13,9 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from retarget.collision import SelfCollision
 from retarget.errors import RetargetError
-from retarget.limits import Limiter
+from retarget.limits import Limiter, apply_limits
 from retarget.mapping import RetargetMapping, SkeletonMap, parse_mapping
+from retarget.optimise import OptimiseInfo, OptimiseSettings, TrajectoryOptimiser
 from retarget.smoothing import CausalSmoother, zero_phase
 from retarget.solver import RobotKinematics, Solver
 from retarget.targets import HumanSide, human_targets, prepare_human
@@ -29,6 +33,8 @@ CONTACT_ITERATIONS = 4
 #: A stopping path may enter the keep-out margin by this share of it (the IK's own soft penalty lets
 #: poses sit a little inside the margin; the capsules touch only beyond ~70 % of it on the OP3).
 BRAKE_TOLERANCE = 0.25
+#: A joint the optimisation moved this far (rad) off its per-frame IK path counts as "limits active".
+ACTIVE_TOL = 1e-4
 #: Poses whose points lie this far (m) outside the margin of every box skip the stopping-path check.
 BRAKE_GATE = 0.05
 
@@ -68,10 +74,22 @@ class Prepared:
     max_velocity: np.ndarray
     max_acceleration: np.ndarray
     notes: list[str] = field(default_factory=list)
+    _collision: SelfCollision | None = field(default=None, repr=False)
 
     @property
     def names(self) -> list[str]:
         return list(self.spec.joint_names)
+
+    def self_collision(self) -> SelfCollision:
+        """The MJCF's collision geoms with the mapping's margins, held joints at the hold pose (built
+        on first use: only the optimisation needs it)."""
+        if self._collision is None:
+            where = self.spec.path.name if getattr(self.spec, "path", None) else self.spec.name
+            c = self.mapping.collision
+            self._collision = SelfCollision(self.spec.mjcf, list(self.mapping.joints),
+                                            dict(zip(self.names, self.hold, strict=True)), c.by_pair(),
+                                            c.margin, f"{where}: retarget")
+        return self._collision
 
 
 def robot_mapping(spec, profile: str | None = None, amplitude: float | None = None) -> RetargetMapping:
@@ -376,6 +394,38 @@ def retarget_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
         out[t] = st.limit(st.full(smoothed[t]), targets[t])
         active[t] = st.limiter.active
     return ideal, out, active
+
+
+def optimise_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_hz: float | None = None,
+                     settings: OptimiseSettings | None = None, guard: bool = True
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, OptimiseInfo]:
+    """All frames, optimised as a whole: (ideal IK (T, n_solved), final (T, n), limiter-active (T, n),
+    what the optimisation did). With smoothing, the optimisation tracks what the zero-phase smoothed
+    IK path achieves (so the smoothing is kept) instead of the human targets. ``guard=False`` leaves out
+    the causal limiter afterwards (only for measuring what a dropped constraint would have given)."""
+    from retarget.report import achieved
+
+    T = targets.shape[0]
+    st = FrameStepper(prep, fps, None)
+    ideal = np.empty((T, len(prep.solved)))
+    for t in range(T):
+        ideal[t] = st.ideal(targets[t])
+    start, goal = ideal, targets
+    if smoothing_hz:
+        start = zero_phase(ideal, smoothing_hz, fps)
+        goal = achieved(prep.solver, start)
+    opt = TrajectoryOptimiser(prep, fps, prep.self_collision(), settings)
+    q, info = opt.run(goal, start)
+    out = np.repeat(prep.hold[None], T, axis=0)
+    out[:, prep.solved] = q
+    final = out
+    if guard:
+        final, _ = apply_limits(out, prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, fps)
+    info.limiter_change_rad = float(np.abs(final - out).max())
+    # "limiter active" of the optimised path: where the constraints moved a joint off its IK path
+    active = np.zeros(final.shape, dtype=bool)
+    active[:, prep.solved] = np.abs(final[:, prep.solved] - start) > ACTIVE_TOL
+    return ideal, final, active, info
 
 
 def scale_motion(motion, amplitude: float):

@@ -4,7 +4,10 @@ Every term of the mapping is reported (weights included), so a lab can see what 
 weights costs: for reach terms the direction error of the vector (degrees) and the reach error
 (fraction of arm length), for direction terms the angle, for orientation terms the rotation angle
 between target and achieved. "Before limits" is the per-frame IK optimum within the joint limits;
-"after limits" is the trajectory actually written (velocity, acceleration, braking, smoothing).
+"after limits" is the trajectory actually written (velocity, acceleration, braking, smoothing): the
+whole-trajectory optimisation's offline, the causal limiter's online. ``optimisation`` says how it was
+planned and, on request, what each constraint cost per term (the mean error with every constraint
+minus the mean error with that one dropped: what a lab gives up to the servos' speed, to collision).
 """
 
 from __future__ import annotations
@@ -178,4 +181,33 @@ def keypoint_figures(prep, motion, positions: np.ndarray, keypoint_mjcf, frame_b
             "reach_error": _stats(reach),
             "upper_arm_direction_error_deg": _stats(_angle(ru, hu)),
         }
+    return out
+
+
+def optimisation_record(info) -> dict:
+    """The report's ``optimisation``: how the trajectory was planned (``info``: an ``OptimiseInfo``, or
+    None for the causal limiter)."""
+    if info is None:
+        return {"method": "causal limiter"}
+    return {
+        "method": "whole-trajectory sequential QP (clarabel)",
+        "qp_solves": info.qp_solves,
+        "collision_rows": info.collision_rows,
+        "min_clearance_m": None if info.min_clearance_m == float("inf") else info.min_clearance_m,
+        "solver_status": sorted(set(info.statuses)),
+        "limiter_change_rad": info.limiter_change_rad,
+    }
+
+
+def constraint_costs(prep, targets: np.ndarray, final: np.ndarray, without: dict[str, np.ndarray]) -> dict:
+    """Per term and metric: mean error of ``final`` minus that of each ``without[name]`` trajectory
+    (the same optimisation with constraint ``name`` dropped), i.e. what that constraint cost."""
+    solver, s = prep.solver, prep.solved
+    base = term_errors(solver, achieved(solver, final[:, s]), targets)
+    out: dict = {}
+    for name, traj in without.items():
+        other = term_errors(solver, achieved(solver, traj[:, s]), targets)
+        for term, metrics in base.items():
+            out.setdefault(term, {})[name] = {m: float(np.mean(v) - np.mean(other[term][m]))
+                                              for m, v in metrics.items()}
     return out
