@@ -1,8 +1,15 @@
 """Frame-by-frame retargeting for motion that arrives in chunks (from the GPU host).
 
-Every pushed frame is answered at once (no lag without smoothing; with causal smoothing, the filter's
-stated group delay). The stages are the offline ones run causally, so without smoothing the output
-equals ``retarget_motion``'s for the same frames exactly (``tests/test_retarget_online.py``).
+Without look-ahead every pushed frame is answered at once (no lag without smoothing; with causal
+smoothing, the filter's stated group delay). The stages are the offline ones run causally, so without
+smoothing the output equals ``retarget_motion(..., optimise=False)``'s for the same frames exactly
+(``tests/test_retarget.py``).
+
+With ``lookahead=L`` frames (the live path has them: the server's chunk overlap), a frame is answered
+once the L frames after it have arrived: the whole-trajectory optimisation (``retarget.optimise``) runs
+over a receding horizon of every frame not yet answered, from the two frames already sent, and the
+frames whose look-ahead is complete are sent. The added latency is L frames (``latency_s``);
+``flush()`` answers the rest when the motion ends.
 """
 
 from __future__ import annotations
@@ -10,15 +17,22 @@ from __future__ import annotations
 import numpy as np
 
 from retarget.errors import RetargetError
+from retarget.optimise import OptimiseSettings, TrajectoryOptimiser
 from retarget.pipeline import FrameStepper, check_motion, motion_targets, prepare
+from retarget.report import achieved
 
 
 class OnlineRetargeter:
-    """``push(motion_chunk) -> (k, n)`` joint positions (rad, robot joint order) for its k frames."""
+    """``push(motion_chunk) -> (k, n)`` joint positions (rad, robot joint order): without look-ahead its
+    k frames, with it the frames whose look-ahead is complete (``flush()`` gives the rest)."""
 
     def __init__(self, spec, skeleton, skeleton_map: str | None = None, smoothing_hz: float | None = None,
-                 source: str = "stream", profile: str | None = None, amplitude: float | None = None):
-        """``profile``, ``amplitude`` and ``smoothing_hz`` as in ``retarget_motion`` (smoothing causal)."""
+                 source: str = "stream", profile: str | None = None, amplitude: float | None = None,
+                 lookahead: int = 0, settings: OptimiseSettings | None = None):
+        """``profile``, ``amplitude`` and ``smoothing_hz`` as in ``retarget_motion`` (smoothing causal);
+        ``lookahead`` frames of delay buy the receding-horizon optimisation (0: the causal limiter)."""
+        if int(lookahead) < 0:
+            raise RetargetError(f"{source}: look-ahead must be >= 0 frames, got {lookahead}")
         self.spec = spec
         self.source = source
         self.prep = prepare(spec, skeleton, skeleton_map, source, profile, amplitude)
@@ -29,6 +43,13 @@ class OnlineRetargeter:
         self.stepper = FrameStepper(self.prep, self.fps, smoothing_hz)
         self.frames = 0
         self.playback = {**self.prep.mapping.playback(), "smoothing_hz": smoothing_hz or None}
+        self.lookahead = int(lookahead)
+        self._opt = None
+        if self.lookahead:
+            self._opt = TrajectoryOptimiser(self.prep, self.fps, self.prep.self_collision(), settings)
+        self._goal: list[np.ndarray] = []  # per pending frame: what the optimisation tracks
+        self._start: list[np.ndarray] = []  # per pending frame: its (smoothed) IK solution
+        self._sent: np.ndarray | None = None  # the last (up to) two frames answered (solved joints)
 
     @property
     def names(self) -> list[str]:
@@ -36,9 +57,21 @@ class OnlineRetargeter:
 
     @property
     def lag_frames(self) -> float:
-        """Output lag behind the input, in frames (0 without smoothing)."""
+        """Output lag behind the input, in frames: the smoothing's group delay plus the look-ahead."""
         sm = self.stepper.smoother
-        return 0.0 if sm is None else sm.lag_frames
+        return (0.0 if sm is None else sm.lag_frames) + self.lookahead
+
+    @property
+    def latency_s(self) -> float:
+        """The look-ahead's added latency (seconds): a frame is answered this long after it arrives."""
+        return self.lookahead / self.fps
+
+    def describe(self) -> str:
+        """One line for a terminal: how frames are planned and what it costs in latency."""
+        if not self.lookahead:
+            return "online retargeting: causal limiter, no added latency"
+        return (f"online retargeting: receding-horizon optimisation over {self.lookahead} frames of "
+                f"look-ahead, added latency {1000.0 * self.latency_s:.0f} ms")
 
     def push(self, chunk) -> np.ndarray:
         """Retarget the next frames (a ``Motion`` on the same skeleton, at the robot's rate)."""
@@ -55,11 +88,44 @@ class OnlineRetargeter:
         check_motion(chunk, f"{self.source} (frames from {self.frames})")
         targets = motion_targets(self.prep, chunk)
         st = self.stepper
+        self.frames += chunk.n_frames
+        if self.lookahead:
+            return self._push_ahead(targets)
         out = np.empty((chunk.n_frames, len(self.names)))
         for t in range(chunk.n_frames):
             q = st.ideal(targets[t])
             if st.smoother is not None:
                 q = st.smoother.step(q[None])[0]
             out[t] = st.limit(st.full(q), targets[t])
-        self.frames += chunk.n_frames
+        return out
+
+    def _push_ahead(self, targets: np.ndarray) -> np.ndarray:
+        st = self.stepper
+        for t in range(targets.shape[0]):
+            q = st.ideal(targets[t])
+            if st.smoother is not None:
+                q = st.smoother.step(q[None])[0]
+                goal = achieved(self.prep.solver, q[None])[0]
+            else:
+                goal = targets[t]
+            self._start.append(q.copy())
+            self._goal.append(goal)
+        return self._answer(len(self._start) - self.lookahead)
+
+    def flush(self) -> np.ndarray:
+        """The frames still waiting for their look-ahead, planned to the motion's end (where the robot
+        can stop); empty without look-ahead."""
+        return self._answer(len(self._start))
+
+    def _answer(self, ready: int) -> np.ndarray:
+        if ready <= 0:
+            return np.zeros((0, len(self.names)))
+        q, _ = self._opt.run(np.array(self._goal), np.array(self._start), self._sent)
+        q = q[:ready]
+        del self._goal[:ready], self._start[:ready]
+        self._sent = q[-2:] if self._sent is None or ready >= 2 else np.concatenate([self._sent[-1:], q])
+        lim = self.stepper.limiter
+        out = np.empty((ready, len(self.names)))
+        for t in range(ready):
+            out[t] = lim.step(self.stepper.full(q[t]))  # the guard: changes nothing on a feasible plan
         return out

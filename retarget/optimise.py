@@ -41,6 +41,8 @@ from retarget.collision import SelfCollision
 SLACK = 1e-5
 #: Collision pairs closer than margin + REACH (m) at the linearisation point get a constraint row.
 REACH = 0.03
+#: A plan may cut a collision margin by this much (m) before another SQP iteration is run.
+CLEAR_TOL = 5e-4
 #: Cost per metre of a collision row's slack (exact penalty: with every row satisfiable the optimum has
 #: no slack; where the linearisation from a deep contact leaves none, the least intrusion wins instead
 #: of no solution).
@@ -57,6 +59,7 @@ class OptimiseSettings:
     window: int = 240  # frames per QP
     overlap: int = 40  # frames of a window that the next one solves again
     iterations: int = 2  # SQP iterations (re-linearisations) per window
+    max_iterations: int = 5  # more while a plan still cuts a collision margin by over CLEAR_TOL
     velocity: bool = True  # constraint switches, for the report's "what each constraint cost"
     collision: bool = True
 
@@ -67,7 +70,7 @@ class OptimiseInfo:
 
     qp_solves: int = 0
     collision_rows: int = 0
-    min_clearance_m: float = math.inf  # closest approach seen at a linearisation point (m past margin)
+    min_clearance_m: float = math.inf  # worst (distance - margin) seen at any linearisation point (m)
     statuses: list[str] = field(default_factory=list)
     limiter_change_rad: float = 0.0  # what the causal limiter changed afterwards (0: feasible as planned)
 
@@ -111,15 +114,17 @@ class TrajectoryOptimiser:
         return H, g
 
     def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo):
-        rows, lo = [], []
+        """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance."""
+        rows, lo, worst = [], [], np.inf
         for t in range(qbar.shape[0]):
             p = self.collision.near(qbar[t], REACH)
             if len(p.pair):
-                info.min_clearance_m = min(info.min_clearance_m, float((p.distance - p.margin).min()))
+                worst = min(worst, float((p.distance - p.margin).min()))
             for k in range(len(p.pair)):
                 rows.append((t, p.grad[k]))
                 lo.append(p.margin[k] - p.distance[k] + p.grad[k] @ qbar[t])
-        return rows, np.array(lo)
+        info.min_clearance_m = min(info.min_clearance_m, worst)
+        return rows, np.array(lo), worst
 
     def _qp(self, H, g, prev: np.ndarray | None, box_lo: np.ndarray, box_hi: np.ndarray, coll_rows, coll_lo,
             info: OptimiseInfo) -> np.ndarray:
@@ -154,7 +159,7 @@ class TrajectoryOptimiser:
         ineq = [(I, box_hi.reshape(-1)), (-I, -box_lo.reshape(-1))]
         if self.settings.velocity:
             ineq += [(D1, v), (-D1, v), (D2, a), (-D2, a)]
-        if F == 0 and W > 1 and self.settings.velocity:
+        if F <= 1 and F + W > 1 and self.settings.velocity:
             # From rest: zero velocity before the first frame, so its first step obeys the acceleration.
             ineq += [(D1[:n], self.h), (-D1[:n], self.h)]
         if F:
@@ -205,16 +210,19 @@ class TrajectoryOptimiser:
         tail = np.repeat(q_init[-1:], self.tail, axis=0)
         qbar = np.concatenate([q_init, tail])
         x = None
-        for it in range(self.settings.iterations):
+        st = self.settings
+        for it in range(st.max_iterations):
+            rows, lo, worst = [], np.zeros(0), np.inf
+            if self.collision is not None and st.collision:
+                rows, lo, worst = self._collision_rows(qbar, info)
+            if x is not None and it >= st.iterations and worst >= -CLEAR_TOL:
+                break  # the last plan keeps every margin (to CLEAR_TOL): done
             H, g = self._linearise(targets, qbar, W)
             box_lo = np.broadcast_to(self.lower, qbar.shape).copy()
             box_hi = np.broadcast_to(self.upper, qbar.shape).copy()
             if it > 0:
                 box_lo = np.maximum(box_lo, qbar - TRUST)
                 box_hi = np.minimum(box_hi, qbar + TRUST)
-            rows, lo = ([], np.zeros(0))
-            if self.collision is not None and self.settings.collision:
-                rows, lo = self._collision_rows(qbar, info)
             x = self._qp(H, g, prev, box_lo, box_hi, rows, lo, info)
             qbar = x
         return x[:W]

@@ -84,11 +84,14 @@ def test_random_motions_never_exceed_limits(robot, seed, frames, amplitude, jump
     assert traj.names == tuple(spec.joint_names)
     _within_limits(traj, spec)
     assert report["limits"]["max_velocity_ratio"] <= 1 + 1e-9
+    # the plan was feasible by construction: the causal limiter after it changed nothing
+    assert report["optimisation"]["limiter_change_rad"] <= 1e-12
 
 
 def test_online_equals_offline_without_smoothing(op3):
+    # without look-ahead the online path is the causal limiter: the offline path's with optimise=False
     motion = random_motion(7, 50, 0.15, True)
-    traj, _ = retarget_motion(motion, op3)
+    traj, _ = retarget_motion(motion, op3, optimise=False)
     online = OnlineRetargeter(op3, motion.skeleton)
     assert online.lag_frames == 0.0
     chunks, start = [], 0

@@ -1,0 +1,180 @@
+"""Whole-trajectory optimisation (retarget/optimise.py) and self-collision from the MJCF geoms
+(retarget/collision.py): feasible by construction (the causal limiter changes nothing, no limit is ever
+passed), collision kept as a constraint, exact distance gradients, and the look-ahead online path close
+to the offline one with its latency stated."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import shared_path
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from retarget_helpers import random_motion
+
+from embody.motion import Motion, read_bvh
+from embody.robot import load_robot
+from retarget import OnlineRetargeter, retarget_motion
+from retarget.limits import apply_limits
+from retarget.optimise import OptimiseSettings
+from retarget.pipeline import motion_targets, optimise_targets, prepare
+from retarget.report import achieved, term_errors
+
+
+@pytest.fixture(scope="module")
+def op3():
+    return load_robot("op3")
+
+
+def _hand_error(prep, targets, positions) -> float:
+    e = term_errors(prep.solver, achieved(prep.solver, positions[:, prep.solved]), targets)
+    return float(np.mean([e[k]["direction_error_deg"].mean() for k in ("l_hand", "r_hand")]))
+
+
+def _assert_within(prep, y, fps):
+    """Position, velocity and acceleration limits, the first frame from rest."""
+    s = prep.solved
+    assert (y[:, s] >= prep.lower[s] - 1e-12).all() and (y[:, s] <= prep.upper[s] + 1e-12).all()
+    v = np.vstack([np.zeros((1, y.shape[1])), np.diff(y, axis=0)]) * fps
+    assert (np.abs(v[1:]) <= prep.max_velocity * (1 + 1e-9)).all()
+    a = np.diff(v, axis=0) * fps
+    assert (np.abs(a) <= prep.max_acceleration * (1 + 1e-9) + 1e-9).all()
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31 - 1), frames=st.integers(2, 60), amplitude=st.floats(0.0, 0.6),
+       jumps=st.booleans())
+def test_optimised_path_never_passes_a_limit_and_the_limiter_changes_nothing(op3, seed, frames, amplitude,
+                                                                            jumps):
+    motion = random_motion(seed, frames, amplitude, jumps)
+    prep = prepare(op3, motion.skeleton)
+    targets = motion_targets(prep, motion)
+    # the optimiser's own output, without the causal limiter after it
+    _, planned, _, info = optimise_targets(prep, targets, 30.0, guard=False)
+    _assert_within(prep, planned, 30.0)
+    limited, _ = apply_limits(planned, prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, 30.0)
+    assert np.abs(limited - planned).max() <= 1e-12
+    assert info.limiter_change_rad <= 1e-12
+
+
+def test_optimisation_beats_the_causal_limiter_on_fast_motion(op3):
+    # large, jumping strokes: the causal limiter arrives late; the whole-trajectory plan starts early
+    motion = random_motion(11, 90, 0.6, True)
+    prep = prepare(op3, motion.skeleton)
+    targets = motion_targets(prep, motion)
+    causal, _ = retarget_motion(motion, op3, optimise=False)
+    planned, report = retarget_motion(motion, op3, costs=True)
+    assert _hand_error(prep, targets, planned.positions) < _hand_error(prep, targets, causal.positions) - 1.0
+    opt = report["optimisation"]
+    assert opt["method"].startswith("whole-trajectory") and opt["solver_status"] == ["Solved"]
+    # what the velocity/acceleration limits cost the hands is positive (here: most of the error)
+    cost = opt["constraint_cost"]["l_hand"]["velocity"]["direction_error_deg"]
+    assert cost > 0.5
+    assert set(opt["constraint_cost"]["r_hand"]) == {"velocity", "collision"}
+
+
+def test_collision_distance_gradients_match_finite_differences(op3):
+    prep = prepare(op3, random_motion(0, 2, 0.1, False).skeleton)
+    coll = prep.self_collision()
+    assert coll.n_pairs > 0
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(200):
+        q = rng.uniform(prep.solver.lower, prep.solver.upper)
+        p = coll.near(q, 0.02)
+        for k, pair in enumerate(p.pair):
+            if abs(p.distance[k]) < 2e-3:
+                continue  # near touching the closest points jump between features
+            eps = 1e-6
+            for i in range(len(q)):
+                dq = np.zeros_like(q)
+                dq[i] = eps
+                hi, lo = coll.near(q + dq, 0.5, False), coll.near(q - dq, 0.5, False)
+                dh = hi.distance[list(hi.pair).index(pair)]
+                dl = lo.distance[list(lo.pair).index(pair)]
+                assert p.grad[k, i] == pytest.approx((dh - dl) / (2 * eps), abs=2e-4)
+            checked += 1
+        if checked >= 10:
+            break
+    assert checked >= 10
+
+
+def test_collision_is_a_constraint_from_the_mjcf_geoms():
+    """twh_sample2's clasped hands with the hand-placed keep-out and apart penalties removed: the
+    per-frame IK puts the forearms into each other and into the torso; the plan keeps every geom pair
+    at its margin (to within 1 mm of linearisation), and validation passes."""
+    from sim.validate import format_table, validate
+
+    spec = load_robot("op3")
+    for key in ("keep_out", "apart"):
+        spec.retarget.pop(key)
+    spec.retarget["profiles"]["generated"].pop("keep_out")
+    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(30.0).slice(370, 520)
+    prep = prepare(spec, motion.skeleton)
+    coll = prep.self_collision()
+    targets = motion_targets(prep, motion)
+    ideal, final, _, _ = optimise_targets(prep, targets, 30.0)
+    assert min(coll.clearance(q) for q in ideal) < -0.01  # the IK alone: 1 cm past the margin
+    assert min(coll.clearance(q) for q in final[:, prep.solved]) > -0.001
+    from embody.trajectory import Trajectory
+
+    report = validate(spec, Trajectory(tuple(prep.names), final, 30.0), source="twh_sample2[370:520]")
+    assert report.check("self_collision").passed, format_table(report)
+
+
+def _chunks(motion: Motion, sizes):
+    start = 0
+    while start < motion.n_frames:
+        for size in sizes:
+            if start >= motion.n_frames:
+                break
+            yield motion.slice(start, min(start + size, motion.n_frames))
+            start += size
+
+
+def test_online_with_look_ahead_is_close_to_offline_and_states_its_latency(op3):
+    motion = random_motion(11, 120, 0.6, True)
+    online = OnlineRetargeter(op3, motion.skeleton, lookahead=20)
+    assert online.latency_s == pytest.approx(20 / 30) and online.lag_frames == 20
+    assert "added latency 667 ms" in online.describe()
+    parts = [online.push(c) for c in _chunks(motion, (1, 30, 7, 45))]
+    assert parts[0].shape == (0, len(op3.joint_names))  # the first frame waits for its look-ahead
+    out = np.concatenate([*parts, online.flush()])
+    assert out.shape == (motion.n_frames, len(op3.joint_names))
+    prep = online.prep
+    _assert_within(prep, out, 30.0)
+    targets = motion_targets(prep, motion)
+    offline, _ = retarget_motion(motion, op3)
+    causal, _ = retarget_motion(motion, op3, optimise=False)
+    e_on = _hand_error(prep, targets, out)
+    assert abs(e_on - _hand_error(prep, targets, offline.positions)) <= 1.5
+    assert e_on < _hand_error(prep, targets, causal.positions)
+
+
+def test_online_without_look_ahead_is_the_causal_limiter(op3):
+    online = OnlineRetargeter(op3, random_motion(0, 2, 0.1, False).skeleton)
+    assert online.latency_s == 0.0 and "no added latency" in online.describe()
+    assert online.flush().shape == (0, len(op3.joint_names))
+
+
+def test_smoothing_is_kept_by_the_plan(op3):
+    motion = random_motion(4, 60, 0.4, True)
+    traj, report = retarget_motion(motion, op3, smoothing_hz=4.0)
+    plain, _ = retarget_motion(motion, op3)
+    jerk = report["jerk"]["joints_rms_rad_s3"]["result"]
+    assert jerk < 0.9 * _rms_jerk(plain.positions)  # measured 0.78 (tracking the raw targets: 1.0)
+    assert report["optimisation"]["limiter_change_rad"] <= 1e-12
+
+
+def _rms_jerk(y: np.ndarray) -> float:
+    j = np.diff(y, n=3, axis=0) * 30.0**3
+    return float(np.sqrt(np.mean(np.sum(j**2, axis=1))))
+
+
+def test_settings_switches_drop_a_constraint(op3):
+    motion = random_motion(11, 60, 0.6, True)
+    prep = prepare(op3, motion.skeleton)
+    targets = motion_targets(prep, motion)
+    _, free, _, _ = optimise_targets(prep, targets, 30.0, None, OptimiseSettings(velocity=False), guard=False)
+    v = np.abs(np.diff(free, axis=0)) * 30.0
+    assert (v > prep.max_velocity * 1.01).any()  # without the rows the IK's jumps come back
