@@ -50,8 +50,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from embody.yamlconf import Problems, Section, read_yaml_mapping
 from retarget.errors import RetargetError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -65,6 +65,47 @@ NO_PROFILE = "none"
 #: file defines it (else the section as written).
 GENERATED_PROFILE = "generated"
 _AXES = {"x": 0, "y": 1, "z": 2}
+#: The keys each part of the files may hold (anything else is refused, naming the closest of these).
+SKELETON_KEYS = ("name", "up", "frame", "bones")
+SECTION_KEYS = ("skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
+                "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
+                "collision", "amplitude", "joint_margin_deg", "profiles")
+FRAME_KEYS = ("body", "forward", "up", "human")
+POINT_KEYS = ("body", "site", "pos")
+TERM_KEYS = ("kind", "weight", "from", "to", "via", "human", "robot", "frame")
+TERM_FRAME_KEYS = ("human", "robot")
+KEEP_OUT_KEYS = ("bodies", "points", "margin", "weight")
+APART_KEYS = ("pairs", "distance", "weight")
+COLLISION_KEYS = ("margin", "pairs")
+COLLISION_PAIR_KEYS = ("bodies", "margin")
+
+
+def refuse_unknown(data: Any, known: tuple[str, ...], source: str, path: str) -> None:
+    """A mapping's keys outside ``known`` are an error naming the key path and the closest known key
+    (``embody.yamlconf``'s check, shared by every configuration file)."""
+    if not isinstance(data, dict):
+        return
+    problems = Problems(source, RetargetError)
+    Section(problems, data, path).finish(also_known=known)
+    problems.raise_if_any()
+
+
+def _refuse_unknown_in_section(raw: dict, source: str) -> None:
+    refuse_unknown(raw, SECTION_KEYS, source, "retarget")
+    refuse_unknown(raw.get("frame"), FRAME_KEYS, source, "retarget.frame")
+    for group, keys in (("points", POINT_KEYS), ("terms", TERM_KEYS)):
+        items = raw.get(group)
+        for name, item in (items.items() if isinstance(items, dict) else ()):
+            refuse_unknown(item, keys, source, f"retarget.{group}.{name}")
+            if group == "terms" and isinstance(item, dict):
+                refuse_unknown(item.get("frame"), TERM_FRAME_KEYS, source, f"retarget.terms.{name}.frame")
+    refuse_unknown(raw.get("keep_out"), KEEP_OUT_KEYS, source, "retarget.keep_out")
+    refuse_unknown(raw.get("apart"), APART_KEYS, source, "retarget.apart")
+    coll = raw.get("collision")
+    refuse_unknown(coll, COLLISION_KEYS, source, "retarget.collision")
+    if isinstance(coll, dict) and isinstance(coll.get("pairs"), list):
+        for i, pair in enumerate(coll["pairs"]):
+            refuse_unknown(pair, COLLISION_PAIR_KEYS, source, f"retarget.collision.pairs[{i}]")
 
 
 def parse_axis(value: Any, where: str) -> np.ndarray:
@@ -88,18 +129,6 @@ def parse_axis(value: Any, where: str) -> np.ndarray:
     return axis / norm
 
 
-def _read_yaml(path: Path) -> dict:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise RetargetError(f"{path}: no such skeleton mapping file") from None
-    except yaml.YAMLError as exc:
-        raise RetargetError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise RetargetError(f"{path}: expected a mapping at the top level")
-    return data
-
-
 @dataclass(frozen=True)
 class SkeletonMap:
     """Which BVH joint each semantic name is on one human skeleton, and how its rest pose is oriented."""
@@ -116,7 +145,8 @@ class SkeletonMap:
         path = Path(name_or_path)
         if not path.suffix:
             path = SKELETON_DIR / f"{name_or_path}.yaml"
-        data = _read_yaml(path)
+        data = read_yaml_mapping(path, RetargetError, "skeleton mapping file")
+        refuse_unknown(data, SKELETON_KEYS, str(path), "")
         bones = data.get("bones")
         if not isinstance(bones, dict) or not bones:
             raise RetargetError(f"{path}: 'bones' must map semantic names to BVH joint names")
@@ -353,6 +383,7 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
     where = f"{source}: retarget"
     if not isinstance(raw, dict) or not raw:
         raise RetargetError(f"{where}: section missing or empty; the robot cannot be retargeted to")
+    _refuse_unknown_in_section(raw, source)
     frame = raw.get("frame")
     if not isinstance(frame, dict) or "body" not in frame:
         raise RetargetError(f"{where}.frame: expected {{body: NAME, forward: '+x', up: '+z'}}")

@@ -190,10 +190,6 @@ class RobotKinematics:
                 rho[r, i] = total
         return rho
 
-    def body_moves(self, body: int) -> bool:
-        """Whether any solved joint moves ``body`` (else its Jacobian is zero)."""
-        return bool(self.anc[body].any())
-
     def set(self, q: np.ndarray) -> None:
         """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK.
 
@@ -218,9 +214,6 @@ class RobotKinematics:
             R = d.xmat[self.point_body].reshape(-1, 3, 3)
             self._points = d.xpos[self.point_body] + (R @ self._local_col)[:, :, 0]
         return self._points
-
-    def point(self, name: str) -> np.ndarray:
-        return self.points()[self.point_index[name]]
 
     def rot(self, body: int) -> np.ndarray:
         return self.data.xmat[body].reshape(3, 3).copy()

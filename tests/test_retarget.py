@@ -22,11 +22,9 @@ ROBOTS_DIR = Path(__file__).resolve().parents[1] / "configs" / "robots"
 
 
 def _robot(name: str):
-    if not (ROBOTS_DIR / f"{name}.yaml").exists():
-        pytest.skip(f"robot {name} not described yet")
-    spec = load_robot(name)
-    if not spec.retarget:
-        pytest.skip(f"robot {name} has no retarget: section yet")
+    # Both robots ship with a retarget section: a deleted one is a failure here, never a skip.
+    spec = load_robot(ROBOTS_DIR / f"{name}.yaml")
+    assert spec.retarget, f"{name}.yaml lost its retarget: section"
     return spec
 
 
@@ -62,8 +60,9 @@ def test_left_is_left(op3):
     assert ptp["l_sho_roll"] > np.radians(100)
     assert ptp["l_el"] < np.radians(10)
     # From hanging to 20 degrees below horizontal the left shoulder joints alone do it.
+    # (The plan starts the elbow's small bend early, by 0.09 deg here: it must be under way in time.)
     half = traj.positions[angle <= np.radians(-20.0)]
-    moved_half = {n for n, d in zip(traj.names, np.ptp(half, axis=0), strict=True) if d > 1e-9}
+    moved_half = {n for n, d in zip(traj.names, np.ptp(half, axis=0), strict=True) if d > np.radians(0.5)}
     assert moved_half <= {"l_sho_pitch", "l_sho_roll"}, sorted(moved_half)
     # And the mirror image moves only the right arm.
     rot_r = arms_down(T)
@@ -223,7 +222,7 @@ def test_zero_length_motion(op3, tmp_path, capsys):
     src = tmp_path / "empty.npz"
     save_motion(empty, src)
     err = _run_bad(["retarget", str(src), "--robot", "op3"], tmp_path, capsys)
-    assert "zero frames" in err or "frames" in err
+    assert "zero frames" in err
 
 
 def test_bad_smoothing_option(op3, tmp_path, capsys):
@@ -252,3 +251,40 @@ def test_head_turning_left_turns_the_robot_head_left(op3):
     assert pan[-1] - pan[0] == pytest.approx(np.radians(30.0), abs=np.radians(2.0))
     moved = {n for n, d in zip(traj.names, np.ptp(traj.positions, axis=0), strict=True) if d > 1e-6}
     assert moved <= {"head_pan", "head_tilt"}, sorted(moved)
+
+
+@pytest.mark.parametrize("where, key, hint", [
+    ((), "posture_wieght", "posture_weight"),
+    ((), "amplitud", "amplitude"),
+    (("frame",), "forwrd", "forward"),
+    (("terms", "l_hand"), "wieght", "weight"),
+    (("points", "l_wrist"), "poss", "pos"),
+    (("keep_out",), "margn", "margin"),
+    (("collision",), "margins", "margin"),
+])
+def test_a_typo_in_the_retarget_section_is_exit_2_naming_the_key(tmp_path, capsys, where, key, hint):
+    from robot_yaml import op3_raw, write_robot
+
+    raw = op3_raw()
+    section = raw["retarget"]
+    section.setdefault("collision", {"margin": 0.005})
+    for part in where:
+        section = section[part]
+    section[key] = 1.0
+    path = write_robot(tmp_path, raw)
+    src = tmp_path / "m.npz"
+    save_motion(random_motion(0, 3, 0.1, False), src)
+    err = _run_bad(["retarget", str(src), "--robot", str(path)], tmp_path, capsys)
+    dotted = ".".join(("retarget", *where, key))
+    assert f"{dotted}: unknown key (did you mean '{hint}'?" in err
+
+
+def test_a_typo_in_a_skeleton_file_is_refused_naming_the_key(tmp_path):
+    from retarget.mapping import SKELETON_DIR, SkeletonMap
+
+    raw = yaml.safe_load((SKELETON_DIR / "twh.yaml").read_text())
+    raw["fram"] = "chest"
+    path = tmp_path / "sk.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(RetargetError, match=r"sk.yaml: fram: unknown key \(did you mean 'frame'\?"):
+        SkeletonMap.load(path)

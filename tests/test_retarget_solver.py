@@ -147,8 +147,7 @@ def test_skeleton_files_resolve_and_name_missing_bones():
 
 def test_keep_out_penalties_have_exact_jacobians_and_push_points_out():
     spec = load_robot("op3")
-    if not spec.retarget.get("keep_out"):
-        pytest.skip("op3 has no keep_out")
+    assert spec.retarget.get("keep_out"), "op3.yaml lost its keep_out (this test would check nothing)"
     solver = prepare(spec, twh_like_skeleton()).solver
     rng = np.random.default_rng(3)
     targets = np.zeros((solver.n_terms, 3, 3))
