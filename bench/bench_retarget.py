@@ -1,5 +1,9 @@
 """Retargeting speed (frames/s) for the OP3, and the solver choice measured against general solvers.
 
+Also the whole-trajectory optimisation (offline, ``retarget.pipeline.optimise_targets``) and the online
+receding horizon (``OnlineRetargeter(lookahead=20)``, chunks of 30 frames) beside the causal limiter,
+with the targets >= 1,000 frames/s offline and >= 5x real-time headroom online.
+
 Run from the repository root: ``.venv/bin/python -m bench.bench_retarget``. Uses the GENEA 2023 sample
 ``twh_sample1.bvh`` from ``../shared/data`` when present (else a synthetic motion of the same length).
 Measured in one process on one core: the per-frame core (human targets -> IK -> limits), the whole
@@ -27,6 +31,10 @@ from bench._report import machine, write_section  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO.parent / "shared" / "data" / "genea2023" / "twh_sample1.bvh"
 TARGET_FPS = 3000.0
+TARGET_OPT_FPS = 1000.0
+TARGET_ONLINE_HEADROOM = 5.0
+LOOKAHEAD = 20
+CHUNK = 30
 
 
 def _motion():
@@ -120,10 +128,19 @@ def _mink_baseline(prep, targets, frames: int) -> float | None:
     return (time.perf_counter() - t0) / frames
 
 
+def _online(spec, motion, lookahead: int) -> None:
+    from retarget import OnlineRetargeter
+
+    online = OnlineRetargeter(spec, motion.skeleton, lookahead=lookahead)
+    for start in range(0, motion.n_frames, CHUNK):
+        online.push(motion.slice(start, min(start + CHUNK, motion.n_frames)))
+    online.flush()
+
+
 def main() -> None:
     from embody.robot import load_robot
     from retarget import retarget_motion
-    from retarget.pipeline import motion_targets, prepare, retarget_targets
+    from retarget.pipeline import motion_targets, optimise_targets, prepare, retarget_targets
 
     spec = load_robot("op3")
     motion, label = _motion()
@@ -141,6 +158,11 @@ def main() -> None:
     t_plain_cpu = _median(lambda: retarget_targets(plain_core, targets, spec.rate_hz),
                           clock=time.process_time)
     t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
+    prep.self_collision()  # built once per robot (what prepare's users share), not per clip
+    t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), runs=3, clock=time.process_time)
+    t_online_causal = _median(lambda: _online(spec, motion, 0), runs=3, clock=time.process_time)
+    t_online = _median(lambda: _online(spec, motion, LOOKAHEAD), runs=3, clock=time.process_time)
+    duration = T / float(spec.rate_hz)
     core_fps = T / t_core
     frames_with_targets = T / (t_core + t_targets)
     # one LM iteration (residuals + Jacobian + bounded step) at a typical frame
@@ -175,6 +197,16 @@ def main() -> None:
         f"| baseline: scipy `least_squares` (trf, bounds), same residuals | {1 / t_scipy:,.0f} | "
         f"{1e6 * t_scipy:.0f} us ({t_scipy / (t_core / T):.1f}x slower) |",
     ]
+    rows += [
+        f"| **offline whole-trajectory optimisation** (IK + SQP, clarabel), CPU time | {T / t_opt:,.0f} | "
+        f"{1e6 * t_opt / T:.0f} us ({t_opt / t_core_cpu:.1f}x the causal core) |",
+        f"| online, causal limiter (no look-ahead), chunks of {CHUNK}, CPU time | "
+        f"{T / t_online_causal:,.0f} | {1e6 * t_online_causal / T:.0f} us "
+        f"({duration / t_online_causal:.0f}x real time) |",
+        f"| **online, receding horizon, {LOOKAHEAD}-frame look-ahead** "
+        f"(+{1000 * LOOKAHEAD / spec.rate_hz:.0f} ms latency), chunks of {CHUNK}, CPU time | "
+        f"{T / t_online:,.0f} | {1e6 * t_online / T:.0f} us ({duration / t_online:.1f}x real time) |",
+    ]
     if t_mink is not None:
         rows.append(f"| baseline: mink (4 frame tasks + posture, 3 DAQP QP steps per frame) | "
                     f"{1 / t_mink:,.0f} | {1e6 * t_mink:.0f} us ({t_mink / (t_core / T):.1f}x slower) |")
@@ -197,6 +229,12 @@ def main() -> None:
         f"{verdict} it ({core_fps:,.0f} wall, {T / t_core_cpu:,.0f} CPU). Baselines run on the first "
         f"{n_base} frames; mink's objective (frame positions) differs from ours, so it times the solver "
         f"machinery, not the result.",
+        "",
+        f"Targets for the optimisation: offline >= {TARGET_OPT_FPS:,.0f} frames/s: "
+        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}); online >= "
+        f"{TARGET_ONLINE_HEADROOM:g}x real time: "
+        f"{'meets' if duration / t_online >= TARGET_ONLINE_HEADROOM else 'DOES NOT meet'} "
+        f"it ({duration / t_online:.1f}x).",
     ])
     print(body)
     write_section("retarget", body)

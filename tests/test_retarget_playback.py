@@ -201,8 +201,9 @@ def test_amplitude_half_feeds_half_the_rotations_offline_and_online(op3):
     assert np.array_equal(got.positions, ref.positions)
     assert report["playback"]["amplitude"] == 0.5
     live = OnlineRetargeter(op3, motion.skeleton, amplitude=0.5)
+    causal, _ = retarget_motion(half, op3, optimise=False)  # the online path without look-ahead
     assert np.array_equal(np.concatenate([live.push(motion.slice(0, 13)), live.push(motion.slice(13))]),
-                          ref.positions)
+                          causal.positions)
     full, _ = retarget_motion(motion, op3)
     assert not np.allclose(full.positions, ref.positions)  # the motion was large enough to tell
 

@@ -110,4 +110,6 @@ retarget:
   iterations: 2
   smoothing_hz: null
   amplitude: 1.0               # playback settings, neutral; no `generated` profile: none was measured on
-  joint_margin_deg: 0          # Poppy (`embody perform` plays the section as written)
+  joint_margin_deg: 1          # Poppy (`embody perform` plays the section as written). 1 deg: the
+  # whole-trajectory plan brakes at full deceleration right up to a limit, and the MX-28 loops overshoot
+  # by up to 1.07 deg there (twh_sample1, l_shoulder_y, frame 275; 0 with the causal limiter's later stroke)
