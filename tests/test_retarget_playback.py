@@ -73,7 +73,8 @@ def test_op3_defaults_are_neutral_and_its_generated_profile_has_the_demo_margins
 def test_poppy_has_no_generated_profile_and_plays_its_section():
     poppy = load_robot("poppy_torso")
     assert generated_profile(poppy) is None
-    assert playback_settings(poppy)["amplitude"] == 1.0 and playback_settings(poppy)["joint_margin_deg"] == 0
+    # amplitude as recorded; 1 degree inside the limits: the plan brakes up to them (poppy_torso.yaml)
+    assert playback_settings(poppy)["amplitude"] == 1.0 and playback_settings(poppy)["joint_margin_deg"] == 1
 
 
 # ------------------------------------------------------------------------------ errors: key paths
