@@ -58,8 +58,9 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
     ``smoothing_hz`` given here override both (the report's ``playback`` records what was used).
     Smoothing low-passes the joint trajectories before the limits: zero-phase, or causal with
     ``online_smoothing`` (what ``OnlineRetargeter`` does). ``optimise`` (default) plans the whole
-    trajectory under the limits and self-collision (``retarget.optimise``); ``optimise=False`` or causal
-    smoothing gives the causal per-frame limiter instead (what the online path does without look-ahead).
+    trajectory under the limits and self-collision (``retarget.optimise``); ``optimise=False``, causal
+    smoothing or the section's ``planner: causal`` give the causal per-frame limiter instead (what the
+    online path does without look-ahead).
     ``costs`` adds what each constraint cost per term (the report's ``optimisation.constraint_cost``;
     two more optimisations, one without the velocity and acceleration limits, one without collision).
     Raises ``RetargetError`` (exit 2) for unusable input.
@@ -80,7 +81,7 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
         smoothing_hz = prep.mapping.smoothing_hz
     targets = motion_targets(prep, motion)
     info = None
-    if optimise and not online_smoothing:
+    if optimise and not online_smoothing and prep.mapping.planner == "optimise":
         ideal, final, active, info = optimise_targets(prep, targets, rate, smoothing_hz)
     else:
         ideal, final, active = retarget_targets(prep, targets, rate, smoothing_hz, online=online_smoothing)

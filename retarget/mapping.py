@@ -32,6 +32,7 @@ Robot ``retarget:`` section::
         # self-collision: the points stay ``margin`` outside the boxes around those bodies' collision
         # geoms (taken at the hold pose, in the frame body; the bodies must not move with solved joints)
     apart: {pairs: [[l_wrist, r_wrist]], distance: 0.05, weight: 1000}   # keep point pairs apart
+    planner: optimise                   # offline: whole-trajectory optimisation, or causal (the limiter)
     collision:                          # offline/look-ahead optimisation: hard clearance between the
       margin: 0.005                     # MJCF's collision geoms (m), per body pair where given
       pairs: [{bodies: [l_el_link, r_el_link], margin: 0.003}]
@@ -69,7 +70,10 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 SKELETON_KEYS = ("name", "up", "frame", "bones")
 SECTION_KEYS = ("skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
                 "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
-                "collision", "amplitude", "joint_margin_deg", "profiles")
+                "collision", "planner", "amplitude", "joint_margin_deg", "profiles")
+#: ``retarget.planner``: how a whole motion is planned offline (``optimise``: the whole-trajectory
+#: optimisation; ``causal``: the per-frame limiter, for a robot whose balance the plan cannot keep yet).
+PLANNERS = ("optimise", "causal")
 FRAME_KEYS = ("body", "forward", "up", "human")
 POINT_KEYS = ("body", "site", "pos")
 TERM_KEYS = ("kind", "weight", "from", "to", "via", "human", "robot", "frame")
@@ -258,6 +262,7 @@ class RetargetMapping:
     keys: dict = field(default_factory=dict)  # playback key -> its YAML key path (for errors)
     source: str = "retarget"
     collision: CollisionSettings = CollisionSettings()
+    planner: str = PLANNERS[0]
 
     def playback(self) -> dict:
         """The playback settings as the reports record them (``retarget_motion``'s ``playback``)."""
@@ -526,7 +531,14 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         keys=keys,
         source=source,
         collision=_collision(raw.get("collision"), f"{where}.collision"),
+        planner=_planner(raw.get("planner", PLANNERS[0]), f"{where}.planner"),
     )
+
+
+def _planner(value: Any, where: str) -> str:
+    if value not in PLANNERS:
+        raise RetargetError(f"{where}: must be one of {', '.join(PLANNERS)}, got {value!r}")
+    return str(value)
 
 
 def _collision(raw: Any, where: str) -> CollisionSettings:

@@ -178,3 +178,21 @@ def test_settings_switches_drop_a_constraint(op3):
     _, free, _, _ = optimise_targets(prep, targets, 30.0, None, OptimiseSettings(velocity=False), guard=False)
     v = np.abs(np.diff(free, axis=0)) * 30.0
     assert (v > prep.max_velocity * 1.01).any()  # without the rows the IK's jumps come back
+
+
+def test_planner_causal_in_the_section_gives_the_limiter(tmp_path):
+    from robot_yaml import op3_raw, write_robot
+
+    raw = op3_raw()
+    raw["retarget"]["planner"] = "causal"
+    spec = load_robot(write_robot(tmp_path, raw))
+    motion = random_motion(11, 30, 0.6, True)
+    traj, report = retarget_motion(motion, spec)
+    assert report["optimisation"] == {"method": "causal limiter"}
+    causal, _ = retarget_motion(motion, load_robot("op3"), optimise=False)
+    assert np.array_equal(traj.positions, causal.positions)
+    raw["retarget"]["planner"] = "optimize"
+    from retarget import RetargetError
+
+    with pytest.raises(RetargetError, match="retarget.planner: must be one of optimise, causal"):
+        retarget_motion(motion, load_robot(write_robot(tmp_path, raw)))
