@@ -32,6 +32,10 @@ Robot ``retarget:`` section::
         # self-collision: the points stay ``margin`` outside the boxes around those bodies' collision
         # geoms (taken at the hold pose, in the frame body; the bodies must not move with solved joints)
     apart: {pairs: [[l_wrist, r_wrist]], distance: 0.05, weight: 1000}   # keep point pairs apart
+    planner: optimise                   # offline: whole-trajectory optimisation, or causal (the limiter)
+    collision:                          # offline/look-ahead optimisation: hard clearance between the
+      margin: 0.005                     # MJCF's collision geoms (m), per body pair where given
+      pairs: [{bodies: [l_el_link, r_el_link], margin: 0.003}]
     profiles:                           # named overlays of the playback settings (``--profile NAME``)
       generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, keep_out: {margin: 0.04}}
 
@@ -47,8 +51,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from embody.yamlconf import Problems, Section, read_yaml_mapping
 from retarget.errors import RetargetError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -62,6 +66,50 @@ NO_PROFILE = "none"
 #: file defines it (else the section as written).
 GENERATED_PROFILE = "generated"
 _AXES = {"x": 0, "y": 1, "z": 2}
+#: The keys each part of the files may hold (anything else is refused, naming the closest of these).
+SKELETON_KEYS = ("name", "up", "frame", "bones")
+SECTION_KEYS = ("skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
+                "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
+                "collision", "planner", "amplitude", "joint_margin_deg", "profiles")
+#: ``retarget.planner``: how a whole motion is planned offline (``optimise``: the whole-trajectory
+#: optimisation; ``causal``: the per-frame limiter, for a robot whose balance the plan cannot keep yet).
+PLANNERS = ("optimise", "causal")
+FRAME_KEYS = ("body", "forward", "up", "human")
+POINT_KEYS = ("body", "site", "pos")
+TERM_KEYS = ("kind", "weight", "from", "to", "via", "human", "robot", "frame")
+TERM_FRAME_KEYS = ("human", "robot")
+KEEP_OUT_KEYS = ("bodies", "points", "margin", "weight")
+APART_KEYS = ("pairs", "distance", "weight")
+COLLISION_KEYS = ("margin", "pairs")
+COLLISION_PAIR_KEYS = ("bodies", "margin")
+
+
+def refuse_unknown(data: Any, known: tuple[str, ...], source: str, path: str) -> None:
+    """A mapping's keys outside ``known`` are an error naming the key path and the closest known key
+    (``embody.yamlconf``'s check, shared by every configuration file)."""
+    if not isinstance(data, dict):
+        return
+    problems = Problems(source, RetargetError)
+    Section(problems, data, path).finish(also_known=known)
+    problems.raise_if_any()
+
+
+def _refuse_unknown_in_section(raw: dict, source: str) -> None:
+    refuse_unknown(raw, SECTION_KEYS, source, "retarget")
+    refuse_unknown(raw.get("frame"), FRAME_KEYS, source, "retarget.frame")
+    for group, keys in (("points", POINT_KEYS), ("terms", TERM_KEYS)):
+        items = raw.get(group)
+        for name, item in (items.items() if isinstance(items, dict) else ()):
+            refuse_unknown(item, keys, source, f"retarget.{group}.{name}")
+            if group == "terms" and isinstance(item, dict):
+                refuse_unknown(item.get("frame"), TERM_FRAME_KEYS, source, f"retarget.terms.{name}.frame")
+    refuse_unknown(raw.get("keep_out"), KEEP_OUT_KEYS, source, "retarget.keep_out")
+    refuse_unknown(raw.get("apart"), APART_KEYS, source, "retarget.apart")
+    coll = raw.get("collision")
+    refuse_unknown(coll, COLLISION_KEYS, source, "retarget.collision")
+    if isinstance(coll, dict) and isinstance(coll.get("pairs"), list):
+        for i, pair in enumerate(coll["pairs"]):
+            refuse_unknown(pair, COLLISION_PAIR_KEYS, source, f"retarget.collision.pairs[{i}]")
 
 
 def parse_axis(value: Any, where: str) -> np.ndarray:
@@ -85,18 +133,6 @@ def parse_axis(value: Any, where: str) -> np.ndarray:
     return axis / norm
 
 
-def _read_yaml(path: Path) -> dict:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise RetargetError(f"{path}: no such skeleton mapping file") from None
-    except yaml.YAMLError as exc:
-        raise RetargetError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise RetargetError(f"{path}: expected a mapping at the top level")
-    return data
-
-
 @dataclass(frozen=True)
 class SkeletonMap:
     """Which BVH joint each semantic name is on one human skeleton, and how its rest pose is oriented."""
@@ -113,7 +149,8 @@ class SkeletonMap:
         path = Path(name_or_path)
         if not path.suffix:
             path = SKELETON_DIR / f"{name_or_path}.yaml"
-        data = _read_yaml(path)
+        data = read_yaml_mapping(path, RetargetError, "skeleton mapping file")
+        refuse_unknown(data, SKELETON_KEYS, str(path), "")
         bones = data.get("bones")
         if not isinstance(bones, dict) or not bones:
             raise RetargetError(f"{path}: 'bones' must map semantic names to BVH joint names")
@@ -189,6 +226,18 @@ class Term:
 
 
 @dataclass(frozen=True)
+class CollisionSettings:
+    """The clearance the whole-trajectory optimisation keeps between any two collision geoms of the
+    MJCF that the solved joints move relative to each other (``retarget.optimise``), per body pair."""
+
+    margin: float = 0.005
+    pairs: tuple[tuple[str, str, float], ...] = ()
+
+    def by_pair(self) -> dict[tuple[str, str], float]:
+        return {(a, b): m for a, b, m in self.pairs}
+
+
+@dataclass(frozen=True)
 class RetargetMapping:
     skeleton: str
     frame_body: str
@@ -212,7 +261,8 @@ class RetargetMapping:
     profiles: tuple[str, ...] = ()  # every profile the section defines
     keys: dict = field(default_factory=dict)  # playback key -> its YAML key path (for errors)
     source: str = "retarget"
-    extra: dict = field(default_factory=dict)
+    collision: CollisionSettings = CollisionSettings()
+    planner: str = PLANNERS[0]
 
     def playback(self) -> dict:
         """The playback settings as the reports record them (``retarget_motion``'s ``playback``)."""
@@ -338,6 +388,7 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
     where = f"{source}: retarget"
     if not isinstance(raw, dict) or not raw:
         raise RetargetError(f"{where}: section missing or empty; the robot cannot be retargeted to")
+    _refuse_unknown_in_section(raw, source)
     frame = raw.get("frame")
     if not isinstance(frame, dict) or "body" not in frame:
         raise RetargetError(f"{where}.frame: expected {{body: NAME, forward: '+x', up: '+z'}}")
@@ -456,9 +507,6 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         apart = {"pairs": [(str(a), str(b)) for a, b in pairs],
                  "distance": _number(apart, "distance", 0.05, aw),
                  "weight": _number(apart, "weight", 100.0, aw)}
-    known_keys = {"skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
-                  "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
-                  "amplitude", "joint_margin_deg", "profiles"}
     return RetargetMapping(
         skeleton=str(raw.get("skeleton", "twh")),
         frame_body=str(frame["body"]),
@@ -482,5 +530,29 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         profiles=tuple(profiles),
         keys=keys,
         source=source,
-        extra={k: v for k, v in raw.items() if k not in known_keys},
+        collision=_collision(raw.get("collision"), f"{where}.collision"),
+        planner=_planner(raw.get("planner", PLANNERS[0]), f"{where}.planner"),
     )
+
+
+def _planner(value: Any, where: str) -> str:
+    if value not in PLANNERS:
+        raise RetargetError(f"{where}: must be one of {', '.join(PLANNERS)}, got {value!r}")
+    return str(value)
+
+
+def _collision(raw: Any, where: str) -> CollisionSettings:
+    if raw is None:
+        return CollisionSettings()
+    if not isinstance(raw, dict):
+        raise RetargetError(f"{where}: expected {{margin: m, pairs: [{{bodies: [A, B], margin: m}}, ...]}}")
+    default = CollisionSettings.margin
+    margin = _keep_out_margin(raw, default, f"{where}.margin")
+    pairs = []
+    for i, p in enumerate(raw.get("pairs") or ()):
+        pw = f"{where}.pairs[{i}]"
+        bodies = p.get("bodies") if isinstance(p, dict) else None
+        if not isinstance(bodies, list) or len(bodies) != 2 or not all(isinstance(b, str) for b in bodies):
+            raise RetargetError(f"{pw}: expected {{bodies: [BODY, BODY], margin: m}}")
+        pairs.append((bodies[0], bodies[1], _keep_out_margin(p, margin, f"{pw}.margin")))
+    return CollisionSettings(margin, tuple(pairs))
