@@ -102,14 +102,15 @@ def test_collision_distance_gradients_match_finite_differences(op3):
 def test_collision_is_a_constraint_from_the_mjcf_geoms():
     """twh_sample2's clasped hands with the hand-placed keep-out and apart penalties removed: the
     per-frame IK puts the forearms into each other and into the torso; the plan keeps every geom pair
-    at its margin (to within 1 mm of linearisation), and validation passes."""
+    at its margin (to within 1 mm of linearisation), and validation passes. One second of the clasp (every
+    frame of it is 2-3 cm past the margin under the IK alone) shows it; more frames only cost test time."""
     from sim.validate import format_table, validate
 
     spec = load_robot("op3")
     for key in ("keep_out", "apart"):
         spec.retarget.pop(key)
     spec.retarget["profiles"]["generated"].pop("keep_out")
-    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(30.0).slice(370, 520)
+    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(30.0).slice(370, 400)
     prep = prepare(spec, motion.skeleton)
     coll = prep.self_collision()
     targets = motion_targets(prep, motion)
@@ -118,7 +119,7 @@ def test_collision_is_a_constraint_from_the_mjcf_geoms():
     assert min(coll.clearance(q) for q in final[:, prep.solved]) > -0.001
     from embody.trajectory import Trajectory
 
-    report = validate(spec, Trajectory(tuple(prep.names), final, 30.0), source="twh_sample2[370:520]")
+    report = validate(spec, Trajectory(tuple(prep.names), final, 30.0), source="twh_sample2[370:400]")
     assert report.check("self_collision").passed, format_table(report)
 
 

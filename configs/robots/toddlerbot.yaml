@@ -176,6 +176,11 @@ retarget:
             [l_palm, head], [r_palm, head], [l_hand, head], [r_hand, head], [l_wrist, head], [r_wrist, head]]
     distance: 0.09
     weight: 3000.0
+  # The whole-trajectory plan keeps the full arm strokes that the causal limiter shaves off, and with them
+  # the robot tips over in validation (twh_sample1: tilt 92 deg from frame ~295, feet sliding). Balance is
+  # not a constraint of the plan yet (docs/retarget.md: a ZMP-in-the-feet model of those frames stays
+  # 13-35 mm inside the soles, so it would not have caught this fall), so this robot plays the causal limiter.
+  planner: causal
   posture_weight: 0.01
   continuity_weight: 0.1
   iterations: 2
