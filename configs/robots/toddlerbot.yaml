@@ -179,7 +179,7 @@ retarget:
   # The whole-trajectory plan keeps the full arm strokes that the causal limiter shaves off, and with them
   # the robot tips over in validation (twh_sample1: tilt 92 deg from frame ~295, feet sliding). Balance is
   # not a constraint of the plan yet (docs/retarget.md: a ZMP-in-the-feet model of those frames stays
-  # 13-35 mm inside the soles, so it would not have caught this fall), so this robot plays the causal limiter.
+  # 8-50 mm inside the soles, so it would not have caught this fall), so this robot plays the causal limiter.
   planner: causal
   posture_weight: 0.01
   continuity_weight: 0.1
