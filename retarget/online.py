@@ -30,7 +30,8 @@ class OnlineRetargeter:
                  source: str = "stream", profile: str | None = None, amplitude: float | None = None,
                  lookahead: int = 0, settings: OptimiseSettings | None = None):
         """``profile``, ``amplitude`` and ``smoothing_hz`` as in ``retarget_motion`` (smoothing causal);
-        ``lookahead`` frames of delay buy the receding-horizon optimisation (0: the causal limiter)."""
+        ``lookahead`` frames of delay buy the receding-horizon optimisation (0, or the robot's section
+        saying ``planner: causal``: the causal limiter)."""
         if int(lookahead) < 0:
             raise RetargetError(f"{source}: look-ahead must be >= 0 frames, got {lookahead}")
         self.spec = spec
@@ -43,7 +44,10 @@ class OnlineRetargeter:
         self.stepper = FrameStepper(self.prep, self.fps, smoothing_hz)
         self.frames = 0
         self.playback = {**self.prep.mapping.playback(), "smoothing_hz": smoothing_hz or None}
-        self.lookahead = int(lookahead)
+        # a robot whose section says ``planner: causal`` (its balance does not hold the plan) plays the
+        # causal limiter online too
+        self.planner = self.prep.mapping.planner
+        self.lookahead = int(lookahead) if self.planner == "optimise" else 0
         self._opt = None
         if self.lookahead:
             self._opt = TrajectoryOptimiser(self.prep, self.fps, self.prep.self_collision(), settings)
@@ -69,7 +73,8 @@ class OnlineRetargeter:
     def describe(self) -> str:
         """One line for a terminal: how frames are planned and what it costs in latency."""
         if not self.lookahead:
-            return "online retargeting: causal limiter, no added latency"
+            why = " (the robot's retarget.planner is causal)" if self.planner == "causal" else ""
+            return f"online retargeting: causal limiter{why}, no added latency"
         return (f"online retargeting: receding-horizon optimisation over {self.lookahead} frames of "
                 f"look-ahead, added latency {1000.0 * self.latency_s:.0f} ms")
 

@@ -158,6 +158,21 @@ def test_online_without_look_ahead_is_the_causal_limiter(op3):
     assert online.flush().shape == (0, len(op3.joint_names))
 
 
+def test_a_causal_planner_robot_plays_the_causal_limiter_online_too(op3):
+    """``planner: causal`` (ToddlerBot: the plan tips it over) holds for the live path as well: the
+    look-ahead the server offers is not taken, and ``describe()`` says why."""
+    spec = load_robot("op3")
+    spec.retarget["planner"] = "causal"
+    motion = random_motion(3, 40, 0.5, True)
+    online = OnlineRetargeter(spec, motion.skeleton, lookahead=12)
+    assert online.lookahead == 0 and online.latency_s == 0.0
+    assert "causal limiter (the robot's retarget.planner is causal), no added latency" in online.describe()
+    out = online.push(motion)
+    assert out.shape == (motion.n_frames, len(spec.joint_names)) and online.flush().shape[0] == 0
+    causal, _ = retarget_motion(motion, op3, optimise=False)
+    assert np.array_equal(out, causal.positions)
+
+
 def test_smoothing_is_kept_by_the_plan(op3):
     motion = random_motion(4, 60, 0.4, True)
     traj, report = retarget_motion(motion, op3, smoothing_hz=4.0)
