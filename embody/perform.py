@@ -362,12 +362,16 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
                                    interlocutor_transcript=opts.interlocutor_transcript, **opts.sample)
             header = stream.header(timeout=client.timeout_s)
             marks["header"] = time.monotonic()
+            ahead = live_lookahead(header, float(spec.rate_hz))
             rt = OnlineRetargeter(spec, header.skeleton, source="stream", profile=profile,
-                                  amplitude=opts.amplitude)
+                                  amplitude=opts.amplitude, lookahead=ahead)
+            _say(opts, f"live: {rt.describe()}")
             done = 0
-            for chunk in stream:
-                marks.setdefault("first_chunk", time.monotonic())
-                q = rt.push(chunk)
+
+            def send(q: np.ndarray) -> None:
+                nonlocal done
+                if not len(q):
+                    return
                 prev = chunks[-1][-context:] if chunks else q[:0]
                 block = np.concatenate([prev, q])
                 rep = validate(spec, Trajectory(tuple(names), block, float(spec.rate_hz)),
@@ -381,6 +385,11 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
                 done += len(q)
                 feed.push(q)
                 marks.setdefault("first_frames", time.monotonic())
+
+            for chunk in stream:
+                marks.setdefault("first_chunk", time.monotonic())
+                send(rt.push(chunk))
+            send(rt.flush())  # the frames still waiting for their look-ahead
             feed.finish()
         except BaseException as exc:  # noqa: BLE001 - the streamer turns it into a safe stop
             feed.finish(exc)
@@ -425,6 +434,13 @@ def perform_live(speech: Path, transcript: Path, opts: PerformOptions) -> Perfor
     finally:
         rig.close()
         worker.join(timeout=5)
+
+
+def live_lookahead(header, rate: float) -> int:
+    """Frames of look-ahead for the live retargeter: the server's chunk overlap (at the robot's rate).
+    Why: the server has generated those frames of the next chunk's cross-fade when a chunk arrives, so
+    waiting for them adds no more than the overlap's latency and lets the plan start a stroke early."""
+    return max(int(round(header.overlap * rate / float(header.fps))), 0)
 
 
 def format_latency(lat: dict) -> str:

@@ -234,7 +234,8 @@ def test_live_chunk_failing_validation_is_not_streamed(setup, tmp_path, capsys):
                  "--server", s["server"].url, "--telemetry", str(tel), *FAST])
     err = capsys.readouterr().err
     assert code == 1, err
-    assert "error: frames 0..17 failed validation in MuJoCo; they were not streamed; the robot ramped" in err
+    # the first chunk's 18 frames less the 6 of look-ahead (the server's overlap) waiting for the next
+    assert "error: frames 0..11 failed validation in MuJoCo; they were not streamed; the robot ramped" in err
     assert "tracking_max" in err and "Traceback" not in err
     ticks, summary = _telemetry(tel)
     assert summary["aborted"] is True
@@ -282,7 +283,8 @@ def _narrowed(spec):
 def _inside_and_binding(y, spec):
     lo, hi = _narrowed(spec)
     assert (y >= lo - 1e-9).all() and (y <= hi + 1e-9).all(), "a frame left the narrowed range"
-    assert (np.isclose(y, lo, atol=1e-6) | np.isclose(y, hi, atol=1e-6)).any(), "the margin never bound"
+    # within 1e-4 rad: the live look-ahead's plan keeps each limit tightened by retarget.optimise.SLACK
+    assert (np.isclose(y, lo, atol=1e-4) | np.isclose(y, hi, atol=1e-4)).any(), "the margin never bound"
 
 
 def _halved(motion):
@@ -351,11 +353,13 @@ def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, cap
         y = z["positions"]
     _inside_and_binding(y, spec)
     assert len(pushed) > 1 and all(m.amplitude == 0.5 and m.keep_out["margin"] == 0.04 for m, _, _ in pushed)
-    # each chunk's rotations went in halved: a retargeter at amplitude 1 fed halved chunks agrees
-    ref = online.OnlineRetargeter(spec, pushed[0][1].skeleton, profile="generated", amplitude=1.0)
+    # each chunk's rotations went in halved: a retargeter at amplitude 1 (with the same look-ahead, the
+    # server's overlap) fed halved chunks agrees, and its flush() is the rest of what was streamed
+    ref = online.OnlineRetargeter(spec, pushed[0][1].skeleton, profile="generated", amplitude=1.0,
+                                  lookahead=s["engine"].overlap)
     for _, chunk, out in pushed:
         assert np.array_equal(real_push(ref, _halved(chunk)), out)
-    assert np.array_equal(np.concatenate([out for _, _, out in pushed]), y)
+    assert np.array_equal(np.concatenate([*(out for _, _, out in pushed), ref.flush()]), y)
 
 
 def test_perform_profile_none_plays_the_section_as_written(setup, tmp_path):
