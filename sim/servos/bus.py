@@ -135,6 +135,15 @@ class Bus:
                 s.advance(now)
             self._advanced = now
 
+    def next_tick(self, now: float) -> float | None:
+        """When :meth:`tick` next has work without a packet arriving (a timed fault, the physics, a
+        moving servo to catch up), or None: the server may then sleep until the host writes."""
+        t = self.faults.next_event_time()
+        due = None if t is None else self.t_start + t
+        if self.physics is not None or not all(s.at_rest() for s in self.servos.values()):
+            due = now + 0.004 if due is None else min(due, now + 0.004)
+        return due
+
     def _targets(self, f: Fault) -> list[SimServo]:
         return [s for s in self.servos.values() if f.ids is None or s.id in f.ids]
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from embody.errors import EmbodyError
 from sim.servos.bus import BusConfigError
-from sim.servos.server import SimulatedBus
+from sim.servos.server import SimulatedBus, server_threads
 
 
 class SimServosError(EmbodyError, ValueError):
@@ -273,10 +273,12 @@ def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str
 
 
 def _scheduling(pid: int) -> str | None:
-    """``"SCHED_FIFO priority N"`` if process ``pid`` runs under SCHED_FIFO, else None."""
+    """``"SCHED_FIFO priority N"`` if the thread that answers the host in process ``pid`` runs under
+    SCHED_FIFO, else None (Linux schedules per thread: the process's main thread says nothing)."""
+    tids = server_threads(pid)
     try:
-        if os.sched_getscheduler(pid) == os.SCHED_FIFO:
-            return f"SCHED_FIFO priority {os.sched_getparam(pid).sched_priority}"
+        if tids and all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in tids):
+            return f"SCHED_FIFO priority {os.sched_getparam(tids[0]).sched_priority}"
     except (AttributeError, OSError):
         pass
     return None

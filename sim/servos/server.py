@@ -26,9 +26,11 @@ sleeping), which costs more than the timed wake-up saves.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import errno
 import fcntl
 import os
+import platform
 import select
 import struct
 import sys
@@ -45,6 +47,9 @@ from sim.servos.faults import Fault, parse_faults
 SPIN_S = 0.0002  # wire timing, normal scheduling: select() sleeps until this close to the due time
 SPIN_RT_S = 0.003  # wire timing, real-time thread: a reply due within this is waited for awake
 IDLE_EXPIRE_S = 0.010  # a partial packet with no new byte for this long is dropped (firmware timeout)
+IDLE_WAIT_S = 0.5  # longest sleep with nothing due (the host's bytes, stop and wait_idle wake it earlier)
+THREAD_NAME = "sim-servos"  # the server thread's name in /proc/PID/task/TID/comm (and top -H)
+FAIR_SLICE_S = 0.0001  # normal scheduling: the EEVDF slice the server thread asks for (module docstring)
 
 
 class SimulatedBus:
@@ -66,6 +71,7 @@ class SimulatedBus:
         self._slave = -1
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._ready = threading.Event()
         self._wake_r, self._wake_w = -1, -1
         self.lock = threading.RLock()
         self._parser = P.make_parser(bus.protocol)
@@ -76,6 +82,7 @@ class SimulatedBus:
         self.error: BaseException | None = None
         self.closed = threading.Event()
         self._iterations = 0
+        self.slice_s: float | None = None  # the fair-scheduler slice the server thread was granted
         bus.on_vanish = self._vanish
 
     # --- construction ------------------------------------------------------------------------------
@@ -167,6 +174,7 @@ class SimulatedBus:
                     quiet_since = (now, self._iterations)
                 elif now - quiet_since[0] >= 0.002 and self._iterations >= quiet_since[1] + 2:
                     return True
+                self._poke()  # the loop sleeps while nothing is due: make it go round
             else:
                 quiet_since = None
             time.sleep(0.0005)
@@ -178,6 +186,7 @@ class SimulatedBus:
         with self.lock:
             for f in fl:
                 self.bus.faults.add(f)
+        self._poke()  # a timed fault may be due before the loop would wake by itself
         return fl
 
     def _now_rel(self) -> float:
@@ -218,14 +227,14 @@ class SimulatedBus:
         _shorten_switch_interval(True)
         self._switch = True
         self._thread = threading.Thread(target=self._serve, name=f"sim-servos {self.port}", daemon=True)
+        self._ready.clear()
         self._thread.start()
+        self._ready.wait(2.0)  # its name and scheduling are set before anyone looks at them
         return self
 
     def stop(self) -> None:
         self._stop.set()
-        if self._wake_w >= 0:
-            with contextlib.suppress(OSError):
-                os.write(self._wake_w, b"x")
+        self._poke()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
@@ -260,9 +269,7 @@ class SimulatedBus:
             self._close_fds()
         else:
             self._stop.set()
-            if self._wake_w >= 0:
-                with contextlib.suppress(OSError):
-                    os.write(self._wake_w, b"x")
+            self._poke()
             if self._thread is not None:
                 self._thread.join(timeout=2.0)
             self._close_fds()
@@ -272,7 +279,12 @@ class SimulatedBus:
         return 10.0 / self.baudrate
 
     def _serve(self) -> None:
-        self._spin_s = SPIN_RT_S if _realtime_thread() else SPIN_S
+        _name_thread(THREAD_NAME)
+        realtime = _realtime_thread()
+        self._spin_s = SPIN_RT_S if realtime else SPIN_S
+        if not realtime:
+            self.slice_s = _ask_for_slice(FAIR_SLICE_S)
+        self._ready.set()
         try:
             self._loop()
         except BaseException as exc:  # noqa: BLE001 - reported to the owner, never silently lost
@@ -284,21 +296,38 @@ class SimulatedBus:
             if self.bus.vanished:
                 self._close_fds()
 
+    def _timeout(self, now: float) -> float:
+        """How long the loop may sleep: until a reply is due, a partial packet expires, or the bus has
+        timed work (faults, physics, a moving servo); with none of these, until the host writes."""
+        timeout = IDLE_WAIT_S
+        t = self.bus.next_tick(now)
+        if t is not None:
+            timeout = min(timeout, t - now)
+        if self._pending:
+            timeout = min(timeout, self._pending[0][0] - now)
+        if self._parser.pending:
+            timeout = min(timeout, self._last_byte + IDLE_EXPIRE_S - now)
+        return max(0.0, timeout)
+
+    def _poke(self) -> None:
+        """Wake the server loop (it may be sleeping until the host writes)."""
+        if self._wake_w >= 0:
+            with contextlib.suppress(OSError):
+                os.write(self._wake_w, b"x")
+
     def _loop(self) -> None:
         while not self._stop.is_set() and self._master >= 0:
             self._iterations += 1
-            now = time.monotonic()
-            timeout = 0.005
-            if self._pending:
-                timeout = max(0.0, min(timeout, self._pending[0][0] - now))
-            if self._parser.pending:
-                timeout = min(timeout, max(0.0, self._last_byte + IDLE_EXPIRE_S - now))
+            timeout = self._timeout(time.monotonic())
             if timeout > self._spin_s or not self._pending:
                 r, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
             else:
                 r = [self._master] if _readable(self._master) else []
             if self._stop.is_set():
                 break
+            if self._wake_r in r:
+                with contextlib.suppress(OSError):
+                    os.read(self._wake_r, 4096)
             if self._master in r:
                 try:
                     data = os.read(self._master, 4096)
@@ -442,6 +471,51 @@ def _realtime_thread() -> bool:
         return os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR)
     except (AttributeError, OSError):
         return False
+
+
+_SCHED_SETATTR = {"x86_64": 314, "aarch64": 274, "armv7l": 380, "riscv64": 274}
+
+
+class _SchedAttr(ctypes.Structure):  # struct sched_attr, SCHED_ATTR_SIZE_VER0
+    _fields_ = [("size", ctypes.c_uint32), ("policy", ctypes.c_uint32), ("flags", ctypes.c_uint64),
+                ("nice", ctypes.c_int32), ("priority", ctypes.c_uint32), ("runtime", ctypes.c_uint64),
+                ("deadline", ctypes.c_uint64), ("period", ctypes.c_uint64)]
+
+
+def _ask_for_slice(slice_s: float) -> float | None:
+    """Ask the fair scheduler for a short slice for the calling thread (Linux 6.12+ EEVDF reads a
+    SCHED_OTHER thread's ``sched_runtime`` as its slice; no privilege needed). Returns the slice asked
+    for, or None where the call is not available (older kernels accept and ignore it)."""
+    nr = _SCHED_SETATTR.get(platform.machine())
+    if not sys.platform.startswith("linux") or nr is None:
+        return None
+    try:
+        nice = os.getpriority(os.PRIO_PROCESS, 0)
+        attr = _SchedAttr(ctypes.sizeof(_SchedAttr), os.SCHED_OTHER, 0, nice, 0, int(slice_s * 1e9), 0, 0)
+        if ctypes.CDLL(None, use_errno=True).syscall(nr, 0, ctypes.byref(attr), 0) != 0:
+            return None
+    except (OSError, AttributeError):
+        return None
+    return slice_s
+
+
+def _name_thread(name: str) -> None:
+    """Give the calling thread an OS-visible name (Linux ``PR_SET_NAME``), so tools and tests can find
+    the thread that answers the host among the interpreter's others."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)
+
+
+def server_threads(pid: int) -> list[int]:
+    """Thread ids of the server threads of process ``pid`` (by :data:`THREAD_NAME`); [] if none."""
+    out = []
+    with contextlib.suppress(OSError):
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            with contextlib.suppress(OSError), open(f"/proc/{pid}/task/{tid}/comm") as fh:
+                if fh.read().strip() == THREAD_NAME:
+                    out.append(int(tid))
+    return out
 
 
 def _readable(fd: int) -> bool:

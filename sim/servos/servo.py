@@ -552,6 +552,11 @@ class SimServo:
             self._step(self.t + dt, dt)
             self.t += dt
 
+    def at_rest(self) -> bool:
+        """Whether time alone changes nothing but what :meth:`advance` works out in one step (the bus
+        need not wake up to catch this servo up)."""
+        return self._quiescent()
+
     def _quiescent(self) -> bool:
         """Nothing but temperature can change: at rest on target (or torque off), no simulator."""
         if self.external_angle is not None or self.velocity != 0.0 or self._stall_time:
