@@ -72,9 +72,8 @@ def main() -> None:
                     rows.append((mode, None, None, note))
                     continue
             base = sleep_loop(args.ticks, rate)
-            with start_simulator("op3", baudrate=2_000_000, wire_timing=True) as sim:
-                if mode == "SCHED_FIFO":
-                    request_realtime(49, pid=sim.process.proc.pid, lock=False)
+            with start_simulator("op3", baudrate=2_000_000, wire_timing=True,
+                                 realtime=49 if mode == "SCHED_FIFO" else False) as sim:
                 summary, cpu, stats = stream_once(robot, sim.port, frames, rate)
             rows.append((mode, base, (summary, cpu, stats), note))
             print(mode, base, summary["jitter_ms"], summary["missed_deadlines"], stats["incomplete"])

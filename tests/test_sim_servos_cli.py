@@ -58,6 +58,83 @@ def test_realtime_process_serves_and_reports_its_scheduling():
             assert proc.realtime == "SCHED_FIFO priority 49"
 
 
+def _realtime_allowed() -> bool:
+    import os
+    import subprocess
+    import sys
+
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    code = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=30).returncode == 0
+
+
+def _policies(pid: int) -> list[tuple[int, int]]:
+    """(policy, priority) of every server thread of process ``pid`` (found by its OS thread name)."""
+    import os
+
+    from sim.servos.server import server_threads
+
+    return [(os.sched_getscheduler(t), os.sched_getparam(t).sched_priority) for t in server_threads(pid)]
+
+
+@pytest.mark.skipif(not _realtime_allowed(), reason="SCHED_FIFO is not permitted here")
+def test_port_sim_realtime_reaches_the_thread_that_answers():
+    """A priority set on the emulator process from outside reaches its main thread only; the thread that
+    answers the SDK must be the one under SCHED_FIFO (Linux schedules per thread)."""
+    import os
+
+    from embody.stream.simport import start_simulator
+
+    with start_simulator("op3", realtime=29) as sim:
+        assert _policies(sim.process.proc.pid) == [(os.SCHED_FIFO, 29)]
+        assert sim.realtime == "SCHED_FIFO priority 29"
+    with start_simulator("op3") as sim:
+        assert _policies(sim.process.proc.pid) == [(os.SCHED_OTHER, 0)]
+        assert sim.realtime is None
+
+
+@pytest.mark.skipif(not _realtime_allowed(), reason="SCHED_FIFO is not permitted here")
+def test_stream_realtime_makes_the_emulators_server_thread_real_time(tmp_path):
+    """`embody stream --port sim --realtime 30`: while it streams, the emulator's server thread (not just
+    its main thread) runs under SCHED_FIFO one priority below the streamer."""
+    import os
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from embody.robot import load_robot
+    from embody.trajectory import Trajectory, save_trajectory
+
+    robot = load_robot("op3")
+    t = np.arange(int(4 * robot.rate_hz)) / robot.rate_hz
+    pos = np.tile(robot.rest, (len(t), 1))
+    pos[:, 0] = 0.1 * np.sin(2 * np.pi * t)
+    traj = save_trajectory(Trajectory(robot.joint_names, pos, robot.rate_hz), tmp_path / "t.npz")
+    cmd = [sys.executable, "-m", "embody", "stream", str(traj), "--robot", "op3", "--port", "sim",
+           "--realtime", "30", "--no-soft-start"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: list[tuple[int, int]] = []
+    deadline = time.monotonic() + 60
+    while proc.poll() is None and not seen and time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{proc.pid}/task/{proc.pid}/children") as fh:
+                children = [int(c) for c in fh.read().split()]
+        except OSError:
+            children = []
+        for child in children:
+            try:
+                seen += _policies(child)
+            except OSError:
+                pass  # the child is gone or not yet named
+        time.sleep(0.05)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert seen == [(os.SCHED_FIFO, 29)]
+    assert "emulator real-time too" in err
+
+
 def test_broken_robot_yaml_is_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nmjcf: nowhere.xml\njoints: [ {name: a, id: 1, model: XM999} ]\n")

@@ -145,8 +145,12 @@ def run(args: argparse.Namespace) -> int:
     if start_at is not None and start_at < time.time() - 3600:
         raise UsageError(f"--start-at {start_at} is more than an hour in the past (Unix seconds expected)")
 
+    # A real-time stream gets a real-time emulator (it stands in for servo hardware, which answers
+    # whatever the host is doing), one priority below: the emulator asks for it for its own server thread.
+    sim_rt = max(1, args.realtime - 1) if args.realtime is not None else False
     sim = (
-        start_simulator(args.robot, baudrate=args.baud, physics=args.physics, faults=args.faults)
+        start_simulator(args.robot, baudrate=args.baud, physics=args.physics, faults=args.faults,
+                        realtime=sim_rt)
         if args.port == "sim"
         else None
     )
@@ -191,11 +195,7 @@ def run(args: argparse.Namespace) -> int:
             from embody.stream.realtime import request_realtime
 
             granted, line = request_realtime(args.realtime)
-            proc = getattr(getattr(sim, "process", None), "proc", None)
-            if granted and proc is not None:
-                # The emulator stands in for servo hardware, which answers whatever the host is doing: a
-                # real-time streamer must not starve it of the CPU it shares on this machine.
-                request_realtime(max(1, args.realtime - 1), pid=proc.pid, lock=False)
+            if granted and sim is not None and sim.realtime:
                 line += "; emulator real-time too"
             print(f"scheduling: {line}", file=sys.stderr)
         try:

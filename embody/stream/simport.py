@@ -37,6 +37,11 @@ class SimHandle:
             with contextlib.suppress(Exception):
                 self.bus.stop()  # type: ignore[attr-defined]
 
+    @property
+    def realtime(self) -> str | None:
+        """``"SCHED_FIFO priority N"`` when the emulator's server thread runs under it, else None."""
+        return getattr(self.process, "realtime", None)
+
     def commands(self) -> list[dict]:
         """After close(): every write the servos received, from the emulator's side (needs ``record``)."""
         if self.process is not None:
@@ -59,8 +64,14 @@ def start_simulator(
     wire_timing: bool = True,
     separate_process: bool = True,
     record: str | os.PathLike | None = None,
+    realtime: bool | int = False,
 ) -> SimHandle:
-    """Start the emulator for ``robot`` (a name or YAML path); close the returned handle when done."""
+    """Start the emulator for ``robot`` (a name or YAML path); close the returned handle when done.
+
+    ``realtime`` (a priority, or True for the emulator's default) runs the emulator's server thread
+    under SCHED_FIFO where permitted: the emulator asks for it itself before that thread starts, since
+    Linux schedules per thread and a priority set on the process from outside reaches only its main
+    thread. ``handle.realtime`` says whether it was granted (own process only)."""
     try:
         if separate_process:
             from sim.servos.runner import start_process
@@ -72,6 +83,7 @@ def start_simulator(
                 physics=physics,
                 faults=faults,
                 record=record,
+                realtime=realtime,
             )
             return SimHandle(proc.port, process=proc)
         from embody.robot import load_robot
