@@ -40,6 +40,7 @@ from __future__ import annotations
 import difflib
 import functools
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -314,13 +315,51 @@ def _merged(family: dict, model: dict, key: str) -> dict:
     return out
 
 
-def _load(path: Path = CATALOGUE_PATH) -> tuple[dict[str, ServoModel], dict[str, ControlTable]]:
+class _Tables(Mapping[str, ControlTable]):
+    """Every control table by key, each built from its catalogue entry the first time it is asked for:
+    building all of them costs tens of ms at every import (every CLI start), and a run uses a few."""
+
+    def __init__(self) -> None:
+        self._specs: dict[str, tuple[str, dict, float | None]] = {}
+        self._built: dict[str, ControlTable] = {}
+
+    def add(self, key: str, model: str, fw: dict, as_protocol: float | None = None) -> None:
+        self._specs[key] = (model, fw, as_protocol)
+
+    def __getitem__(self, key: str) -> ControlTable:
+        table = self._built.get(key)
+        if table is None:
+            model, fw, as_protocol = self._specs[key]
+            table = _x_table(model, fw) if fw["layout"] == "x" else _p1_table(model, fw)
+            if as_protocol is not None:
+                table = _as_protocol(table, as_protocol)
+            self._built[key] = table
+        return table
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._specs)
+
+    def __len__(self) -> int:
+        return len(self._specs)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._specs
+
+    def with_number(self, number: int) -> list[ControlTable]:
+        """The tables whose Ping returns ``number``, catalogue order (builds only those)."""
+        return [self[k] for k, (_, fw, _) in self._specs.items() if int(fw["model_number"]) == number]
+
+
+_LAYOUT_PROTOCOL = {"x": 2.0, "p1": 1.0}  # the protocol each layout's builder makes a table for
+
+
+def _load(path: Path = CATALOGUE_PATH) -> tuple[dict[str, ServoModel], _Tables]:
     # libyaml's loader where installed: the catalogue is read at every import of this module
     doc = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     _check_keys("(top level)", doc, {"families", "models"})
     families = doc["families"]
     models: dict[str, ServoModel] = {}
-    tables: dict[str, ControlTable] = {}
+    tables = _Tables()
     for name, raw in doc["models"].items():
         where = f"models.{name}"
         _check_keys(where, raw, _MODEL_KEYS)
@@ -338,19 +377,22 @@ def _load(path: Path = CATALOGUE_PATH) -> tuple[dict[str, ServoModel], dict[str,
             if "model_number" not in fw:
                 raise CatalogueError(f"{path.name}: {where}.firmware.{proto}: no model_number")
             firmwares[float(proto)] = fw
+        own: list[float] = []
         for proto, fw in firmwares.items():
-            table = _x_table(name, fw) if fw["layout"] == "x" else _p1_table(name, fw)
-            if proto != table.protocol:
-                raise CatalogueError(f"{path.name}: {where}.firmware.{proto}: layout {fw['layout']} "
-                                     f"is a Protocol {table.protocol:.1f} table")
-            tables[table.key] = table
+            layout_protocol = _LAYOUT_PROTOCOL.get(fw["layout"])
+            if proto != layout_protocol:
+                raise CatalogueError(f"{path.name}: {where}.firmware.{proto}: layout {fw['layout']!r} "
+                                     + (f"is a Protocol {layout_protocol:.1f} table" if layout_protocol
+                                        else f"is not one of {sorted(_LAYOUT_PROTOCOL)}"))
+            tables.add(f"{name}@{proto:.1f}", name, fw)
+            own.append(proto)
             if fw.get("reachable_as_1"):
                 if 1.0 in firmwares:
                     raise CatalogueError(f"{path.name}: {where}.firmware.{proto}: reachable_as_1 beside "
                                          "a Protocol 1.0 firmware")
-                t1 = _as_protocol(table, 1.0)
-                tables[t1.key] = t1
-        protocols = tuple(sorted(t.protocol for t in tables.values() if t.model == name))
+                tables.add(f"{name}@1.0", name, fw, as_protocol=1.0)
+                own.append(1.0)
+        protocols = tuple(sorted(own))
         default = float(raw.get("default_protocol", max(firmwares)))
         volts = motor.get("input_voltage_v")
         models[name] = ServoModel(
@@ -586,8 +628,8 @@ def _as_protocol(table: ControlTable, protocol: float) -> ControlTable:
 
 #: Every catalogue entry by canonical name, in the catalogue's order.
 MODELS: dict[str, ServoModel]
-#: Every control table, keyed ``"<model>@<protocol>"`` (see the module docstring).
-TABLES: dict[str, ControlTable]
+#: Every control table, keyed ``"<model>@<protocol>"`` (see the module docstring); built on first use.
+TABLES: Mapping[str, ControlTable]
 MODELS, TABLES = _load()
 
 #: Factory firmware's protocol per model (MX servos ship with Protocol 1.0 firmware).
@@ -670,13 +712,13 @@ def model_number(name: str, protocol: float | None = None) -> int:
 
 def models_with_number(number: int) -> list[str]:
     """Every model whose Ping returns ``number`` (XC430-W150 and -T150BB share 1070), catalogue order."""
-    return list(dict.fromkeys(t.model for t in TABLES.values() if t.model_number == number))
+    return list(dict.fromkeys(t.model for t in TABLES.with_number(number)))
 
 
 def model_from_number(number: int) -> tuple[str, float]:
     """Inverse of :func:`model_number`: ``(model, protocol)`` for a pinged model number (the first
     catalogue entry where several models share the number)."""
-    matches = [t for t in TABLES.values() if t.model_number == number]
+    matches = TABLES.with_number(number)
     for t in matches:
         if t.protocol == DEFAULT_PROTOCOL[t.model]:
             return t.model, t.protocol
