@@ -148,6 +148,38 @@ def test_a_malformed_catalogue_names_the_key(tmp_path):
         T._load(bad)  # noqa: SLF001
 
 
+def test_the_parsed_catalogue_is_cached_by_content_and_an_edit_is_read_afresh(tmp_path, monkeypatch):
+    """Import reads the cache, not the YAML (its parse is most of the import's cost); the YAML stays the
+    one source: an edited file has another hash and is parsed again, a corrupt cache is ignored."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    copy = tmp_path / "catalogue.yaml"
+    copy.write_text(T.CATALOGUE_PATH.read_text())
+    models, tables = T._load(copy)  # noqa: SLF001 - parses and fills the cache
+    (cached,) = (tmp_path / "cache" / "embody").iterdir()
+    parses = []
+    real_load = T.yaml.load
+    monkeypatch.setattr(T.yaml, "load", lambda *a, **k: parses.append(1) or real_load(*a, **k))
+    again, again_tables = T._load(copy)  # noqa: SLF001
+    assert parses == [] and again == models and list(again_tables) == list(tables)
+    assert again_tables["XM430-W350@2.0"] == T.TABLES["XM430-W350@2.0"]
+    copy.write_text(copy.read_text().replace("motor: {no_load_rpm: 46, stall_torque_nm: 4.1",
+                                             "motor: {no_load_rpm: 47, stall_torque_nm: 4.1", 1))
+    edited, _ = T._load(copy)  # noqa: SLF001
+    assert parses == [1] and edited["XM430-W350"].no_load_rpm == 47
+    cached.write_bytes(b"\x00garbage")
+    copy.write_text(T.CATALOGUE_PATH.read_text())
+    assert T._load(copy)[0] == models and parses == [1, 1]  # noqa: SLF001
+
+
+def test_tables_are_built_on_first_use_only():
+    _, tables = T._load()  # noqa: SLF001
+    assert len(tables) == len(T.TABLES) and not tables._built  # noqa: SLF001
+    assert tables["XL330-M288@2.0"].model_number == 1200
+    assert list(tables._built) == ["XL330-M288@2.0"]  # noqa: SLF001
+    assert [t.key for t in tables.with_number(1070)] == ["XC430-W150@2.0", "XC430-W150@1.0",
+                                                         "XC430-T150BB@2.0", "XC430-T150BB@1.0"]
+
+
 def _doc_row(m: T.ServoModel) -> str:
     numbers = " / ".join(f"{n} ({p:.1f})" if len(m.model_numbers) > 1 else str(n)
                          for p, n in sorted(m.model_numbers.items()))

@@ -37,9 +37,14 @@ same names where the meaning is the same (``"Temperature_Limit"`` for "Highest L
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import functools
+import hashlib
+import marshal
 import math
+import os
+import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -353,9 +358,34 @@ class _Tables(Mapping[str, ControlTable]):
 _LAYOUT_PROTOCOL = {"x": 2.0, "p1": 1.0}  # the protocol each layout's builder makes a table for
 
 
+def cache_dir() -> Path:
+    """Where the parsed catalogue is kept between runs (``$XDG_CACHE_HOME/embody``, ``~/.cache/embody``)."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "embody"
+
+
+def _read_catalogue(path: Path) -> Any:
+    """The catalogue document. Parsing the YAML takes ~50 ms at every import (every CLI start), so the
+    parsed document is kept in the user's cache, keyed by a hash of the file's bytes (an edited YAML is
+    parsed afresh: the YAML stays the one source) and stored with ``marshal`` (plain data, no code)."""
+    raw = path.read_bytes()
+    key = hashlib.sha256(raw).hexdigest()[:20]
+    cached = cache_dir() / f"catalogue-{key}-py{sys.version_info[0]}{sys.version_info[1]}-m{marshal.version}"
+    with contextlib.suppress(OSError, ValueError, EOFError, TypeError):
+        doc = marshal.loads(cached.read_bytes())
+        if isinstance(doc, dict):
+            return doc
+    # libyaml's loader where installed
+    doc = yaml.load(raw, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    with contextlib.suppress(OSError, ValueError):
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cached.with_name(f"{cached.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(marshal.dumps(doc))
+        os.replace(tmp, cached)  # atomic: a concurrent reader sees the whole file or none
+    return doc
+
+
 def _load(path: Path = CATALOGUE_PATH) -> tuple[dict[str, ServoModel], _Tables]:
-    # libyaml's loader where installed: the catalogue is read at every import of this module
-    doc = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    doc = _read_catalogue(path)
     _check_keys("(top level)", doc, {"families", "models"})
     families = doc["families"]
     models: dict[str, ServoModel] = {}
