@@ -240,6 +240,43 @@ def test_wire_timing_schedules_replies_at_baud_plus_return_delay():
     assert due[1] == pytest.approx(first + 20e-6 + 15 * bt)
 
 
+def test_server_sleeps_until_the_host_writes_yet_timed_faults_fire():
+    """With nothing due the server loop does not wake every few ms (CPU the host's threads need under
+    load), but a timed fault added while it sleeps still fires on time, without any packet."""
+    import time
+
+    with SimulatedBus.from_servos([(1, XM)]) as sb:
+        time.sleep(0.05)
+        i0 = sb._iterations  # noqa: SLF001
+        time.sleep(0.3)
+        assert sb._iterations - i0 <= 2  # noqa: SLF001 - 60 with a 5 ms poll
+        sb._poke()  # noqa: SLF001 - the loop goes round now and then sleeps its longest ...
+        time.sleep(0.02)
+        sb.add_fault(f"voltage=9.5@{sb.bus.rel(sb.bus.clock()) + 0.05:.3f}")  # ... unless woken for this
+        time.sleep(0.2)
+        assert sb.bus.supply_v == 9.5
+
+
+def test_server_thread_is_named_and_asks_for_a_short_fair_slice():
+    import os
+    import sys
+
+    from sim.servos.server import FAIR_SLICE_S, THREAD_NAME, server_threads
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("thread names and slices are Linux facilities")
+    with SimulatedBus.from_servos([(1, XM)]) as sb:
+        (tid,) = server_threads(os.getpid())
+        assert tid == sb._thread.native_id  # noqa: SLF001
+        if os.sched_getscheduler(tid) == os.SCHED_OTHER:
+            sched = open(f"/proc/self/task/{tid}/sched").read()
+            if "se.slice" in sched:  # an EEVDF kernel that shows it
+                line = next(ln for ln in sched.splitlines() if ln.startswith("se.slice"))
+                assert int(line.split(":")[1]) == int(FAIR_SLICE_S * 1e9)
+            assert sb.slice_s == FAIR_SLICE_S
+        assert THREAD_NAME == "sim-servos"
+
+
 # --- physics ------------------------------------------------------------------------------------------
 
 def test_physics_drives_the_op3_model_from_goal_positions():

@@ -20,7 +20,14 @@ wake-up per reply is one more chance to be late, and a real-time thread loses no
 CPU. Under normal scheduling it sleeps in ``select()`` until ``SPIN_S`` before the due time: Linux's
 fair scheduler treats a thread that spins as a CPU hog and then wakes it late for the next request
 (traced: 7 ms median from the host's write to the emulator's read when spinning, 0.8 ms when
-sleeping), which costs more than the timed wake-up saves.
+sleeping), which costs more than the timed wake-up saves. It also asks for a short EEVDF slice
+(``FAIR_SLICE_S``; Linux 6.12+ reads a SCHED_OTHER thread's ``sched_runtime`` as its slice, no
+privilege needed), so its wake-ups may preempt a busy process instead of waiting out that process's
+slice.
+
+With nothing due (no reply, partial
+packet, timed fault, physics or moving servo: :meth:`Bus.next_tick`) the loop sleeps until the host
+writes or :meth:`_poke` wakes it, instead of polling every few milliseconds.
 """
 
 from __future__ import annotations
