@@ -143,8 +143,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pings", type=int, default=3000, help="pings per case (default 3000)")
     ap.add_argument("--hogs", type=int, default=os.cpu_count() or 2, help="busy processes (default: cores)")
-    ap.add_argument("--compare-tree", default=None, metavar="DIR",
-                    help="also ping the emulator of this checkout (e.g. `git archive` of an earlier commit)")
+    ap.add_argument("--compare-tree", action="append", default=[], metavar="DIR",
+                    help="also ping the emulator of this checkout (e.g. `git archive` of an earlier commit); "
+                         "repeatable")
     args = ap.parse_args()
     port_handler.LATENCY_TIMER = 1
     rdt_s = T.table_for(MODEL)["Return_Delay_Time"].default * 2e-6
@@ -162,12 +163,13 @@ def main() -> None:
                    _expected_s(rdt_s), held.pid),
              _Case("emulator process, normal scheduling", procs[0].port, _expected_s(rdt_s),
                    procs[0].proc.pid)]
-    other = None
-    if args.compare_tree:
-        other, other_port = _start_other_tree(args.compare_tree)
-        rev = subprocess.run(["git", "-C", args.compare_tree, "rev-parse", "--short", "HEAD"],
+    others = []
+    for tree in args.compare_tree:
+        other, other_port = _start_other_tree(tree)
+        others.append(other)
+        rev = subprocess.run(["git", "-C", tree, "rev-parse", "--short", "HEAD"],
                              capture_output=True, text=True).stdout.strip()
-        label = f"emulator of {rev or os.path.basename(args.compare_tree.rstrip('/'))}, normal scheduling"
+        label = f"emulator of {rev or os.path.basename(tree.rstrip('/'))}, normal scheduling"
         cases.append(_Case(label, other_port, _expected_s(rdt_s), other.pid))
     rt = start_process(servos=f"1:{MODEL}", baud=BAUD, wire_timing=True, realtime=True)
     procs.append(rt)
@@ -198,7 +200,7 @@ def main() -> None:
             c.port.closePort()
         for p in procs:
             p.stop()
-        if other is not None:
+        for other in others:
             other.terminate()
             other.wait(5)
         echo.kill()
@@ -207,7 +209,7 @@ def main() -> None:
     cores = os.cpu_count() or 1
     busy = (f" The machine was already busy before the hogs started (load average {load0:.1f} on {cores} "
             "cores): these figures are preliminary; rerun on a quiet machine." if load0 > 0.5 * cores else "")
-    compare = f" --compare-tree {args.compare_tree}" if args.compare_tree else ""
+    compare = "".join(f" --compare-tree {tree}" for tree in args.compare_tree)
     body = f"""## Emulator reply timeouts under CPU load (`bench/bench_emulator_timeouts.py`)
 
 Machine: {machine()}
