@@ -113,7 +113,7 @@ def test_stream_realtime_makes_the_emulators_server_thread_real_time(tmp_path):
     pos[:, 0] = 0.1 * np.sin(2 * np.pi * t)
     traj = save_trajectory(Trajectory(robot.joint_names, pos, robot.rate_hz), tmp_path / "t.npz")
     cmd = [sys.executable, "-m", "embody", "stream", str(traj), "--robot", "op3", "--port", "sim",
-           "--realtime", "30", "--no-soft-start"]
+           "--realtime", "30", "--no-soft-start", "--unvalidated"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen: list[tuple[int, int]] = []
     deadline = time.monotonic() + 60
