@@ -25,9 +25,9 @@ sleeping), which costs more than the timed wake-up saves. It also asks for a sho
 privilege needed), so its wake-ups may preempt a busy process instead of waiting out that process's
 slice.
 
-With nothing due (no reply, partial
-packet, timed fault, physics or moving servo: :meth:`Bus.next_tick`) the loop sleeps until the host
-writes or :meth:`_poke` wakes it, instead of polling every few milliseconds.
+With nothing due (no reply, partial packet, timed fault, physics or moving servo:
+:meth:`Bus.next_tick`) the loop sleeps until the host writes or :meth:`SimulatedBus._poke` wakes it,
+instead of polling every few milliseconds (CPU that a loaded machine's other threads need).
 """
 
 from __future__ import annotations
@@ -235,6 +235,7 @@ class SimulatedBus:
         self._master, self._slave = master, slave
         self.port = os.ttyname(slave)
         self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_w, False)  # a poke never blocks; a full pipe already means "wake up"
         self._stop.clear()
         # A client in this process busy-waits in the SDK's receive loop holding the GIL; with the default
         # 5 ms switch interval the server thread would answer late. Shorten it while we serve.
