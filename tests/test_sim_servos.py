@@ -357,3 +357,19 @@ def test_indirect_addressing_reads_and_writes_the_addressed_items():
     assert s.goal_positions() == [1234]
     assert status(bus, P.packet2(1, 0x03, H("E400 0010")))[1] == T.ERR_DATA_LENGTH  # half of Goal_Position
     assert status(bus, P.packet2(1, 0x03, H("E000 00000000")))[1] == T.ERR_ACCESS  # Present_Position is R
+
+
+@given(params=st.binary(max_size=20), flip=st.integers(0, 200))
+def test_a_remembered_packet_never_hides_a_damaged_or_different_one(params, flip):
+    """The parser remembers valid packets by their exact bytes (the host repeats its requests); a copy
+    with any byte changed is parsed afresh, so a bad CRC is still reported and new params are seen."""
+    parser = P.Parser2()
+    good = P.packet2(1, 0x03, bytes([116, 0]) + params)
+    (first,) = parser.feed(good)
+    (again,) = parser.feed(good)
+    assert again is first and first.ok and first.params == bytes([116, 0]) + P.unstuff(P.stuff(params))
+    damaged = bytearray(good)
+    damaged[7 + flip % (len(good) - 7)] ^= 0x01  # instruction, params or CRC
+    fresh = P.Parser2().feed(bytes(damaged))
+    assert parser.feed(bytes(damaged)) == fresh  # the same as a parser that never saw the good one
+    assert all(p is not first for p in fresh)

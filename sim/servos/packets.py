@@ -9,6 +9,7 @@ dropped by :meth:`expire` (the server calls it after an idle gap, like the firmw
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 HEADER2 = b"\xff\xff\xfd\x00"
@@ -17,6 +18,7 @@ BROADCAST_ID = 0xFE
 MAX_ID = 0xFC
 STATUS = 0x55
 MAX_PARAMS = 1024  # longest parameter block accepted; longer declared lengths are treated as noise
+KNOWN_PACKETS, KNOWN_MAX_BYTES = 256, 64  # the parser remembers this many valid packets up to this long
 
 
 def _make_crc_table() -> list[int]:
@@ -71,7 +73,13 @@ def unstuff(body: bytes) -> bytes:
 
 def packet2(dxl_id: int, instruction: int, params: bytes = b"", *, stuffing: bool = True) -> bytes:
     """A complete Protocol 2.0 packet (instruction or, with ``instruction=0x55``, status)."""
-    body = bytes([instruction]) + bytes(params)
+    return _packet2(dxl_id, instruction, bytes(params), stuffing)
+
+
+@functools.lru_cache(maxsize=1024)
+def _packet2(dxl_id: int, instruction: int, params: bytes, stuffing: bool) -> bytes:
+    # cached: a servo at rest sends the same status packets over and over (the CRC is a Python loop)
+    body = bytes([instruction]) + params
     if stuffing:
         body = stuff(body)
     length = len(body) + 2
@@ -114,6 +122,7 @@ class Parser2:
 
     def __init__(self) -> None:
         self.buf = bytearray()
+        self._known: dict[bytes, Packet] = {}  # valid packets seen before, by their bytes
 
     def feed(self, data: bytes) -> list[Packet]:
         self.buf += data
@@ -143,13 +152,23 @@ class Parser2:
             if len(buf) < total:
                 break
             raw = bytes(buf[:total])
+            known = self._known.get(raw)
+            if known is not None:  # the host repeats its requests (pings, the same sync read each tick)
+                out.append(known)
+                del buf[:total]
+                continue
             crc = raw[-2] | (raw[-1] << 8)
             if crc16(raw[:-2]) != crc:
                 out.append(Packet(2.0, raw[4], raw[7], b"", raw, ok=False))
                 del buf[:4]  # resume after this header: a real packet may hide inside
                 continue
             body = unstuff(raw[7:-2])
-            out.append(Packet(2.0, raw[4], body[0], bytes(body[1:]), raw))
+            pkt = Packet(2.0, raw[4], body[0], bytes(body[1:]), raw)
+            if total <= KNOWN_MAX_BYTES:
+                if len(self._known) >= KNOWN_PACKETS:
+                    self._known.clear()
+                self._known[raw] = pkt  # a Packet is immutable: sharing it is safe
+            out.append(pkt)
             del buf[:total]
         return out
 
