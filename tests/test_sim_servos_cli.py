@@ -94,6 +94,7 @@ def test_port_sim_realtime_reaches_the_thread_that_answers():
         assert sim.realtime is None
 
 
+@pytest.mark.slow  # the CLI streams 4 s, the emulator in its own process
 @pytest.mark.skipif(not _realtime_allowed(), reason="SCHED_FIFO is not permitted here")
 def test_stream_realtime_makes_the_emulators_server_thread_real_time(tmp_path):
     """`embody stream --port sim --realtime 30`: while it streams, the emulator's server thread (not just
