@@ -68,7 +68,8 @@ def test_op3_defaults_are_neutral_and_its_generated_profile_has_the_demo_margins
 def test_poppy_has_no_generated_profile_and_plays_its_section():
     poppy = load_robot("poppy_torso")
     assert generated_profile(poppy) is None
-    assert playback_settings(poppy)["amplitude"] == 1.0 and playback_settings(poppy)["joint_margin_deg"] == 0
+    # amplitude as recorded; 1 degree inside the limits: the plan brakes up to them (poppy_torso.yaml)
+    assert playback_settings(poppy)["amplitude"] == 1.0 and playback_settings(poppy)["joint_margin_deg"] == 1
 
 
 # ------------------------------------------------------------------------------ errors: key paths
@@ -196,8 +197,9 @@ def test_amplitude_half_feeds_half_the_rotations_offline_and_online(op3):
     assert np.array_equal(got.positions, ref.positions)
     assert report["playback"]["amplitude"] == 0.5
     live = OnlineRetargeter(op3, motion.skeleton, amplitude=0.5)
+    causal, _ = retarget_motion(half, op3, optimise=False)  # the online path without look-ahead
     assert np.array_equal(np.concatenate([live.push(motion.slice(0, 13)), live.push(motion.slice(13))]),
-                          ref.positions)
+                          causal.positions)
     full, _ = retarget_motion(motion, op3)
     assert not np.allclose(full.positions, ref.positions)  # the motion was large enough to tell
 
