@@ -14,6 +14,7 @@ import time
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.commands._buses import FAULTS_HELP, PORT_HELP
     from embody.robot import robot_help
 
     p = subparsers.add_parser(
@@ -21,13 +22,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("trajectory", metavar="TRAJ.npz", help="trajectory file (names, positions rad, fps)")
     p.add_argument("--robot", required=True, help=robot_help())
-    p.add_argument(
-        "--port", required=True, help="serial device (/dev/ttyUSB0) or 'sim' to start the emulator"
-    )
+    p.add_argument("--port", required=True, action="append", metavar="DEVICE|sim|BUS=DEVICE", help=PORT_HELP)
     p.add_argument("--baud", type=int, default=None, help="baud rate (default: the robot's)")
     p.add_argument("--telemetry", metavar="T.jsonl", default=None, help="write per-tick telemetry here")
     p.add_argument("--physics", action="store_true", help="with --port sim: couple the emulator to MuJoCo")
-    p.add_argument("--faults", default=None, help="with --port sim: emulator fault spec (docs/servos.md)")
+    p.add_argument("--faults", action="append", default=None, help=FAULTS_HELP)
     p.add_argument("--rate", type=float, default=None, help="tick rate in Hz (default: the robot's rate_hz)")
     p.add_argument("--no-soft-start", action="store_true", help="skip the ramp from the present pose")
     p.add_argument("--no-ramp", action="store_true", help="no ramp to rest after the last frame")
@@ -98,7 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _validation(args: argparse.Namespace, robot, traj, gains, rate: float) -> dict:
+def _validation(args: argparse.Namespace, robot, traj, gains, rate: float, target) -> dict:
     """The verdict check before anything moves; returns what the telemetry header records."""
     from embody import verdict
     from embody.errors import SafeAbort, UsageError
@@ -112,17 +111,18 @@ def _validation(args: argparse.Namespace, robot, traj, gains, rate: float) -> di
         if not args.unvalidated:
             raise
         reason = str(exc)
-    if args.port == "sim":
+    where = target.text()
+    if target.sim:
         confirmed = "not needed (--port sim)"
     elif args.yes:
         confirmed = "--yes"
     elif not sys.stdin.isatty():
         raise UsageError(
-            f"--unvalidated on {args.port} asks for confirmation: run it in a terminal, or add --yes"
+            f"--unvalidated on {where} asks for confirmation: run it in a terminal, or add --yes"
         )
     else:
         print(f"warning: {reason}", file=sys.stderr)
-        answer = input(f"stream it to {args.port} anyway, through the safety gate only? [type yes] ")
+        answer = input(f"stream it to {where} anyway, through the safety gate only? [type yes] ")
         if answer.strip().lower() != "yes":
             raise SafeAbort("not confirmed: nothing was streamed")
         confirmed = "typed yes"
@@ -155,18 +155,21 @@ def _audio_hook(path: str):
 def run(args: argparse.Namespace) -> int:
     from embody.errors import EmbodyError, SafeAbort, UsageError
     from embody.robot import load_robot
-    from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
-    from embody.stream.simport import start_simulator
+    from embody.commands._buses import parse_faults, parse_ports, start_emulators
+    from embody.stream import Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
+    from embody.stream.sinks import sink_for
     from embody.trajectory import load_trajectory
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s", stream=sys.stderr)
-    if args.port != "sim" and (args.physics or args.faults):
+    if args.port != ["sim"] and (args.physics or args.faults):
         raise UsageError("--physics and --faults only apply with --port sim")
     if not 0 < args.ramp_speed <= 1:
         raise UsageError(f"--ramp-speed must be in (0, 1], got {args.ramp_speed}")
     if args.realtime is not None and not 1 <= args.realtime <= 99:
         raise UsageError(f"--realtime priority must be 1..99, got {args.realtime}")
     robot = load_robot(args.robot)
+    target = parse_ports(robot, args.port)
+    faults = parse_faults(robot, args.faults)
     traj = load_trajectory(args.trajectory)
     rate = float(args.rate or robot.rate_hz)
     if not rate > 0:
@@ -187,19 +190,19 @@ def run(args: argparse.Namespace) -> int:
     start_at = args.start_at
     if start_at is not None and start_at < time.time() - 3600:
         raise UsageError(f"--start-at {start_at} is more than an hour in the past (Unix seconds expected)")
-    validation = _validation(args, robot, validated, gains, rate)
+    validation = _validation(args, robot, validated, gains, rate, target)
 
-    sim = (
-        start_simulator(args.robot, baudrate=args.baud, physics=args.physics, faults=args.faults)
-        if args.port == "sim"
-        else None
-    )
+    sim = None
+    if target.sim:
+        sim, target = start_emulators(robot, args.robot, baudrate=args.baud, physics=args.physics,
+                                      faults=faults)
     try:
-        port = sim.port if sim else args.port
-        sink = DynamixelSink(
+        port = target.describe()
+        sink = sink_for(
             robot,
-            port,
-            args.baud,
+            target.port,
+            target.ports,
+            baudrate=args.baud,
             latency_ms=args.latency_ms,
             configure=not args.no_configure,
             torque=not args.torque_off,

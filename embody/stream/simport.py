@@ -59,8 +59,10 @@ def start_simulator(
     wire_timing: bool = True,
     separate_process: bool = True,
     record: str | os.PathLike | None = None,
+    bus: str | None = None,
 ) -> SimHandle:
-    """Start the emulator for ``robot`` (a name or YAML path); close the returned handle when done."""
+    """Start the emulator for ``robot`` (a name or YAML path; ``bus``: only that named bus of a robot
+    on several adapters); close the returned handle when done."""
     try:
         if separate_process:
             from sim.servos.runner import start_process
@@ -72,13 +74,15 @@ def start_simulator(
                 physics=physics,
                 faults=faults,
                 record=record,
+                bus=bus,
             )
             return SimHandle(proc.port, process=proc)
         from embody.robot import load_robot
         from sim.servos.server import SimulatedBus
 
+        spec = load_robot(robot)
         bus = SimulatedBus.from_robot(
-            load_robot(robot), baudrate=baudrate, physics=physics, wire_timing=wire_timing, faults=faults
+            spec.on_bus(bus) if bus is not None else spec, baudrate=baudrate, physics=physics, wire_timing=wire_timing, faults=faults
         )
         bus.start()
         return SimHandle(bus.port, bus=bus)
@@ -86,3 +90,51 @@ def start_simulator(
         raise
     except Exception as exc:  # noqa: BLE001 - any start-up failure is one line for the user
         raise SimulatorError(f"cannot start the servo emulator for {robot}: {exc}") from None
+
+
+@dataclass
+class SimGroup:
+    """One emulator process per bus of a robot on several adapters (``--port sim`` for ``buses:``),
+    as the real robot has one adapter per bus."""
+
+    handles: dict[str, SimHandle]
+
+    @property
+    def ports(self) -> dict[str, str]:
+        return {name: h.port for name, h in self.handles.items()}
+
+    def close(self) -> None:
+        for h in self.handles.values():
+            h.close()
+
+    def commands(self, bus: str) -> list[dict]:
+        """After close(): the writes bus ``bus``'s servos received (needs ``record``)."""
+        return self.handles[bus].commands()
+
+    def __enter__(self) -> SimGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def start_simulators(
+    robot: str,
+    buses: list[str],
+    *,
+    baudrate: int | None = None,
+    faults: dict[str, str] | None = None,
+    record: dict[str, str | os.PathLike] | None = None,
+    **kwargs,
+) -> SimGroup:
+    """Start one emulator per named bus of ``robot`` (``faults``/``record`` by bus name); if one fails to
+    start, the others are stopped before the error is raised."""
+    group = SimGroup({})
+    try:
+        for name in buses:
+            group.handles[name] = start_simulator(robot, baudrate=baudrate, faults=(faults or {}).get(name),
+                                                  record=(record or {}).get(name), bus=name, **kwargs)
+    except BaseException:
+        group.close()
+        raise
+    return group

@@ -26,7 +26,15 @@ from typing import Protocol
 import numpy as np
 
 from embody.servo import tables as T
-from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoError, ServoState, describe_hw_error
+from embody.servo.bus import (
+    P1_HW_MASK,
+    DynamixelBus,
+    PortOpenError,
+    ServoError,
+    ServoMismatch,
+    ServoState,
+    describe_hw_error,
+)
 from embody.servo.profile import profile_registers
 from embody.servo.units import JointCodec, ServoMap, decode, encode
 from embody.stream.schedule import now
@@ -326,6 +334,7 @@ class MultiBusSink:
         self.index = [np.array([i for i, j in enumerate(robot.joints) if j.bus == name], dtype=int)
                       for name in self.bus_names]
         self.sinks = [DynamixelSink(robot.on_bus(name), ports.get(name), **kwargs) for name in self.bus_names]
+        self.ports = {name: sink.bus.port_name for name, sink in zip(self.bus_names, self.sinks, strict=True)}
         n = len(self.names)
         self.lower = np.empty(n)
         self.upper = np.empty(n)
@@ -346,9 +355,12 @@ class MultiBusSink:
         every bus has finished its call, so no bus is left mid-transfer."""
         futures = [self._pool.submit(fn, k, s) for k, s in enumerate(self.sinks)]
         results, error = [], None
-        for f in futures:
+        for name, f in zip(self.bus_names, futures, strict=True):
             try:
                 results.append(f.result())
+            except (ServoError, PortOpenError, ServoMismatch) as exc:  # same kind (exit code), naming the bus
+                error = error or type(exc)(f"bus {name} ({self.ports[name]}): {exc}")
+                results.append(None)
             except BaseException as exc:  # noqa: BLE001 - re-raised below, after every bus returned
                 error = error or exc
                 results.append(None)
@@ -359,10 +371,10 @@ class MultiBusSink:
     def _merge(self, readings: list[Reading]) -> Reading:
         n = len(self.names)
         out = Reading(position=np.full(n, math.nan), temperature=np.full(n, math.nan),
-                      velocity=np.full(n, math.nan), voltage=np.full(n, math.nan))
+                      velocity=np.full(n, math.nan), voltage=np.full(n, math.nan), current=np.full(n, math.nan))
         for idx, r in zip(self.index, readings, strict=True):
             out.position[idx] = r.position
-            for name in ("temperature", "velocity", "voltage"):
+            for name in ("temperature", "velocity", "voltage", "current"):
                 part = getattr(r, name)
                 if part is not None:
                     getattr(out, name)[idx] = part

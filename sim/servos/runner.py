@@ -39,6 +39,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="robot name (op3, poppy_torso) or YAML path: servo ids, models, protocol, baud")
     src.add_argument("--servos", help="explicit servos instead of a robot, e.g. '1..20:XM430-W350' or "
                                       "'1:MX-28,2:AX-12A'")
+    p.add_argument("--bus", default=None,
+                   help="with --robot on several adapters (buses: in its YAML): emulate this bus only")
     p.add_argument("--protocol", type=float, default=None, help="with --servos: 1.0 or 2.0 (default 2.0)")
     p.add_argument("--baud", type=int, default=None, help="baud rate for wire timing (default: the robot's)")
     p.add_argument("--wire-timing", action=argparse.BooleanOptionalAction, default=True,
@@ -127,11 +129,13 @@ def bus_from_args(args: argparse.Namespace) -> SimulatedBus:
         if args.robot:
             from embody.robot import load_robot
 
-            spec = load_robot(args.robot)
+            spec = _one_bus(load_robot(args.robot), getattr(args, "bus", None), args.physics)
             if args.protocol is not None and float(args.protocol) != spec.bus.protocol:
                 raise SimServosError(f"--protocol {args.protocol} contradicts {spec.path.name} "
                                      f"(bus.protocol {spec.bus.protocol})")
             return SimulatedBus.from_robot(spec, baudrate=args.baud, physics=args.physics, **kwargs)
+        if getattr(args, "bus", None):
+            raise SimServosError("--bus needs --robot (the bus is one of the robot's buses:)")
         if args.physics:
             raise SimServosError("--physics needs --robot (the MJCF comes from the robot description)")
         servos = parse_servo_list(args.servos)
@@ -139,6 +143,22 @@ def bus_from_args(args: argparse.Namespace) -> SimulatedBus:
         return SimulatedBus.from_servos(servos, protocol=protocol, baudrate=args.baud or 1_000_000, **kwargs)
     except BusConfigError as exc:
         raise SimServosError(str(exc)) from None
+
+
+def _one_bus(spec, bus: str | None, physics: bool):
+    """The servos one emulator serves: the robot's one bus, or its bus ``bus`` (one emulator per
+    adapter, as the real robot has one per adapter)."""
+    if bus is None:
+        if spec.buses:
+            raise SimServosError(f"robot {spec.name} has {len(spec.buses)} buses ({', '.join(spec.buses)}): "
+                                 "give --bus NAME (one emulator per bus)")
+        return spec
+    if bus not in spec.buses:
+        have = f"buses {', '.join(spec.buses)}" if spec.buses else "one bus (no buses: in its YAML)"
+        raise SimServosError(f"--bus {bus}: robot {spec.name} has {have}")
+    if physics:
+        raise SimServosError("--physics simulates the whole robot: not available for one bus of several")
+    return spec.on_bus(bus)
 
 
 def record_lines(sb: SimulatedBus) -> list[dict]:
@@ -242,12 +262,14 @@ def start_process(*, robot: str | None = None, servos: str | list[tuple[int, str
                   physics: bool = False, faults: str | None = None, registers: dict[str, int] | None = None,
                   record: str | os.PathLike | None = None, timeout: float = 20.0,
                   realtime: bool | int = False, strict_baud: bool = False,
-                  servo_registers: str | None = None) -> BusProcess:
+                  servo_registers: str | None = None, bus: str | None = None) -> BusProcess:
     """Start ``python -m sim.servos`` and return once it printed its pty path. ``realtime`` asks for
     SCHED_FIFO (True: the default priority); :attr:`BusProcess.realtime` says whether it was granted."""
     cmd = [sys.executable, "-m", "sim.servos"]
     if robot is not None:
         cmd += ["--robot", str(robot)]
+        if bus is not None:
+            cmd += ["--bus", bus]
     elif servos is not None:
         text = servos if isinstance(servos, str) else ",".join(f"{i}:{m}" for i, m in servos)
         cmd += ["--servos", text]
