@@ -31,7 +31,8 @@ class Target:
 
 PORT_HELP = ("serial device (/dev/ttyUSB0) or 'sim' for the emulator; a robot with several buses: "
              "--port NAME=DEVICE per bus (default: each bus's YAML port), or 'sim' (one emulator per bus)")
-FAULTS_HELP = "with --port sim: emulator fault spec (docs/servos.md); several buses: --faults NAME=SPEC per bus"
+FAULTS_HELP = ("with --port sim: emulator fault spec (docs/servos.md); several buses: --faults NAME=SPEC "
+               "per bus")
 
 
 def parse_ports(robot, values: list[str] | str | None, default: str | None = None) -> Target:
@@ -65,7 +66,8 @@ def parse_ports(robot, values: list[str] | str | None, default: str | None = Non
     used = _used_buses(robot)
     missing = [n for n in used if not ports.get(n)]
     if missing:
-        raise UsageError(f"bus {missing[0]} has no port: in {robot.path.name}: give --port {missing[0]}=DEVICE")
+        raise UsageError(f"bus {missing[0]} has no port: in {robot.path.name}: "
+                         f"give --port {missing[0]}=DEVICE")
     devices = [ports[n] for n in used]
     for n in used:
         if devices.count(ports[n]) > 1:

@@ -153,9 +153,9 @@ def _audio_hook(path: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    from embody.commands._buses import parse_faults, parse_ports, start_emulators
     from embody.errors import EmbodyError, SafeAbort, UsageError
     from embody.robot import load_robot
-    from embody.commands._buses import parse_faults, parse_ports, start_emulators
     from embody.stream import Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
     from embody.stream.sinks import sink_for
     from embody.trajectory import load_trajectory

@@ -81,11 +81,12 @@ def start_simulator(
         from sim.servos.server import SimulatedBus
 
         spec = load_robot(robot)
-        bus = SimulatedBus.from_robot(
-            spec.on_bus(bus) if bus is not None else spec, baudrate=baudrate, physics=physics, wire_timing=wire_timing, faults=faults
+        sb = SimulatedBus.from_robot(
+            spec.on_bus(bus) if bus is not None else spec, baudrate=baudrate, physics=physics,
+            wire_timing=wire_timing, faults=faults,
         )
-        bus.start()
-        return SimHandle(bus.port, bus=bus)
+        sb.start()
+        return SimHandle(sb.port, bus=sb)
     except EmbodyError:
         raise
     except Exception as exc:  # noqa: BLE001 - any start-up failure is one line for the user
@@ -132,8 +133,9 @@ def start_simulators(
     group = SimGroup({})
     try:
         for name in buses:
-            group.handles[name] = start_simulator(robot, baudrate=baudrate, faults=(faults or {}).get(name),
-                                                  record=(record or {}).get(name), bus=name, **kwargs)
+            group.handles[name] = start_simulator(robot, baudrate=baudrate, bus=name,
+                                                  faults=(faults or {}).get(name),
+                                                  record=(record or {}).get(name), **kwargs)
     except BaseException:
         group.close()
         raise

@@ -371,7 +371,8 @@ class MultiBusSink:
     def _merge(self, readings: list[Reading]) -> Reading:
         n = len(self.names)
         out = Reading(position=np.full(n, math.nan), temperature=np.full(n, math.nan),
-                      velocity=np.full(n, math.nan), voltage=np.full(n, math.nan), current=np.full(n, math.nan))
+                      velocity=np.full(n, math.nan), voltage=np.full(n, math.nan),
+                      current=np.full(n, math.nan))
         for idx, r in zip(self.index, readings, strict=True):
             out.position[idx] = r.position
             for name in ("temperature", "velocity", "voltage", "current"):
