@@ -86,6 +86,7 @@ class PerformOptions:
     server: str | None = None
     token: str | None = None
     port: str = "sim"  # serial device, "sim" (the emulator in its own process) or None (no streaming)
+    ports: dict[str, str] | None = None  # a robot with buses: bus name -> device (port unused unless "sim")
     baud: int | None = None
     physics: bool = False  # with port "sim"
     live: bool = False
@@ -209,17 +210,27 @@ class _Rig:
     playback: dict | None = None  # recorded in the telemetry header: what the trajectory was made with
 
     def __init__(self, spec, opts: PerformOptions):
-        from embody.stream import DynamixelSink, StreamOptions, Thresholds
-        from embody.stream.simport import start_simulator
+        from embody.stream import StreamOptions, Thresholds
+        from embody.stream.simport import start_simulator, start_simulators
+        from embody.stream.sinks import sink_for
 
         self.spec = spec
         self.sim = None
-        if opts.port == "sim":
+        ports = opts.ports
+        if opts.port == "sim" and spec.buses:  # one emulator process per bus, as one adapter per bus
+            if opts.physics:
+                raise UsageError("--physics simulates the whole robot in one emulator: not available for a "
+                                 "robot on several buses")
+            self.sim = start_simulators(str(spec.path), [b for b in spec.buses
+                                                         if any(j.bus == b for j in spec.joints)],
+                                        baudrate=opts.baud)  # fmt: skip
+            ports = self.sim.ports
+        elif opts.port == "sim":
             self.sim = start_simulator(str(spec.path), baudrate=opts.baud, physics=opts.physics,
                                        record=opts.sim_record)  # fmt: skip
         try:
-            self.port = self.sim.port if self.sim else opts.port
-            self.sink = DynamixelSink(spec, self.port, opts.baud)
+            self.port = ports if spec.buses else self.sim.port if self.sim else opts.port
+            self.sink = sink_for(spec, None if spec.buses else self.port, ports, baudrate=opts.baud)
         except BaseException:
             self.close()
             raise

@@ -241,5 +241,9 @@ def test_bring_up_of_a_robot_on_two_buses_takes_one_bus_at_a_time(tmp_path, caps
         assert main(args) == 2 and "give --bus (upper, legs)" in last_error(capsys)
         assert main([*args, "--bus", "legs"]) == 0
         assert "all 12 servos match" in capsys.readouterr().out
-    assert main(["exercise", "--robot", robot, "--port", "sim", "--joint", "head_pan"]) == 2
-    assert "multi-bus streaming is not wired" in last_error(capsys)
+    # exercise streams to every bus (one emulator process per bus with --port sim)
+    assert main(["exercise", "--robot", robot, "--port", "sim", "--joint", "head_pan", "--period-s", "1",
+                 "--cycles", "1"]) == 0
+    assert "tracking of head_pan: lag" in capsys.readouterr().out
+    assert main(["exercise", "--robot", robot, "--port", "/dev/ttyUSB0", "--joint", "head_pan"]) == 2
+    assert "give --port NAME=DEVICE per bus" in last_error(capsys)

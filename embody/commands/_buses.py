@@ -111,3 +111,20 @@ def start_emulators(robot, robot_arg: str, *, baudrate: int | None = None, physi
                          f"{robot.name}, whose servos are on {len(robot.buses)} buses")
     group = start_simulators(robot_arg, _used_buses(robot), baudrate=baudrate, faults=faults, record=record)
     return group, Target(sim=True, ports=group.ports)
+
+
+def check_target(robot, target: Target, baudrate: int | None = None) -> None:
+    """Before a slow step (validation, generation): every bus's port opens and its servos answer with
+    their models (``embody.servo.bus.check_bus``, one bus at a time), so a wrong port fails at once."""
+    from embody.servo.bus import check_bus
+
+    if target.sim:
+        return
+    if target.ports is None:
+        check_bus(robot, target.port, baudrate)
+        return
+    for name, port in target.ports.items():
+        try:
+            check_bus(robot.on_bus(name), port, baudrate)
+        except Exception as exc:
+            raise type(exc)(f"bus {name} ({port}): {exc}") from None

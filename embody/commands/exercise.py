@@ -21,9 +21,11 @@ import numpy as np
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.commands._buses import FAULTS_HELP, PORT_HELP
+
     p = subparsers.add_parser("exercise", help="a slow small sine on one joint from rest; reports tracking")
     p.add_argument("--robot", required=True, help="robot name or YAML path")
-    p.add_argument("--port", required=True, help="serial device, or 'sim' for the emulator")
+    p.add_argument("--port", required=True, action="append", metavar="DEVICE|sim|BUS=DEVICE", help=PORT_HELP)
     p.add_argument("--joint", required=True, help="the joint to move")
     p.add_argument("--amplitude-deg", type=float, default=10.0, help="sine amplitude (default 10 deg)")
     p.add_argument("--period-s", type=float, default=4.0, help="sine period (default 4 s)")
@@ -31,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
     p.add_argument("--telemetry", metavar="T.jsonl", help="keep the stream telemetry here")
     p.add_argument("--physics", action="store_true", help="with --port sim: couple the emulator to MuJoCo")
-    p.add_argument("--faults", help="with --port sim: emulator fault spec (docs/servos.md)")
+    p.add_argument("--faults", action="append", help=FAULTS_HELP)
     p.set_defaults(func=run)
 
 
@@ -77,29 +79,26 @@ def tracking(ticks: list[dict], index: int, rate: float) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from embody.commands._buses import check_target, parse_faults, parse_ports, start_emulators
     from embody.errors import CheckFailed, EmbodyError, UsageError
     from embody.robot import load_robot
-    from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
-    from embody.stream.simport import start_simulator
+    from embody.stream import Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
+    from embody.stream.sinks import sink_for
     from sim.validate import format_table, validate
 
-    if args.port != "sim" and (args.physics or args.faults):
+    if args.port != ["sim"] and (args.physics or args.faults):
         raise UsageError("--physics and --faults only apply with --port sim")
     if not 0 < args.amplitude_deg <= 45 or not 1 <= args.period_s <= 60 or not 1 <= args.cycles <= 20:
         raise UsageError("--amplitude-deg must be in (0, 45], --period-s in [1, 60], --cycles in [1, 20]")
     robot = load_robot(args.robot)
-    if robot.buses:
-        raise UsageError(f"robot {robot.name} has {len(robot.buses)} buses: exercise streams to one port, "
-                         "and multi-bus streaming is not wired into the command line yet")
+    target = parse_ports(robot, args.port)
+    faults = parse_faults(robot, args.faults)
     if args.joint not in robot.joint_names:
         raise UsageError(f"--joint {args.joint}: not a joint of {robot.name} "
                          f"({', '.join(robot.joint_names)})")
     if args.joint in robot.standing_pose:
         raise UsageError(f"--joint {args.joint}: held by {robot.name}'s standing pose (it carries the robot)")
-    if args.port != "sim":  # before the validation: a wrong port or baud fails at once
-        from embody.servo.bus import check_bus
-
-        check_bus(robot, args.port, args.baud)
+    check_target(robot, target, args.baud)  # before the validation: a wrong port or baud fails at once
     traj, amp = sine_trajectory(robot, args.joint, math.radians(args.amplitude_deg), args.period_s,
                                 args.cycles)
     report = validate(robot, traj, source=f"exercise {args.joint}")
@@ -109,13 +108,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"exercise: {args.joint} +-{math.degrees(amp):.1f} deg, period {args.period_s:g} s, "
           f"{args.cycles} cycle(s), {traj.duration_s:.1f} s; validated in MuJoCo", file=sys.stderr)
     rate = float(robot.rate_hz)
-    sim = start_simulator(args.robot, baudrate=args.baud, physics=args.physics, faults=args.faults) \
-        if args.port == "sim" else None
+    sim = None
+    if target.sim:
+        sim, target = start_emulators(robot, args.robot, baudrate=args.baud, physics=args.physics,
+                                      faults=faults)
     with tempfile.TemporaryDirectory() as tmp:
         tel_path = Path(args.telemetry) if args.telemetry else Path(tmp) / "exercise.jsonl"
         try:
-            port = sim.port if sim else args.port
-            sink = DynamixelSink(robot, port, args.baud, rate_hz=rate)
+            port = target.describe()
+            sink = sink_for(robot, target.port, target.ports, baudrate=args.baud, rate_hz=rate)
             header = {"names": robot.joint_names, "rate_hz": rate, "robot": robot.name, "port": port,
                       "baud": sink.bus.baudrate, "exercise": {"joint": args.joint, "amplitude_deg":
                       round(math.degrees(amp), 3), "period_s": args.period_s, "cycles": args.cycles},

@@ -9,6 +9,7 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.commands._buses import PORT_HELP
     from embody.robot import robot_help
 
     p = subparsers.add_parser(
@@ -24,7 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="bearer token for --server (default: $EMBODY_SERVER_TOKEN)")
     p.add_argument("--live", action="store_true",
                    help="stream motion chunk by chunk from --server (retarget + validate per chunk)")
-    p.add_argument("--port", default="sim", help="serial device, or 'sim' for the emulator (default sim)")
+    p.add_argument("--port", action="append", metavar="DEVICE|sim|BUS=DEVICE",
+                   help=PORT_HELP.replace("emulator", "emulator (default)"))
     p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
     p.add_argument("--physics", action="store_true", help="with --port sim: couple the emulator to MuJoCo")
     p.add_argument("--render", type=Path, help="also write the validation replay as mp4 (with the speech)")
@@ -51,13 +53,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _check_bus(args: argparse.Namespace) -> None:
-    """Open the port and ping the robot's servos before minutes of generation (exit 2 when the port
-    cannot be opened or the servos are not there; `embody stream` checks again when it starts)."""
+def _target(args: argparse.Namespace):
+    """Where to stream (``--port``, default sim), checked before minutes of generation: every bus's port
+    opens and its servos answer (exit 2 otherwise; the stream checks again when it starts)."""
+    from embody.commands._buses import Target, check_target, parse_ports
     from embody.robot import load_robot
-    from embody.servo.bus import check_bus
 
-    check_bus(load_robot(args.robot), args.port, args.baud)
+    if args.port in (None, ["sim"]):
+        return Target(sim=True)
+    robot = load_robot(args.robot)
+    target = parse_ports(robot, args.port, default="sim")
+    check_target(robot, target, args.baud)
+    return target
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,10 +83,10 @@ def run(args: argparse.Namespace) -> int:
         token = args.token_file.read_text().strip()
     if args.checkpoint is not None and args.live:
         raise UsageError("--live streams from a server: use --server URL (`embody serve` a checkpoint)")
-    if args.port not in (None, "sim"):
-        _check_bus(args)
+    target = _target(args)
     opts = PerformOptions(
-        robot=args.robot, checkpoint=args.checkpoint, server=args.server, token=token, port=args.port,
+        robot=args.robot, checkpoint=args.checkpoint, server=args.server, token=token,
+        port="sim" if target.sim else target.port, ports=target.ports,
         baud=args.baud, physics=args.physics, live=args.live, render=args.render, avatar=args.avatar,
         play_audio=not args.no_audio, motion_out=args.motion_out, trajectory_out=args.trajectory_out,
         report_out=args.report, telemetry=args.telemetry,
