@@ -150,3 +150,34 @@ def test_sim_servos_needs_a_bus_for_a_robot_with_buses(tmp_path, capsys):
     assert "give --bus NAME (one emulator per bus)" in capsys.readouterr().err
     assert main(["sim-servos", "--robot", str(robot), "--bus", "arms"]) == 2
     assert "--bus arms: robot" in capsys.readouterr().err
+
+
+def test_calibrate_reads_every_bus(tmp_path, capsys):
+    """Zero offsets from two adapters, each with its own servo ids, and a guided move on each bus."""
+    import math
+
+    from embody.servo.calibration import read_calibration
+
+    SimulatedBus = pytest.importorskip("sim.servos.server").SimulatedBus
+    robot = two_bus_op3(tmp_path)
+    spec = load_robot(robot)
+    buses = {}
+    for name in ("upper", "legs"):
+        part = spec.on_bus(name)
+        angles = {j.servo_id: math.radians(2.0 * ((j.servo_id % 5) - 2) + (1.0 if name == "legs" else 0.0))
+                  for j in part.joints}
+        buses[name] = SimulatedBus.from_servos([(j.servo_id, j.model) for j in part.joints],
+                                               baudrate=part.bus.baudrate, initial_angles=angles)
+        buses[name].expected = angles
+    out = tmp_path / "cal.yaml"
+    with buses["upper"], buses["legs"]:
+        rc = main(["calibrate", "--robot", str(robot), "--port", f"upper={buses['upper'].port}",
+                   "--port", f"legs={buses['legs'].port}", "-o", str(out), "--yes",
+                   "--joints", "head_pan,l_knee"])
+        assert rc == 0, capsys.readouterr().err
+        for name in ("head_pan", "l_knee"):
+            j = spec.joint(name)
+            assert len(buses[j.bus].goal_history(j.servo_id)) >= 3  # the guided move went to its own bus
+    cal = read_calibration(out)
+    for j in spec.joints:
+        assert cal.zero_offset[j.name] == pytest.approx(buses[j.bus].expected[j.servo_id], abs=0.003), j.name

@@ -17,13 +17,15 @@ import math
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.commands._buses import PORT_HELP
     from embody.robot import robot_help
 
     p = subparsers.add_parser(
         "calibrate", help="record zero offsets and check directions -> calibration file"
     )
     p.add_argument("--robot", required=True, help=robot_help())
-    p.add_argument("--port", default=None, help="serial device (default: the robot's) or 'sim'")
+    p.add_argument("--port", action="append", default=None, metavar="DEVICE|sim|BUS=DEVICE",
+                   help=PORT_HELP + " (default: the YAML's)")
     p.add_argument("--baud", type=int, default=None, help="baud rate (default: the robot's)")
     p.add_argument(
         "-o", "--output", default=None, help="calibration file (default: <robot>.calibration.yaml)"
@@ -49,8 +51,10 @@ def _ask(question: str, yes: bool) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
+    import contextlib
     from pathlib import Path
 
+    from embody.commands._buses import parse_ports, start_emulators
     from embody.errors import CheckFailed, UsageError
     from embody.robot import load_robot
     from embody.servo.calibration import (
@@ -61,7 +65,6 @@ def run(args: argparse.Namespace) -> int:
         record_zero_offsets,
         write_calibration,
     )
-    from embody.stream.simport import start_simulator
     from embody.stream.sinks import codecs_for
 
     robot = load_robot(args.robot)
@@ -75,26 +78,40 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--move-deg must be in (0, 20], got {args.move_deg}")
     out = Path(args.output) if args.output else robot.path.with_name(f"{robot.name}.calibration.yaml")
 
-    sim = start_simulator(args.robot, baudrate=args.baud) if args.port == "sim" else None
+    target = parse_ports(robot, args.port)
+    sim = None
+    if target.sim:
+        sim, target = start_emulators(robot, args.robot, baudrate=args.baud)
     try:
         from embody.servo.bus import DynamixelBus
 
-        port = sim.port if sim else (args.port or robot.bus.port)
-        codecs = codecs_for(robot)
-        bus = DynamixelBus(
-            port,
-            int(args.baud or robot.bus.baudrate),
-            float(robot.bus.protocol),
-            {c.servo_id: j.model for c, j in zip(codecs, robot.joints, strict=True)},
-        )
-        with bus:
-            bus.open()
-            bus.check_models()
-            bus.set_torque(False)
+        # One bus per adapter: (the part of the robot on it, its port); a one-bus robot has one.
+        parts = ([(robot.on_bus(name), dev) for name, dev in target.ports.items()] if target.ports
+                 else [(robot, target.port)])
+        port = target.text()
+        with contextlib.ExitStack() as stack:
+            on_bus = {}  # joint name -> (its bus, its codec)
+            for part, dev in parts:
+                codecs_part = codecs_for(part)
+                bus = stack.enter_context(DynamixelBus(
+                    dev,
+                    int(args.baud or part.bus.baudrate),
+                    float(part.bus.protocol),
+                    {c.servo_id: j.model for c, j in zip(codecs_part, part.joints, strict=True)},
+                ))
+                bus.open()
+                bus.check_models()
+                bus.set_torque(False)
+                on_bus.update({c.name: (bus, c) for c in codecs_part})
+            codecs = [on_bus[n][1] for n in names]
             print(f"{len(codecs)} servos answer on {port}; torque is off.")
             if not _ask("Place the robot in its zero pose (see docs/hardware.md). Ready?", args.yes):
                 raise CheckFailed("calibration cancelled: robot not in its zero pose")
-            offsets = record_zero_offsets(bus, codecs)
+            offsets = {}
+            for part, _dev in parts:
+                offsets.update(record_zero_offsets(on_bus[part.joints[0].name][0],
+                                                   [on_bus[j.name][1] for j in part.joints]))
+            offsets = {n: offsets[n] for n in names}
             check_offsets(robot, offsets)  # before any guided move: a wrong pose is not worth moving for
             directions = {c.name: c.direction for c in codecs}
             for name in flips:
@@ -110,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
                         print(f"{c.name}: coupled joint, direction not checked (the coupling matrix sets it)")
                         continue
                     codec = dataclasses.replace(c, zero_offset=offsets[c.name], direction=directions[c.name])
-                    moved = guided_move(bus, codec, math.radians(args.move_deg))
+                    moved = guided_move(on_bus[c.name][0], codec, math.radians(args.move_deg))
                     ok = _ask(
                         f"{c.name} (servo {c.servo_id}) turned {math.degrees(moved):+.1f} deg: in the "
                         "model's positive direction?",
