@@ -95,7 +95,9 @@ def parse_validation(sec: Section, joint_names: list[str] | None = None) -> Vali
         "settle_s": num("settle_s", d.settle_s, lo=0.0, hi=10.0, unit="s"),
         "achieved_limit_tolerance_deg": num("achieved_limit_tolerance_deg", d.achieved_limit_tolerance_deg,
                                             lo=0.0, hi=_DEG_MAX, unit="deg"),
-        "velocity_factor": num("velocity_factor", d.velocity_factor, lo=0.0, hi=10.0, lo_open=True),
+        # At most 1: the streamer's safety gate limits every step to max_velocity / rate, so validation
+        # may be stricter than the gate, never laxer (one velocity limit: the joint's max_velocity).
+        "velocity_factor": num("velocity_factor", d.velocity_factor, lo=0.0, hi=1.0, lo_open=True),
         "acceleration_factor": num("acceleration_factor", d.acceleration_factor, lo=0.0, hi=10.0,
                                    lo_open=True),
         "penetration_tolerance_mm": num("penetration_tolerance_mm", d.penetration_tolerance_mm, lo=0.0,
