@@ -293,6 +293,8 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
     report = validate(spec, res.trajectory, source=speech.name)
     res.validation = report.to_dict()
     _write_json(opts.report_out, res.validation)
+    if opts.trajectory_out:
+        _write_verdict(opts.trajectory_out, spec, res.trajectory, report)
     table = format_table(report)
     if not report.passed:
         raise ValidationRejected(
@@ -306,6 +308,18 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
         return res
     res.summary = _stream_offline(spec, res, speech, opts)
     return res
+
+
+def _write_verdict(path, spec, traj, report) -> None:
+    """Leave the verdict beside ``--trajectory-out`` as `embody validate` does, so the saved file streams
+    without validating again; only if the file reads back as exactly what was validated."""
+    from embody import verdict
+    from embody.trajectory import load_trajectory
+
+    if verdict.trajectory_digest(load_trajectory(path)) != verdict.trajectory_digest(traj):
+        log.warning("%s does not read back as the validated trajectory: no verdict written", path)
+        return
+    verdict.write_verdict(path, verdict.from_report(spec, traj, report))
 
 
 def _render(report, motion, speech: Path, opts: PerformOptions) -> Path:

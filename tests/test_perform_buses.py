@@ -1,5 +1,6 @@
 """``embody perform`` on a robot with two buses: ``--port sim`` starts one emulator process per bus and
-the validated trajectory streams to both."""
+the validated trajectory streams to both; ``--trajectory-out`` leaves a verdict beside the file, so it
+streams again without validating."""
 
 from __future__ import annotations
 
@@ -21,9 +22,10 @@ def test_perform_streams_to_one_emulator_per_bus(tmp_path_factory, tmp_path, cap
     paths = cached_checkpoint(tmp_path_factory)
     wav, tsv = speech_clip(tmp_path, 2.0)
     robot = two_bus_op3(tmp_path)
-    tel = tmp_path / "t.jsonl"
+    tel, traj = tmp_path / "t.jsonl", tmp_path / "traj.npz"
     code = main(["perform", str(wav), "--transcript", str(tsv), "--robot", str(robot),
                  "--checkpoint", str(paths["calm"]), "--port", "sim", "--telemetry", str(tel),
+                 "--trajectory-out", str(traj),
                  "--device", "cpu", "--audio-model", str(paths["audio_model"]),
                  "--text-model", str(paths["text_model"]), "--sampler", "ddim", "--steps", "3", "--no-audio"])
     err = capsys.readouterr().err
@@ -32,6 +34,11 @@ def test_perform_streams_to_one_emulator_per_bus(tmp_path_factory, tmp_path, cap
     lines = [json.loads(x) for x in tel.read_text().splitlines()]
     assert set(lines[0]["header"]["port"]) == {"upper", "legs"}
     assert not lines[-1]["summary"]["aborted"] and sum("tick" in x for x in lines) >= 60
+    # the saved trajectory carries perform's verdict: it streams without `embody validate`
+    assert (tmp_path / "traj.verdict.json").exists()
+    assert main(["stream", str(traj), "--robot", str(robot), "--port", "sim", "--no-soft-start"]) == 0, \
+        capsys.readouterr().err
+    assert "stream completed" in capsys.readouterr().out
     assert main(["perform", str(wav), "--transcript", str(tsv), "--robot", str(robot),
                  "--checkpoint", str(paths["calm"]), "--port", "arms=/dev/ttyUSB7"]) == 2
     assert "no bus named arms" in capsys.readouterr().err
