@@ -18,6 +18,7 @@ from test_stream_buses_cli import two_bus_op3  # noqa: E402
 from embody.cli import main  # noqa: E402
 
 
+@pytest.mark.slow  # generation, validation and two real-time streams (about a minute here)
 def test_perform_streams_to_one_emulator_per_bus(tmp_path_factory, tmp_path, capsys):
     paths = cached_checkpoint(tmp_path_factory)
     wav, tsv = speech_clip(tmp_path, 2.0)

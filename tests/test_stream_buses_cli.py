@@ -121,6 +121,7 @@ def test_a_vanishing_bus_aborts_both_with_exit_1_naming_it(tmp_path, capsys):
     assert 10 < len(ticks) < 8 * spec.rate_hz  # it streamed on both, then both stopped
 
 
+@pytest.mark.slow  # a real-time stream, the silence and the abort ramp (about 15 s)
 def test_a_silent_bus_aborts_both_and_the_healthy_one_ramps_to_rest(tmp_path, capsys):
     robot = two_bus_op3(tmp_path)
     spec = load_robot(robot)
