@@ -66,6 +66,7 @@ class PerformOptions:
     server: str | None = None
     token: str | None = None
     port: str = "sim"  # serial device, "sim" (the emulator in its own process) or None (no streaming)
+    ports: dict[str, str] | None = None  # a robot with buses: bus name -> device (port unused unless "sim")
     baud: int | None = None
     physics: bool = False  # with port "sim"
     live: bool = False
@@ -191,18 +192,28 @@ class _Rig:
     retarget settings the trajectory was made with) is recorded in the telemetry header."""
 
     def __init__(self, spec, opts: PerformOptions, playback: dict | None = None):
-        from embody.stream import DynamixelSink, Thresholds
-        from embody.stream.simport import start_simulator
+        from embody.stream import Thresholds
+        from embody.stream.simport import start_simulator, start_simulators
+        from embody.stream.sinks import sink_for
 
         self.spec = spec
         self.playback = playback
         self.sim = None
-        if opts.port == "sim":
+        ports = opts.ports
+        if opts.port == "sim" and spec.buses:  # one emulator process per bus, as one adapter per bus
+            if opts.physics:
+                raise UsageError("--physics simulates the whole robot in one emulator: not available for a "
+                                 "robot on several buses")
+            self.sim = start_simulators(str(spec.path), [b for b in spec.buses
+                                                         if any(j.bus == b for j in spec.joints)],
+                                        baudrate=opts.baud)  # fmt: skip
+            ports = self.sim.ports
+        elif opts.port == "sim":
             self.sim = start_simulator(str(spec.path), baudrate=opts.baud, physics=opts.physics,
                                        record=opts.sim_record)  # fmt: skip
         try:
-            self.port = self.sim.port if self.sim else opts.port
-            self.sink = DynamixelSink(spec, self.port, opts.baud)
+            self.port = ports if spec.buses else self.sim.port if self.sim else opts.port
+            self.sink = sink_for(spec, None if spec.buses else self.port, ports, baudrate=opts.baud)
         except BaseException:
             self.close()
             raise
@@ -266,6 +277,8 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
     report = validate(spec, res.trajectory, source=speech.name)
     res.validation = report.to_dict()
     _write_json(opts.report_out, res.validation)
+    if opts.trajectory_out:
+        _write_verdict(opts.trajectory_out, spec, res.trajectory, report)
     table = format_table(report)
     if opts.html:  # passing or failing: a failed verdict is what the page is most useful for
         from embody.report import write_page
@@ -285,6 +298,18 @@ def perform(speech: str | Path, transcript: str | Path, opts: PerformOptions) ->
         return res
     res.summary = _stream_offline(spec, res, speech, opts)
     return res
+
+
+def _write_verdict(path, spec, traj, report) -> None:
+    """Leave the verdict beside ``--trajectory-out`` as `embody validate` does, so the saved file streams
+    without validating again; only if the file reads back as exactly what was validated."""
+    from embody import verdict
+    from embody.trajectory import load_trajectory
+
+    if verdict.trajectory_digest(load_trajectory(path)) != verdict.trajectory_digest(traj):
+        log.warning("%s does not read back as the validated trajectory: no verdict written", path)
+        return
+    verdict.write_verdict(path, verdict.from_report(spec, traj, report))
 
 
 def _render(report, motion, speech: Path, opts: PerformOptions, transcript: Path | None = None) -> Path:
