@@ -217,3 +217,65 @@ def test_fast_smooth_beat_stroke_is_not_a_pop():
     s = np.clip((np.arange(len(p)) - 100) / 8.0, 0, 1)
     p[:, 1, 0] += 0.6 * (10 * s**3 - 15 * s**4 + 6 * s**5)
     assert C.flag_pops(p, names, fps) == {}
+
+
+def test_hampel_flags_spikes_not_dips():
+    x = np.ones(50)
+    x[20] = 9.0
+    x[30] = -7.0  # a dip (a wrist slowing to rest) is ordinary motion
+    assert np.flatnonzero(C.hampel_outliers(x)).tolist() == [20]
+
+
+def test_take_ends_are_not_judged():
+    # a speed that rises at the very end cannot be told from a stroke's start without the next frames
+    x = np.ones(50)
+    x[-1] = 9.0
+    x[0] = 9.0
+    med, threshold = C.hampel_threshold(x)
+    k = C.HampelSettings().half_window
+    assert np.isnan(threshold[:k]).all() and np.isnan(threshold[-k:]).all()
+    assert np.isfinite(threshold[k:-k]).all() and not C.hampel_outliers(x).any()
+
+
+def _wrist_speed_profile(speeds, fps=30.0):
+    """Positions of a left wrist moving along x with the given per-frame speeds (m/s)."""
+    x = np.concatenate([[0.0], np.cumsum(np.asarray(speeds) / fps)])
+    p = np.zeros((len(x), 3, 3))
+    p[:, 0] = [0.0, 0.92, 0.0]
+    p[:, 1, 0] = x
+    p[:, 2] = [-0.3, 1.0, 0.2]
+    return p, ["b_root", "b_l_wrist", "b_r_wrist"]
+
+
+@pytest.mark.parametrize(
+    "tail",
+    [
+        [0.62, 0.8, 0.94, 1.94, 2.96, 3.79, 4.21, 4.29, 3.56, 2.37],  # twh_sample1 cut at 300
+        [0.5, 0.9, 1.6, 2.5, 3.4, 4.3],  # accelerating into the cut
+    ],
+)
+def test_a_stroke_cut_at_the_take_end_is_not_a_pop(tail):
+    p, names = _wrist_speed_profile([0.6] * 40 + tail)
+    assert C.flag_pops(p, names, 30.0) == {}
+
+
+def test_two_frame_pop_is_flagged():
+    p, names, fps = _gesturing()
+    k = 151
+    p[k : k + 2, 1] += [0.10, 0.06, -0.04]  # displaced for two frames, then back
+    flags = C.flag_pops(p, names, fps)
+    assert list(flags) == ["b_l_wrist"] and flags["b_l_wrist"] == [k, k + 2]
+
+
+@pytest.mark.parametrize(
+    "name", ["twh_sample1.bvh", "twh_sample2.bvh", "welcome.bvh", "text2motion_happy.bvh"]
+)
+def test_clean_samples_and_every_cut_of_them_flag_nothing(shared_file, name):
+    from embody.motion import forward_kinematics, read_bvh
+
+    motion = read_bvh(shared_file("genea2023", name))
+    pos, _ = forward_kinematics(motion)
+    names = motion.skeleton.names
+    for start in range(0, motion.n_frames - 60, 50):
+        for end in range(start + 60, motion.n_frames + 1, 29):
+            assert C.flag_pops(pos[start:end], names, motion.fps) == {}, (name, start, end)

@@ -1,13 +1,20 @@
 """Mocap cleaning: find frames where a joint "pops" (the TWH data has occasional wrist glitches).
 
-Joint positions -> per-frame speeds of the wrists and the hip -> Hampel filter on each speed series
-(a sample is an outlier when it is further than ``n_sigmas`` robust standard deviations, 1.4826 x the
-median absolute deviation, from the median of its window). Real gestures are smooth, so their speed
+Joint positions -> per-frame speeds of the wrists and the hip -> a one-sided Hampel test on each speed
+series: a sample is a pop when it lies more than ``n_sigmas`` robust standard deviations (1.4826 x the
+median absolute deviation) *above* the median of its window. Real gestures are smooth, so their speed
 changes gradually and stays near the running median; a pop is a one- or few-frame jump that does not.
 
-A frame is flagged when the speed *arriving* at it (from the previous frame) is an outlier: a joint
-that pops away at frame k and back at k+1 flags k and k+1. Takes with flagged frames go into the
-exclusion list that the user can edit before training.
+Why one-sided, and why the window never leaves the series: a pop is a spike of speed. A dip (a wrist
+slowing down to rest) is ordinary motion, and reflecting the series at its ends turns a deceleration
+into the last frame of a dip (every 300-frame cut of a TWH sample was flagged at its last frame that
+way), while shifting the window inward at the ends turns the start of a stroke into a spike. So only
+frames whose whole centred window lies inside the take are judged (the first and last
+``half_window`` frames, 0.1 s at 30 fps, are not), and only speeds far above the local median flag.
+
+A frame is flagged when the speed *arriving* at it (from the previous frame) is a spike: a joint that
+pops away at frame k and back at k+1 flags k and k+1. Takes with flagged frames are proposed for the
+exclusion list, which the user reviews (``review.html``) and edits before training.
 
 A minimum deviation (``min_deviation``, m/s) keeps perfectly still stretches (MAD = 0) from flagging
 sensor noise.
@@ -54,18 +61,35 @@ def joint_speeds(positions: np.ndarray, fps: float) -> np.ndarray:
 
 
 def hampel_outliers(x: np.ndarray, settings: HampelSettings = HampelSettings()) -> np.ndarray:
-    """Boolean mask of Hampel outliers in a 1-D series (window 2*half_window+1, edges reflected)."""
+    """Boolean mask of one-sided Hampel outliers (spikes) in a 1-D series; see the module docstring."""
+    med, threshold = hampel_threshold(x, settings)
+    with np.errstate(invalid="ignore"):
+        return np.asarray(x, dtype=np.float64) - med > threshold  # NaN (not judged) compares False
+
+
+def hampel_threshold(
+    x: np.ndarray, settings: HampelSettings = HampelSettings()
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample: the median of its centred window and the deviation above it that makes a spike.
+
+    Only samples whose whole window (2*half_window+1) lies inside the series are judged; the first
+    and last ``half_window`` samples get NaN. Nothing is mirrored or padded, so the ends of a take
+    cannot invent a spike: without the frames after it, a speed rising at the last frame of a cut is
+    the start of a stroke as often as a pop.
+    """
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 1:
         raise MocapCleaningError(f"series of shape {x.shape}: expected 1-D")
-    if x.size == 0:
-        return np.zeros(0, dtype=bool)
-    k = settings.half_window
-    windows = sliding_window_view(np.pad(x, k, mode="reflect" if x.size > k else "edge"), 2 * k + 1)
-    med = np.median(windows, axis=1)
-    mad = np.median(np.abs(windows - med[:, None]), axis=1)  # each window's own MAD, as Hampel defines it
-    threshold = np.maximum(settings.n_sigmas * 1.4826 * mad, settings.min_deviation)
-    return np.abs(x - med) > threshold
+    n, k = x.size, settings.half_window
+    med, threshold = np.full(n, np.nan), np.full(n, np.nan)
+    if n < 2 * k + 1:
+        return med, threshold
+    windows = sliding_window_view(x, 2 * k + 1)  # window i is centred on sample i + k
+    m = np.median(windows, axis=1)
+    mad = np.median(np.abs(windows - m[:, None]), axis=1)  # each window's own MAD, as Hampel defines it
+    med[k : n - k] = m
+    threshold[k : n - k] = np.maximum(settings.n_sigmas * 1.4826 * mad, settings.min_deviation)
+    return med, threshold
 
 
 def flag_pops(
