@@ -172,3 +172,28 @@ def test_generate_motion_from_arrays(setup):
     assert motion.n_frames == 60 and motion.fps == 30.0
     with pytest.raises(FeatureError, match="expected finite"):
         gen.generate_motion((np.zeros(0, np.float32), 16000), [])
+
+
+def test_train_dry_run_prints_the_paper_length_and_last_step_lr(capsys):
+    import yaml
+
+    from embody.gesture.train import lr_lambda
+
+    paper = REPO / "configs" / "model" / "genea2023.yaml"
+    assert yaml.safe_load(paper.read_text())["train"]["max_steps"] == 387400  # the paper's 387.4k steps
+    code, out, _ = _run(capsys, "train", "gesture", "--config", str(paper), "--dry-run")
+    assert code == 0 and "387400 steps" in out
+    # the printed rate is the one the optimiser uses for its last step: step torch's scheduler there
+    model = torch.nn.Linear(1, 1)
+    opt = torch.optim.Adam(model.parameters(), lr=6e-4)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(3000, 0.99995, 10))
+    for _ in range(387400 - 1):
+        sched.step()
+    last = sched.get_last_lr()[0]
+    assert f"lr at the last step (step 387400) {last:.4g}" in out and 0.14 < last / 6e-4 < 0.15
+    code, out, _ = _run(
+        capsys, "train", "gesture", "--config", str(paper), "--dry-run", "--max-steps", "200000"
+    )
+    assert code == 0 and "200000 steps" in out and "0.368 x lr" in out
+    code, _, err = _run(capsys, "train", "fgd", "--config", str(paper), "--dry-run")
+    assert code == 2 and err.startswith("error: --dry-run is for")

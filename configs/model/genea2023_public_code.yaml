@@ -58,7 +58,7 @@ train:
   decay_gamma: 0.99995
   decay_every: 10
   grad_clip: 25.0
-  max_steps: 200000
+  max_steps: 387400        # paper: 387.4k steps
   save_every: 2000
   log_every: 50
   seed: 553335

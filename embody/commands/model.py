@@ -18,6 +18,11 @@ def register(subparsers) -> None:
     p.add_argument("kind", choices=["csmp", "gesture", "fgd"], help="what to train")
     p.add_argument("--config", required=True, type=Path, help="model config YAML (configs/model/*.yaml)")
     p.add_argument("--data", type=Path, help="training cache written by `embody prepare`")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="csmp/gesture: check the config and print the step count and learning-rate plan; no data read",
+    )
     p.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default: runs)")
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (default: config)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -75,6 +80,8 @@ def register(subparsers) -> None:
 def run_train(args: argparse.Namespace) -> int:
     if args.max_steps is not None and args.max_steps < 1:
         raise UsageError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.dry_run and args.kind == "fgd":
+        raise UsageError("--dry-run is for `embody train csmp` and `embody train gesture`")
     if args.kind == "fgd":
         try:
             from embody.gesture.fgd import train_fgd
@@ -87,6 +94,8 @@ def run_train(args: argparse.Namespace) -> int:
         path = train_fgd(args.config, args.data, args.out, args.max_steps, exclude=args.exclude)
         print(f"wrote {path}")
         return 0
+    if args.dry_run:
+        return _dry_run(args)
     if args.data is None:
         raise UsageError(f"embody train {args.kind} needs --data DIR (a cache from `embody prepare`)")
     if args.exclude is not None:
@@ -107,6 +116,19 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         path = train.train_gesture(cfg, args.data, args.out, csmp_checkpoint=args.csmp, **kwargs)
     print(f"wrote {path}")
+    return 0
+
+
+def _dry_run(args: argparse.Namespace) -> int:
+    from embody.gesture.config import load_config
+    from embody.gesture.train import lr_plan
+
+    plan = lr_plan(load_config(args.config), args.kind, args.max_steps)
+    print(
+        f"{args.kind}: {plan['max_steps']} steps, lr {plan['lr']:.3g} after {plan['warmup_steps']} warm-up "
+        f"steps; lr at the last step (step {plan['max_steps']}) {plan['lr_last_step']:.4g} "
+        f"({plan['last_to_base']:.3f} x lr)"
+    )
     return 0
 
 

@@ -102,7 +102,7 @@ class TrainConfig:
     decay_gamma: float = 0.99995  # StepLR factor ...
     decay_every: int = 10  # ... every this many steps (x0.61 per 100 k steps)
     grad_clip: float = 25.0
-    max_steps: int = 200000
+    max_steps: int = 387400  # the paper (387.4k steps)
     save_every: int = 2000
     log_every: int = 50
     seed: int = 553335

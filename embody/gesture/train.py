@@ -81,6 +81,27 @@ def lr_lambda(warmup: int, gamma: float, every: int) -> Callable[[int], float]:
     return f
 
 
+def lr_plan(cfg: ModelConfig, kind: str, max_steps: int | None = None) -> dict[str, Any]:
+    """What a training run of ``kind`` (csmp | gesture) would do: steps and the learning rate at the
+    first and the last optimiser step, from the same ``lr_lambda`` the optimiser uses."""
+    if kind == "csmp":
+        base, warmup, gamma, every, total = cfg.csmp.lr, cfg.csmp.warmup_steps, 1.0, 1, cfg.csmp.max_steps
+    else:
+        t = cfg.train
+        base, warmup, gamma, every, total = t.lr, t.warmup_steps, t.decay_gamma, t.decay_every, t.max_steps
+    total = max_steps if max_steps is not None else total
+    f = lr_lambda(warmup, gamma, every)
+    return {
+        "kind": kind,
+        "max_steps": total,
+        "lr": base,
+        "warmup_steps": warmup,
+        "lr_first_step": base * f(0),
+        "lr_last_step": base * f(total - 1),
+        "last_to_base": f(total - 1),
+    }
+
+
 # ------------------------------------------------------------------------------------- loss modules
 class CSMPLoss(nn.Module):
     def __init__(self, csmp: CSMP):
