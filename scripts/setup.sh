@@ -11,7 +11,7 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1' || ! ldconfig -p 2>/dev/nul
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
         echo "setup: installing Mesa EGL/OSMesa (offscreen rendering) and espeak-ng" >&2
         (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-            libegl1 libgl1-mesa-dri libosmesa6 espeak-ng >/dev/null) || echo "setup: apt-get failed; rendering and speech-synthesis tests will skip" >&2
+            libegl1 libgl1-mesa-dri libosmesa6 espeak-ng chromium >/dev/null) || echo "setup: apt-get failed; rendering and speech-synthesis tests will skip" >&2
     else
         echo "setup: no libEGL/libOSMesa and not root; rendering will be unavailable" >&2
     fi

@@ -107,11 +107,13 @@ def build_genea(
     seconds: float = 4.0,
     splits: tuple[str, ...] = ("trn", "val", "tst"),
     pop_frame: int | None = 60,
+    pop_role: str = "main-agent",
     empty_transcript: bool = True,
 ) -> Layout:
     """Write ``root/{split}/{role}/{bvh,wav,tsv}`` + metadata.csv for ``n_takes`` takes per split.
 
-    The first trn main-agent take gets a left-wrist pop at ``pop_frame``; when ``empty_transcript``,
+    The first trn take's ``pop_role`` (main-agent or interloctr) gets a left-wrist pop at ``pop_frame``;
+    when ``empty_transcript``,
     the last trn take's interlocutor has an empty TSV (like trn_2023_v0_181_interloctr).
     """
     from embody.motion import write_bvh
@@ -142,7 +144,7 @@ def build_genea(
                 if split == "tst" and role == "main-agent":
                     continue
                 m = sample_motion(kind, n_frames)
-                if pop_frame is not None and split == "trn" and i == 0 and role == "main-agent":
+                if pop_frame is not None and split == "trn" and i == 0 and role == pop_role:
                     j = m.skeleton.index("b_l_forearm")
                     m = m.copy()
                     m.rotations[pop_frame, j] += np.array([0.0, 0.0, 0.7])

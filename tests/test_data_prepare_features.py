@@ -73,3 +73,23 @@ def test_missing_feature_model_is_a_clear_error(tmp_path, capsys):
     assert err.startswith("error:") and "no-model" in err
     # the cleaning itself was done and recorded before the feature stage failed
     assert (out / "cleaning_report.json").is_file()
+
+
+def test_a_take_whose_interlocutor_pops_is_left_out_of_the_cache(tmp_path, tiny_models):
+    from embody.gesture import dataset
+
+    lay = build_genea(
+        tmp_path / "src", n_takes=2, seconds=3.0, splits=("trn",), pop_frame=50, pop_role="interloctr"
+    )
+    stem = lay.pop[0]
+    assert stem == "trn_2023_v0_000_interloctr"
+    out = tmp_path / "out"
+    audio, text = tiny_models
+    args = ["prepare", "genea2023", str(lay.root), str(out), "--audio-model", str(audio)]
+    assert main(args + ["--text-model", str(text), "--workers", "1", "--quiet"]) == 0
+    assert stem in (out / "exclude.txt").read_text()  # proposed ...
+    names = [p.stem for p in dataset.take_files(out, "trn")]
+    assert names == ["trn_2023_v0_001", "trn_2023_v0_001_mirrored"]  # ... and kept out, with its mirror
+    m = json.loads((out / "manifest.json").read_text())
+    expected = {"status": "excluded", "reason": f"{stem} listed in exclude.txt"}
+    assert m["features"]["trn_2023_v0_000"] == expected

@@ -74,7 +74,8 @@ def run_prepare(args: argparse.Namespace) -> int:
         print(f"skipped: {s['item']}: {s['reason']}")
     if result.flagged:
         print(
-            f"flagged takes (see {result.out / 'cleaning_report.json'}): {', '.join(sorted(result.flagged))}"
+            f"flagged takes (see {result.out / 'review.html'}, then edit {result.out / 'exclude.txt'}): "
+            f"{', '.join(sorted(result.flagged))}"
         )
     return 0
 

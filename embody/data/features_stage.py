@@ -70,12 +70,14 @@ def build_cache(
                 [mirrored_name(take.prefix)] if opts.mirror and take.split == "trn" else []
             )
             paths = [out / take.split / f"{n}.npz" for n in names]
-            if take.split != "tst" and take.main.stem in excluded:
+            # both agents: CSMP trains on the interlocutor's motion too, so its pops matter as much
+            listed = [s for s in (take.main.stem, take.interlocutor.stem) if s in excluded]
+            if take.split != "tst" and listed:
                 for p in paths:
                     p.unlink(missing_ok=True)
                 state[take.prefix] = {
                     "status": "excluded",
-                    "reason": f"{take.main.stem} listed in exclude.txt",
+                    "reason": f"{', '.join(listed)} listed in exclude.txt",
                 }
                 continue
             bad = [

@@ -15,14 +15,16 @@ Outputs (everything under OUT):
   muted outside the speaker's own transcript with 200 ms ramps), same rate and sample format.
 - ``cleaning_report.json``: ``{"flagged": {"<take file stem>": [frame, ...]}, "joints": {stem:
   {joint: [frame, ...]}}, "checked": [stems], "settings": {...}}`` from the Hampel pop detector.
+- ``review.html``: the flagged takes for a manual check (per event the joint's speed with the spike
+  threshold and a strip of the skeleton there; self-contained, see :mod:`embody.data.review`).
 - ``exclude.txt``: the takes to keep out of training, one stem per line, ``#`` comments. Written with
   the flagged takes the first time; afterwards only newly flagged takes are appended, so a take the
   user deleted from the list stays included.
 - ``manifest.json``: per file and per take, what was processed, what was skipped and why.
 - with features (default): the training cache of ``embody.gesture.dataset`` directly in OUT
   (``meta.json``, ``skeleton.bvh``, ``<split>/<take>.npz``; mirrored trn takes as
-  ``<take>_mirrored.npz`` sharing the original's speech features). Takes in ``exclude.txt`` are left
-  out of (and removed from) the cache.
+  ``<take>_mirrored.npz`` sharing the original's speech features). A take is left out of (and removed
+  from) the cache when its main agent's or its interlocutor's stem is in ``exclude.txt``.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from typing import Any
 from embody.data.audio_cleaning import RAMP_S, clean_wav_file
 from embody.data.genea2023 import ROLES, DatasetError, Take, read_transcript, scan_dataset
 from embody.data.mocap_cleaning import HampelSettings, flagged_frames
+from embody.data.review import FlaggedTake, write_review
 from embody.errors import EmbodyError
 
 MANIFEST_FORMAT = "embody-prepare/1"
@@ -298,6 +301,12 @@ def prepare_genea2023(src: Path, out: Path, opts: PrepareOptions | None = None) 
         {"flagged": flagged, "joints": joints, "checked": checked, "settings": settings},
     )
     _update_exclusions(out, manifest, flagged)
+    bvh_of = {j["stem"]: j["bvh"] for j in jobs}
+    write_review(
+        out / "review.html",
+        [FlaggedTake(s, Path(bvh_of[s]), j) for s, j in joints.items()],
+        opts.hampel,
+    )
 
     cache_takes: list[str] = []
     if opts.features:
