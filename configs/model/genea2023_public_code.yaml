@@ -2,7 +2,7 @@
 # text + audio summed into CSMP (768-d input), CSMP windows with hop 500 (training and inference), and
 # guidance by mixing a conditional model with a separately trained unconditional one: train this
 # config, then a copy with `denoiser: {conditional: false}`, and pass the latter to
-# `embody generate --unconditional-checkpoint`.
+# `embody generate --unconditional-checkpoint`. Sources of the other values: see genea2023.yaml.
 name: genea2023_public_code
 motion_dim: 74            # the GENEA 2023 feature vector of the public CSMP code; the data's size wins at training
 features:
@@ -27,7 +27,7 @@ csmp:
   max_steps: 20000
   grad_clip: 1.0
 denoiser:
-  residual_channels: 256  # assumed (LDA gesture configs)
+  residual_channels: 256  # LDA
   embedding_dim: 512
   residual_blocks: 15     # paper
   tisa_layers_per_block: 3  # paper
@@ -35,21 +35,21 @@ denoiser:
   ff_dim: 1024
   dropout: 0.1
   dilation_cycle: [0, 1, 2]
-  norm: t5                # assumed (LDA gesture configs)
+  norm: t5                # LDA
   pre_ln: false
   tisa_kernels: 21
   seq_len: 150
   min_fov: 5
 diffusion:
-  steps: 100              # assumed (LDA gesture configs)
-  beta_start: 0.0074      # assumed
-  beta_end: 0.78          # assumed
+  steps: 100              # LDA
+  beta_start: 0.0074      # LDA
+  beta_end: 0.78          # LDA
   guidance: separate      # public LDA code: separately trained models mixed at sampling
-  p_uncond: 0.1           # assumed: the paper's value is not public
-  guidance_scale: 1.0     # assumed; 0 = the conditional model
+  p_uncond: 0.1           # unused by separate guidance (project default)
+  guidance_scale: 1.0     # project: no published scale for GENEA; 0 = the conditional model
   sampler: ddpm
   ddim_steps: 20
-  clip_x0: 0.0            # LDA/paper: no clipping of the predicted clean motion
+  clip_x0: 0.0            # LDA: no clipping of the predicted clean motion
 train:
   window: 150
   batch_size: 80
@@ -62,7 +62,7 @@ train:
   save_every: 2000
   log_every: 50
   seed: 553335
-  time_stretch_p: 0.1     # LDA gesture configs
+  time_stretch_p: 0.1     # LDA
   time_stretch_range: 0.1
 generate:
   chunk_frames: 1800
