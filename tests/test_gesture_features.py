@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("torch")
 transformers = pytest.importorskip("transformers")
@@ -199,7 +201,8 @@ def test_cache_round_trip_and_checks(tmp_path):
 def test_sliding_windows_cover_take():
     assert dataset.sliding_windows(100, 500, 250) == [0]
     assert dataset.sliding_windows(1000, 500, 250) == [0, 250, 500]
-    assert dataset.sliding_windows(1100, 500, 250) == [0, 250, 500, 750]
+    assert dataset.sliding_windows(1100, 500, 250) == [0, 250, 500, 600]  # the last one ends at T
+    assert dataset.sliding_windows(501, 500, 250) == [0, 1]
     assert dataset.crop(np.ones((10, 2)), 8, 5).tolist() == [[1, 1], [1, 1], [0, 0], [0, 0], [0, 0]]
 
 
@@ -252,3 +255,18 @@ def test_real_speech_features_on_tiny_models(shared_file, tiny_models):
     assert sp.audio.shape == sp.text.shape == (278, 32)  # 9.264 s at 30 fps
     speaking = np.abs(sp.text).sum(axis=1) > 0
     assert not speaking[:3].any() and speaking[5:12].all()  # first word "Nice" at 0.13-0.43 s
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 3000), st.integers(1, 600), st.data())
+def test_windows_cover_the_take_and_never_run_past_it(n, window, data):
+    hop = data.draw(st.integers(1, window))
+    starts = dataset.sliding_windows(n, window, hop)
+    assert starts[0] == 0 and starts == sorted(set(starts))
+    covered = np.zeros(n, bool)
+    for s in starts:
+        assert s + window <= max(n, window)  # only a take shorter than a window is padded
+        covered[s : s + window] = True
+    assert covered.all()
+    if n > window:
+        assert starts[-1] == n - window and (np.diff(starts) <= hop).all()

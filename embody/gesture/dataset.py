@@ -281,13 +281,15 @@ def _files(data_dir: str | os.PathLike, split: str) -> tuple[CacheMeta, list[Pat
 def sliding_windows(n_frames: int, window: int, hop: int) -> list[int]:
     """Start frames of windows of ``window`` frames every ``hop`` frames covering all of a take.
 
-    The last window may run past the end (zero-padded by ``crop``), as GestCLIP's chunking pads takes.
+    The last window ends at the take's last frame (start ``n_frames - window``), as the paper's windows
+    do, so no window but that of a take shorter than ``window`` holds padding (GestCLIP's chunking
+    zero-pads the last window instead). Only a take shorter than a window is zero-padded by ``crop``.
     """
     if n_frames <= window:
         return [0]
     starts = list(range(0, n_frames - window + 1, hop))
     if starts[-1] + window < n_frames:
-        starts.append(starts[-1] + hop)
+        starts.append(n_frames - window)
     return starts
 
 
