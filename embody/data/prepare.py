@@ -42,6 +42,7 @@ from embody.data.genea2023 import ROLES, DatasetError, Take, read_transcript, sc
 from embody.data.mocap_cleaning import HampelSettings, flagged_frames
 from embody.data.review import FlaggedTake, write_review
 from embody.errors import EmbodyError
+from embody.gesture.config import DEFAULT_AUDIO_MODEL, DEFAULT_TEXT_MODEL
 
 MANIFEST_FORMAT = "embody-prepare/1"
 
@@ -53,8 +54,8 @@ class PrepareOptions:
     progress: bool = True
     ramp_s: float = RAMP_S
     hampel: HampelSettings = field(default_factory=HampelSettings)
-    audio_model: str = "facebook/data2vec-audio-base-960h"
-    text_model: str = "facebook/data2vec-text-base"
+    audio_model: str = DEFAULT_AUDIO_MODEL
+    text_model: str = DEFAULT_TEXT_MODEL
     device: str = "cpu"
     mirror: bool = True
 

@@ -14,11 +14,16 @@ from typing import Any
 
 from embody.gesture.errors import ConfigError
 
+# The speech feature models, named once: the feature extractors, the model config, the training cache
+# and `embody prepare` all default to these (the 768-d data2vec base models; docs/model.md)
+DEFAULT_AUDIO_MODEL = "facebook/data2vec-audio-base-960h"
+DEFAULT_TEXT_MODEL = "facebook/data2vec-text-base"
+
 
 @dataclass
 class FeatureConfig:
-    audio_model: str = "facebook/data2vec-audio-base-960h"
-    text_model: str = "facebook/data2vec-text-base"
+    audio_model: str = DEFAULT_AUDIO_MODEL
+    text_model: str = DEFAULT_TEXT_MODEL
     dim: int = 768  # data2vec hidden size
     fps: float = 30.0
 

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from embody.gesture.config import DEFAULT_AUDIO_MODEL, DEFAULT_TEXT_MODEL
 from embody.gesture.errors import GestureError
 
 CACHE_FORMAT = "embody-gesture-cache/1"
@@ -83,8 +84,8 @@ def write_meta(
     motion_dim: int,
     skeleton_bvh_text: str | None = None,
     motion_features: dict[str, Any] | None = None,
-    audio_model: str = "facebook/data2vec-audio-base-960h",
-    text_model: str = "facebook/data2vec-text-base",
+    audio_model: str = DEFAULT_AUDIO_MODEL,
+    text_model: str = DEFAULT_TEXT_MODEL,
     fps: float = 30.0,
     feature_dim: int = 768,
 ) -> Path:

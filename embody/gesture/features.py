@@ -50,13 +50,12 @@ from typing import Any
 
 import numpy as np
 
+from embody.gesture.config import DEFAULT_AUDIO_MODEL, DEFAULT_TEXT_MODEL
 from embody.gesture.errors import FeatureError, ModelNotAvailable
 
 FPS = 30.0
 SAMPLE_RATE = 16000
 FEATURE_DIM = 768
-DEFAULT_AUDIO_MODEL = "facebook/data2vec-audio-base-960h"
-DEFAULT_TEXT_MODEL = "facebook/data2vec-text-base"
 
 # data2vec audio: 20 ms hop (50 Hz). Chunking keeps attention memory bounded on long clips; the
 # margin gives each kept frame some context on both sides, so chunk edges do not show.
