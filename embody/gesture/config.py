@@ -119,6 +119,10 @@ class TrainConfig:
     # (MDM's velocity loss). Per-frame jitter is doubled in the differences while smooth error is not,
     # so this trains the denoiser to remove high-frequency noise first; 0 = off (the paper)
     velocity_loss_weight: float = 0.0
+    # the validation batch (when the cache has a val split): at most this many windows, with noise
+    # drawn from this seed, fixed across saves so val_loss is comparable (the project's choice)
+    val_windows: int = 256
+    val_seed: int = 12345
 
 
 @dataclass
@@ -182,6 +186,7 @@ class ModelConfig:
             (0 <= c.train.time_stretch_p <= 1, "train.time_stretch_p must be in [0, 1]"),
             (0 <= c.train.time_stretch_range < 1, "train.time_stretch_range must be in [0, 1)"),
             (c.train.velocity_loss_weight >= 0, "train.velocity_loss_weight must be >= 0"),
+            (c.train.val_windows >= 1, "train.val_windows must be >= 1"),
             (
                 c.train.velocity_loss_weight == 0 or c.diffusion.prediction == "x0",
                 "train.velocity_loss_weight needs diffusion.prediction: x0",

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from embody.gesture.checkpoint import Normaliser, checkpoint_config, load_checkpoint
+from embody.gesture.conditioning import load_csmp, speech_conditioning
 from embody.gesture.csmp import combine_speech
 from embody.gesture.denoiser import Denoiser
 from embody.gesture.diffusion import GaussianDiffusion, chunked, clip_denoised, guided, mix_experts
@@ -31,7 +32,6 @@ from embody.gesture.features import (
     silence_features,
     speech_features,
 )
-from embody.gesture.train import load_csmp, speech_conditioning
 
 
 @dataclass

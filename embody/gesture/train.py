@@ -28,6 +28,7 @@ import torch
 from torch import nn
 
 from embody.gesture.checkpoint import Normaliser, for_inference, load_checkpoint, save_checkpoint
+from embody.gesture.conditioning import agent_speech, load_csmp, take_conditioning
 from embody.gesture.config import ModelConfig, config_from_dict, load_config
 from embody.gesture.csmp import CSMP, combine_speech
 from embody.gesture.dataset import CacheMeta, Take, crop, iter_cache, load_cache, sliding_windows
@@ -226,12 +227,6 @@ def _set_motion_dim(cfg: ModelConfig, meta: CacheMeta) -> ModelConfig:
     return config_from_dict(d, cfg.name)
 
 
-def _speech(take: Take, agent: str, mode: str) -> np.ndarray:
-    if agent == "main":
-        return combine_speech(take.speaker_audio, take.speaker_text, mode)
-    return combine_speech(take.interlocutor_audio, take.interlocutor_text, mode)
-
-
 def _meta_fields(meta: CacheMeta, cfg: ModelConfig) -> dict[str, Any]:
     return {
         "skeleton_bvh": meta.skeleton_bvh,
@@ -247,6 +242,18 @@ def _meta_fields(meta: CacheMeta, cfg: ModelConfig) -> dict[str, Any]:
 
 def _generator_state(g: np.random.Generator) -> dict:
     return g.bit_generator.state
+
+
+def _restore(ckpt: dict[str, Any] | None, model: nn.Module, opt, sched, rng: np.random.Generator) -> int:
+    """Resume: weights, optimiser, scheduler and batch sampler from ``ckpt``; the step to go on from
+    (0 without a checkpoint)."""
+    if ckpt is None:
+        return 0
+    model.load_state_dict(ckpt["model"])
+    opt.load_state_dict(ckpt["train_state"]["optimizer"])
+    sched.load_state_dict(ckpt["train_state"]["scheduler"])
+    rng.bit_generator.state = ckpt["train_state"]["generator"]
+    return int(ckpt["step"])
 
 
 # --------------------------------------------------------------------------------------------- CSMP
@@ -319,7 +326,7 @@ def train_csmp(
     if ckpt is not None:
         norms = {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
     else:
-        speech_rows = (_speech(takes[i], agent, c.combine) for agent, i, _ in pairs)
+        speech_rows = (agent_speech(takes[i], agent, c.combine) for agent, i, _ in pairs)
         norms = {"speech": Normaliser.fit(speech_rows), "motion": Normaliser.fit(m for _, _, m in pairs)}
     motion = [norms["motion"].encode(m) for _, _, m in pairs]
 
@@ -338,13 +345,7 @@ def train_csmp(
     opt = torch.optim.AdamW(model.parameters(), lr=c.lr, weight_decay=c.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(c.warmup_steps, 1.0, 1))
     rng = np.random.default_rng(cfg.train.seed + rt.rank)
-    step0 = 0
-    if ckpt is not None:
-        model.load_state_dict(ckpt["model"])
-        opt.load_state_dict(ckpt["train_state"]["optimizer"])
-        sched.load_state_dict(ckpt["train_state"]["scheduler"])
-        rng.bit_generator.state = ckpt["train_state"]["generator"]
-        step0 = int(ckpt["step"])
+    step0 = _restore(ckpt, model, opt, sched, rng)
     order: list[int] = []
 
     def batch_fn():
@@ -361,28 +362,7 @@ def train_csmp(
     def save(step: int) -> None:
         save_checkpoint(_checkpoint("csmp", cfg, model, norms, opt, sched, rng, meta, step), path)
 
-    validate = None
-    if _has_split(data_dir, "val"):
-        _, vtakes = load_cache(data_dir, "val", need_motion=False, speech_dtype=np.float16)
-        vpairs = _csmp_pairs(vtakes, c.agents)
-        vmotion = [norms["motion"].encode(m) for _, _, m in vpairs]
-        vwin = [(k, s) for k, m in enumerate(vmotion) for s in sliding_windows(len(m), c.context, c.context)]
-        groups = [vwin[i : i + batch_size] for i in range(0, len(vwin), batch_size)]
-        groups = [g for g in groups if len(g) >= 2]  # the contrastive loss needs two windows
-
-        if groups:
-
-            def validate() -> float:
-                losses = []
-                for g in groups:
-                    sp = np.stack(
-                        [_csmp_speech_window(vtakes, vpairs, k, s, norms["speech"], c) for k, s in g]
-                    )
-                    mo = np.stack([crop(vmotion[k], s, c.context) for k, s in g])
-                    losses.append(float(model.loss(torch.from_numpy(sp).to(rt.device),
-                                                   torch.from_numpy(mo).to(rt.device))))  # fmt: skip
-                return float(np.mean(losses))
-
+    validate = _csmp_validation(data_dir, model, norms, c, batch_size, rt.device)
     total = max_steps if max_steps is not None else c.max_steps
     if step0 >= total:
         return path
@@ -395,23 +375,29 @@ def train_csmp(
     return path
 
 
-def load_csmp(ckpt: dict[str, Any], device: torch.device | str = "cpu") -> tuple[CSMP, dict[str, Normaliser]]:
-    cfg = config_from_dict(ckpt["config"], "csmp checkpoint")
-    model = CSMP(cfg.csmp, cfg.csmp_input_dim, cfg.motion_dim)
-    model.load_state_dict(ckpt["model"])
-    model.to(device).eval()
-    return model, {k: Normaliser.from_dict(v) for k, v in ckpt["normalisers"].items()}
+def _csmp_validation(data_dir, model: CSMP, norms: dict[str, Normaliser], c, batch_size: int, device):
+    """The contrastive loss over non-overlapping windows of the val split, as a function; None when the
+    cache has no val split or fewer than two val windows."""
+    if not _has_split(data_dir, "val"):
+        return None
+    _, vtakes = load_cache(data_dir, "val", need_motion=False, speech_dtype=np.float16)
+    vpairs = _csmp_pairs(vtakes, c.agents)
+    vmotion = [norms["motion"].encode(m) for _, _, m in vpairs]
+    vwin = [(k, s) for k, m in enumerate(vmotion) for s in sliding_windows(len(m), c.context, c.context)]
+    groups = [vwin[i : i + batch_size] for i in range(0, len(vwin), batch_size)]
+    groups = [g for g in groups if len(g) >= 2]  # the contrastive loss needs two windows
+    if not groups:
+        return None
 
+    def validate() -> float:
+        losses = []
+        for g in groups:
+            sp = np.stack([_csmp_speech_window(vtakes, vpairs, k, s, norms["speech"], c) for k, s in g])
+            mo = np.stack([crop(vmotion[k], s, c.context) for k, s in g])
+            losses.append(float(model.loss(torch.from_numpy(sp).to(device), torch.from_numpy(mo).to(device))))
+        return float(np.mean(losses))
 
-def speech_conditioning(
-    csmp: CSMP, norms: dict[str, Normaliser], main: np.ndarray, interlocutor: np.ndarray, device
-) -> np.ndarray:
-    """(T, speech_dim) x 2 combined speech features -> (T, 2 * embed_dim) CSMP conditioning."""
-    parts = []
-    for s in (main, interlocutor):
-        x = torch.from_numpy(norms["speech"].encode(s)).to(device)
-        parts.append(csmp.embed_speech(x).cpu().numpy())
-    return np.concatenate(parts, axis=1).astype(np.float32)
+    return validate
 
 
 # ------------------------------------------------------------------------------------------ gesture
@@ -448,21 +434,11 @@ def train_gesture(
         )
     mode = csmp_ckpt["config"]["csmp"]["combine"]
     window = cfg.train.window
-    conds, motions = [], []
-    seen: dict[bytes, np.ndarray] = {}  # speech digest -> conditioning (mirrored takes share speech)
-    for tk in takes:
-        if tk.n_frames < window:
-            continue
-        digest = hashlib.sha1()
-        for k in ("speaker_audio", "speaker_text", "interlocutor_audio", "interlocutor_text"):
-            digest.update(np.ascontiguousarray(getattr(tk, k)).tobytes())
-        key = digest.digest()
-        if key not in seen:
-            seen[key] = speech_conditioning(
-                csmp, csmp_norms, _speech(tk, "main", mode), _speech(tk, "interlocutor", mode), rt.device
-            )
-        conds.append(seen[key])
-        motions.append(tk.motion)
+
+    def conditioning(tk: Take) -> np.ndarray:
+        return take_conditioning(csmp, csmp_norms, tk, mode, rt.device)
+
+    conds, motions = _conditioning_cache(takes, window, conditioning)
     if not motions:
         raise GestureError(f"{data_dir}: no take has the {window} frames of one training window")
     if ckpt is not None:
@@ -485,13 +461,7 @@ def train_gesture(
     opt = torch.optim.Adam(model.parameters(), lr=t.lr, betas=(0.9, 0.999), eps=1e-8)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(t.warmup_steps, t.decay_gamma, t.decay_every))
     rng = np.random.default_rng(t.seed + rt.rank)
-    step0 = 0
-    if ckpt is not None:
-        model.load_state_dict(ckpt["model"])
-        opt.load_state_dict(ckpt["train_state"]["optimizer"])
-        sched.load_state_dict(ckpt["train_state"]["scheduler"])
-        rng.bit_generator.state = ckpt["train_state"]["generator"]
-        step0 = int(ckpt["step"])
+    step0 = _restore(ckpt, model, opt, sched, rng)
     p_uncond = cfg.diffusion.p_uncond if cfg.diffusion.guidance == "dropout" else 0.0
 
     # the embody.motion feature layout ends with [root height, dX, dZ, dYaw]: the per-frame deltas
@@ -526,39 +496,20 @@ def train_gesture(
 
     loss_module = DenoiserLoss(model, diffusion, cfg.diffusion.prediction, t.velocity_loss_weight)
     validate = None
-    if _has_split(data_dir, "val"):
-        # a fixed set of windows, steps and noise, so val_loss is comparable across saves
-        vrng = np.random.default_rng(12345)
-        vx, vc = [], []
-        _, vtakes = iter_cache(data_dir, "val", need_motion=False)
-        for tk in vtakes:
-            if tk.motion is None or tk.n_frames < window:
-                continue
-            cond = norms["cond"].encode(
-                speech_conditioning(
-                    csmp, csmp_norms, _speech(tk, "main", mode), _speech(tk, "interlocutor", mode), rt.device
-                )
-            )
-            mot = norms["motion"].encode(tk.motion)
-            for s0 in range(0, tk.n_frames - window + 1, window):
-                vx.append(mot[s0 : s0 + window])
-                vc.append(cond[s0 : s0 + window])
-        if vx:
-            pick = np.linspace(0, len(vx) - 1, min(len(vx), 256)).round().astype(int)
-            vx, vc = np.stack([vx[i] for i in pick]), np.stack([vc[i] for i in pick])
-            vt = (np.arange(len(vx)) * diffusion.steps // len(vx)).astype(np.int64)  # all noise levels
-            vn = vrng.standard_normal(vx.shape).astype(np.float32)
+    val = _gesture_val_set(data_dir, window, conditioning, norms, diffusion.steps, t)
+    if val is not None:
+        vx, vc, vt, vn = val
 
-            def validate() -> float:
-                total, n = 0.0, 0
-                for i in range(0, len(vx), t.batch_size):
-                    sl = slice(i, i + t.batch_size)
-                    b = len(vx[sl])
-                    args = [torch.from_numpy(a[sl]).to(rt.device) for a in (vx, vc, vt, vn)]
-                    drop = torch.zeros(b, dtype=torch.bool, device=rt.device)
-                    total += float(loss_module(*args, drop)) * b
-                    n += b
-                return total / n
+        def validate() -> float:
+            total, n = 0.0, 0
+            for i in range(0, len(vx), t.batch_size):
+                sl = slice(i, i + t.batch_size)
+                b = len(vx[sl])
+                args = [torch.from_numpy(a[sl]).to(rt.device) for a in (vx, vc, vt, vn)]
+                drop = torch.zeros(b, dtype=torch.bool, device=rt.device)
+                total += float(loss_module(*args, drop)) * b
+                n += b
+            return total / n
 
     total = max_steps if max_steps is not None else t.max_steps
     if step0 >= total:
@@ -570,6 +521,52 @@ def train_gesture(
         validate=validate, on_best=lambda: shutil.copyfile(path, out / "gesture-best.pt"),
     )  # fmt: skip
     return path
+
+
+def _conditioning_cache(
+    takes, window: int, conditioning: Callable[[Take], np.ndarray]
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """(conditioning, motion) of every take with at least one ``window``; takes with the same speech
+    (a take and its mirror) share one conditioning array, computed once."""
+    conds, motions = [], []
+    seen: dict[bytes, np.ndarray] = {}  # speech digest -> conditioning
+    for tk in takes:
+        if tk.n_frames < window:
+            continue
+        digest = hashlib.sha1()
+        for k in ("speaker_audio", "speaker_text", "interlocutor_audio", "interlocutor_text"):
+            digest.update(np.ascontiguousarray(getattr(tk, k)).tobytes())
+        key = digest.digest()
+        if key not in seen:
+            seen[key] = conditioning(tk)
+        conds.append(seen[key])
+        motions.append(tk.motion)
+    return conds, motions
+
+
+def _gesture_val_set(data_dir, window: int, conditioning, norms: dict[str, Normaliser], steps: int, t):
+    """A fixed validation batch, so val_loss is comparable across saves: at most ``t.val_windows``
+    non-overlapping windows of the val split, spread over all noise levels, noise drawn with
+    ``t.val_seed``; (motion, conditioning, steps, noise) arrays, or None without val windows."""
+    if not _has_split(data_dir, "val"):
+        return None
+    vx, vc = [], []
+    _, vtakes = iter_cache(data_dir, "val", need_motion=False)
+    for tk in vtakes:
+        if tk.motion is None or tk.n_frames < window:
+            continue
+        cond = norms["cond"].encode(conditioning(tk))
+        mot = norms["motion"].encode(tk.motion)
+        for s0 in range(0, tk.n_frames - window + 1, window):
+            vx.append(mot[s0 : s0 + window])
+            vc.append(cond[s0 : s0 + window])
+    if not vx:
+        return None
+    pick = np.linspace(0, len(vx) - 1, min(len(vx), t.val_windows)).round().astype(int)
+    x, c = np.stack([vx[i] for i in pick]), np.stack([vc[i] for i in pick])
+    vt = (np.arange(len(x)) * steps // len(x)).astype(np.int64)  # all noise levels
+    vn = np.random.default_rng(t.val_seed).standard_normal(x.shape).astype(np.float32)
+    return x, c, vt, vn
 
 
 def stretched_window(
