@@ -206,7 +206,7 @@ def test_fgd_bad_config_and_data(tmp_path, twh):
 
     cfg = tmp_path / "c.yaml"
     cfg.write_text("n_frames: 30\nlearning_rate: 1\n")
-    with pytest.raises(ConfigError, match="unknown FGD setting.*learning_rate"):
+    with pytest.raises(ConfigError, match="learning_rate: unknown key"):
         train_fgd(cfg, twh, tmp_path / "o", max_steps=1)
     with pytest.raises(FGDError, match="no BVH files"):
         train_fgd("configs/model/fgd.yaml", tmp_path, tmp_path / "o", max_steps=1)

@@ -134,7 +134,7 @@ def test_train_bad_inputs_exit_2(capsys, tmp_path):
     code, _, err = _run(
         capsys, "train", "csmp", "--config", str(tmp_path / "no.yaml"), "--data", str(tmp_path)
     )
-    assert code == 2 and "no.yaml: model config not found" in err
+    assert code == 2 and "no.yaml: no such model config" in err
     code, _, err = _run(
         capsys, "train", "csmp", "--config", TINY, "--data", str(tmp_path), "--max-steps", "0"
     )
@@ -197,3 +197,32 @@ def test_train_dry_run_prints_the_paper_length_and_last_step_lr(capsys):
     assert code == 0 and "200000 steps" in out and "0.368 x lr" in out
     code, _, err = _run(capsys, "train", "fgd", "--config", str(paper), "--dry-run")
     assert code == 2 and err.startswith("error: --dry-run is for")
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"train": {"max_step": 10}}, "train.max_step: unknown key (did you mean 'max_steps'?"),
+        ({"csmp": {"hedas": 8}}, "csmp.hedas: unknown key (did you mean 'heads'?"),
+        ({"diffusoin": {"steps": 10}}, "diffusoin: unknown key (did you mean 'diffusion'?"),
+        ({"denoiser": {"dropout": 1.5}}, "denoiser.dropout: 1.5 is out of range [0, 1]"),
+        ({"train": {"lr": 0.0}}, "train.lr: 0.0 is out of range (0, inf)"),
+        ({"train": {"max_steps": 0}}, "train.max_steps: 0 is out of range [1, inf)"),
+        ({"diffusion": {"guidance_scale": -1.0}}, "diffusion.guidance_scale: -1.0 is out of range [0, inf)"),
+        ({"train": {"decay_gamma": 1.5}}, "train.decay_gamma: 1.5 is out of range (0, 1]"),
+        ({"denoiser": {"residual_blocks": "15"}}, "denoiser.residual_blocks: expected an integer, got '15'"),
+    ],
+)  # fmt: skip
+def test_a_typo_or_out_of_range_value_in_a_model_config_is_exit_2_naming_the_key(
+    capsys, tmp_path, change, message
+):
+    import yaml
+
+    raw = yaml.safe_load((REPO / "configs" / "model" / "genea2023.yaml").read_text())
+    for section, values in change.items():
+        raw.setdefault(section, {}).update(values)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(raw))
+    code, _, err = _run(capsys, "train", "gesture", "--config", str(bad), "--dry-run")
+    assert code == 2 and err.startswith(f"error: {bad}: ") and len(err.strip().splitlines()) == 1, err
+    assert message in err, err

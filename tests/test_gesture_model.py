@@ -206,7 +206,7 @@ def test_same_seed_same_sample(cfg):
 
 # ------------------------------------------------------------------------------------------- config
 def test_config_errors(tmp_path):
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['widht'\]"):
+    with pytest.raises(ConfigError, match=r"config: csmp.widht: unknown key \(did you mean 'width'\?"):
         config_from_dict({"csmp": {"widht": 3}})
     with pytest.raises(ConfigError, match="expected an integer"):
         config_from_dict({"denoiser": {"residual_blocks": "15"}})
@@ -214,9 +214,9 @@ def test_config_errors(tmp_path):
         config_from_dict({"csmp": {"combine": "mean"}})
     bad = tmp_path / "bad.yaml"
     bad.write_text("csmp: [1, 2\n")
-    with pytest.raises(ConfigError, match="bad.yaml: invalid YAML"):
+    with pytest.raises(ConfigError, match="bad.yaml: line 2: not valid YAML"):
         load_config(bad)
-    with pytest.raises(ConfigError, match="not found"):
+    with pytest.raises(ConfigError, match="none.yaml: no such model config"):
         load_config(tmp_path / "none.yaml")
 
 

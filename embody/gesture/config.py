@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from embody.gesture.errors import ConfigError
+from embody.yamlconf import Problems, Section, read_yaml_mapping
 
 # The speech feature models, named once: the feature extractors, the model config, the training cache
 # and `embody prepare` all default to these (the 768-d data2vec base models; docs/model.md)
@@ -210,65 +211,82 @@ class ModelConfig:
         return self
 
 
-def _build(cls: type, data: Any, where: str) -> Any:
-    if data is None:
-        return cls()
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; known: {sorted(fields)}")
+# Allowed ranges of the numeric settings, by key path: (low, high, low end open). Checked by the
+# shared section reader (embody.yamlconf), which also refuses unknown keys with their key path.
+RANGES: dict[str, tuple[float | None, float | None, bool]] = {
+    "motion_dim": (1, None, False),
+    "features.dim": (1, None, False),
+    "features.fps": (0, None, True),
+    **{
+        f"csmp.{k}": (1, None, False)
+        for k in ("width", "layers", "heads", "context", "embed_dim", "mlp_ratio", "train_hop", "infer_hop",
+                  "batch_size", "max_steps")
+    },
+    "csmp.temperature_init": (0, None, True),
+    "csmp.lr": (0, None, True),
+    "csmp.weight_decay": (0, None, False),
+    "csmp.warmup_steps": (0, None, False),
+    "csmp.grad_clip": (0, None, False),
+    **{
+        f"denoiser.{k}": (1, None, False)
+        for k in ("residual_channels", "embedding_dim", "residual_blocks", "tisa_layers_per_block", "heads",
+                  "ff_dim", "tisa_kernels", "seq_len", "min_fov")
+    },
+    "denoiser.dropout": (0, 1, False),
+    "diffusion.steps": (1, None, False),
+    "diffusion.guidance_scale": (0, None, False),
+    "diffusion.ddim_steps": (1, None, False),
+    **{
+        f"train.{k}": (1, None, False)
+        for k in ("window", "batch_size", "max_steps", "save_every", "log_every", "decay_every",
+                  "val_windows")
+    },
+    "train.lr": (0, None, True),
+    "train.warmup_steps": (0, None, False),
+    "train.decay_gamma": (0, 1, True),
+    "train.grad_clip": (0, None, False),
+    "generate.chunk_frames": (0, None, False),
+    "generate.chunk_overlap": (0, None, False),
+}
+
+
+def _build(cls: type, sec: Section) -> Any:
+    """The dataclass ``cls`` from a checked section: each field read with the accessor of its type."""
     kwargs = {}
-    for name, value in data.items():
-        f = fields[name]
+    for f in dataclasses.fields(cls):
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
-        if dataclasses.is_dataclass(default):
-            kwargs[name] = _build(type(default), value, f"{where}.{name}")
+        if not sec.has(f.name):
+            sec.raw(f.name)  # known, left at its default
             continue
-        kwargs[name] = _coerce(value, default, f"{where}.{name}")
+        if dataclasses.is_dataclass(default):
+            kwargs[f.name] = _build(type(default), sec.section(f.name))
+            continue
+        lo, hi, lo_open = RANGES.get(sec.key(f.name), (None, None, False))
+        if isinstance(default, bool):
+            value = sec.boolean(f.name, default)
+        elif isinstance(default, int):
+            lo_i, hi_i = (None if v is None else int(v) for v in (lo, hi))
+            value = sec.integer(f.name, default, lo=lo_i, hi=hi_i)
+        elif isinstance(default, float):
+            value = sec.number(f.name, default, lo=lo, hi=hi, lo_open=lo_open)
+        elif isinstance(default, str):
+            value = sec.string(f.name, default)
+        else:
+            value = sec.sequence(f.name, default)
+        kwargs[f.name] = value
+    sec.finish()
     return cls(**kwargs)
 
 
-def _coerce(value: Any, default: Any, where: str) -> Any:
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true/false, got {value!r}")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    if isinstance(default, list):
-        if not isinstance(value, list):
-            raise ConfigError(f"{where}: expected a list, got {value!r}")
-        return list(value)
-    return value
-
-
 def config_from_dict(data: dict[str, Any], source: str = "config") -> ModelConfig:
-    return _build(ModelConfig, data, source).validate(source)
+    """A checked config from a mapping (a YAML file's, or a checkpoint's saved ``to_dict()``)."""
+    problems = Problems(source, ConfigError)
+    cfg = _build(ModelConfig, Section(problems, data))
+    problems.raise_if_any()
+    return cfg.validate(source)
 
 
 def load_config(path: str | os.PathLike) -> ModelConfig:
     """Read and check a model YAML."""
-    import yaml
-
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: model config not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: invalid YAML: {str(exc).splitlines()[0]}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of settings at the top level")
-    return config_from_dict(data, str(path))
+    return config_from_dict(read_yaml_mapping(path, ConfigError, "model config"), str(path))

@@ -71,31 +71,35 @@ class FGDConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> FGDConfig:
-        import yaml
+        """Read through the shared reader (embody.yamlconf): unknown keys and out-of-range values are
+        refused with their key path; the settings may sit at the top level or under ``fgd:``."""
+        from embody.yamlconf import Problems, Section, read_yaml_mapping
 
         path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"{path}: FGD config not found")
-        try:
-            raw = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: invalid YAML: {exc}") from None
-        if not isinstance(raw, dict):
-            raise ConfigError(f"{path}: expected a mapping of settings")
-        raw = dict(raw.get("fgd", raw))
-        raw.pop("model", None)
-        known = {f for f in cls.__dataclass_fields__ if f != "extra"}
-        unknown = sorted(set(raw) - known)
-        if unknown:
-            raise ConfigError(
-                f"{path}: unknown FGD setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-            )
-        cfg = cls(**raw)
-        if cfg.n_frames < 8:
-            raise ConfigError(f"{path}: n_frames {cfg.n_frames}: expected at least 8")
-        if cfg.stride < 1 or cfg.batch_size < 2 or cfg.lr <= 0:
-            raise ConfigError(f"{path}: stride >= 1, batch_size >= 2 and lr > 0 are required")
-        cfg.betas = tuple(float(b) for b in cfg.betas)  # type: ignore[assignment]
+        raw = read_yaml_mapping(path, ConfigError, "FGD config")
+        problems = Problems(str(path), ConfigError)
+        top = Section(problems, raw)
+        sec = top.section("fgd") if "fgd" in raw else top
+        if sec is not top:
+            top.finish()
+        sec.choice("model", ["fgd"], "fgd")
+        d = cls()
+        cfg = cls(
+            n_frames=sec.integer("n_frames", d.n_frames, lo=8),
+            stride=sec.integer("stride", d.stride, lo=1),
+            latent_dim=sec.integer("latent_dim", d.latent_dim, lo=1),
+            batch_size=sec.integer("batch_size", d.batch_size, lo=2),
+            lr=sec.number("lr", d.lr, lo=0, lo_open=True),
+            betas=tuple(sec.numbers("betas", list(d.betas), length=2, lo=0, hi=1)),  # type: ignore[arg-type]
+            epochs=sec.integer("epochs", d.epochs, lo=1),
+            max_steps=sec.integer("max_steps", d.max_steps, lo=1),
+            seed=sec.integer("seed", d.seed),
+            split=sec.choice("split", ["trn", "val", "tst"], d.split),
+            role=sec.choice("role", ["main-agent", "interloctr"], d.role),
+            device=sec.string("device", d.device),
+        )
+        sec.finish()
+        problems.raise_if_any()
         return cfg
 
 
