@@ -153,6 +153,9 @@ def _check_inputs(speech: Path, transcript: Path, opts: PerformOptions) -> None:
         raise UsageError("--physics only applies with --port sim")
     if opts.amplitude is not None and not 0 < opts.amplitude <= 1:
         raise UsageError(f"--amplitude must be in (0, 1], got {opts.amplitude}")
+    from embody.gesture.features import check_transcript_file  # the transcript check generate and serve use
+
+    check_transcript_file(transcript, speech, "--transcript")
 
 
 def playback(spec, opts: PerformOptions) -> tuple[str | None, dict]:

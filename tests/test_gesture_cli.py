@@ -85,6 +85,12 @@ def test_generate_writes_bvh_as_long_as_the_speech(capsys, setup, tmp_path):
     assert read_bvh(out2).n_frames == 126
 
 
+def _tsv(folder: Path, text: str) -> Path:
+    path = folder / "late.tsv"
+    path.write_text(text)
+    return path
+
+
 @pytest.mark.parametrize(
     "make, match",
     [
@@ -93,6 +99,13 @@ def test_generate_writes_bvh_as_long_as_the_speech(capsys, setup, tmp_path):
         (lambda d, s: ["--transcript", str(s["tsv"]), "--steps", "0"], "--steps must be >= 1"),
         (lambda d, s: ["--transcript", str(s["tsv"]), "--interlocutor-transcript", str(s["tsv"])],
          "--interlocutor-transcript needs --interlocutor-audio"),
+        (lambda d, s: ["--transcript", str(_tsv(d, "0.2\t0.7\thello\n3.0\t9.5\tlater\n"))],
+         r"late.tsv \(--transcript\): word 'later' ends at 9.5 s, after the 4.20 s of audio"),
+        (lambda d, s: ["--transcript", str(_tsv(d, "0.2\t0.9\thello\n0.5\t1.2\tthere\n"))],
+         r"\(--transcript\): word 'there' starts at 0.5 s, before 'hello' ends at 0.9 s"),
+        (lambda d, s: ["--transcript", str(s["tsv"]), "--interlocutor-audio", str(s["wav"]),
+                       "--interlocutor-transcript", str(_tsv(d, "0.1\t12\tlong\n"))],
+         r"\(--interlocutor-transcript\): word 'long' ends at 12 s"),
     ],
 )  # fmt: skip
 def test_generate_bad_inputs_exit_2(capsys, setup, tmp_path, make, match):
@@ -226,3 +239,19 @@ def test_a_typo_or_out_of_range_value_in_a_model_config_is_exit_2_naming_the_key
     code, _, err = _run(capsys, "train", "gesture", "--config", str(bad), "--dry-run")
     assert code == 2 and err.startswith(f"error: {bad}: ") and len(err.strip().splitlines()) == 1, err
     assert message in err, err
+
+
+@pytest.mark.parametrize(
+    "words, match",
+    [
+        ("0.2\t0.7\thello\n3.0\t9.5\tlater\n", "word 'later' ends at 9.5 s, after the 4.20 s of audio"),
+        ("0.2\t0.9\thello\n0.5\t1.2\tthere\n", "word 'there' starts at 0.5 s, before 'hello' ends at 0.9 s"),
+    ],
+)
+def test_perform_refuses_the_same_transcripts_before_generating(capsys, setup, tmp_path, words, match):
+    """perform runs generate's transcript check before any model is loaded (a bogus checkpoint path is
+    never reached), so the error comes at once, not after the generation."""
+    code, _, err = _run(capsys, "perform", str(setup["wav"]), "--transcript", str(_tsv(tmp_path, words)),
+                        "--robot", "op3", "--checkpoint", str(tmp_path / "never-loaded.pt"))  # fmt: skip
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+    assert "(--transcript)" in err and match in err, err

@@ -224,6 +224,13 @@ def run_generate(args: argparse.Namespace) -> int:
         raise UsageError(f"--steps must be >= 1, got {args.steps}")
     if args.clip_x0 is not None and args.clip_x0 < 0:
         raise UsageError(f"--clip-x0 must be >= 0 (0 = off), got {args.clip_x0}")
+    from embody.gesture.features import check_transcript_file
+
+    check_transcript_file(args.transcript, args.speech, "--transcript")
+    if args.interlocutor_transcript is not None:
+        check_transcript_file(
+            args.interlocutor_transcript, args.interlocutor_audio, "--interlocutor-transcript"
+        )
     opts = dict(seed=args.seed, guidance_scale=args.guidance_scale, sampler=args.sampler, steps=args.steps)
     if args.server:
         try:

@@ -216,6 +216,43 @@ def _checked(path: Path, where: str, start: float, end: float, body: str) -> Wor
     return Word(start, end, body)
 
 
+AUDIO_SLACK_S = 1.0  # a transcript may run this far past its audio (aligners round; trailing silence cut)
+OVERLAP_TOLERANCE_S = 1e-3  # float artefacts such as 1.9000000000000001 are not an overlap
+
+
+def check_word_timings(words: list[Word], audio_seconds: float | None, source: str) -> list[Word]:
+    """Refuse timings that cannot belong to this speech: a word that ends more than ``AUDIO_SLACK_S``
+    after the audio (timings of another clip?) or that starts before the previous word ends (the
+    entries overlap). One check, used by ``embody generate``, ``embody perform`` and ``embody serve``."""
+    if words and audio_seconds is not None and words[-1].end > audio_seconds + AUDIO_SLACK_S:
+        w = words[-1]
+        raise FeatureError(
+            f"{source}: word {w.text!r} ends at {w.end:g} s, after the {audio_seconds:.2f} s of audio "
+            "(timings of another clip?)"
+        )
+    for a, b in zip(words, words[1:], strict=False):
+        if b.start < a.end - OVERLAP_TOLERANCE_S:
+            raise FeatureError(
+                f"{source}: word {b.text!r} starts at {b.start:g} s, before {a.text!r} ends at {a.end:g} s "
+                "(overlapping word times)"
+            )
+    return words
+
+
+def check_transcript_file(transcript: str | os.PathLike, audio: str | os.PathLike, label: str) -> list[Word]:
+    """Read ``transcript`` and check it against the duration of ``audio`` (when libsndfile reads its
+    header; otherwise only the overlap is checked and the audio reader reports the file later)."""
+    import soundfile as sf
+
+    words = read_word_timings(transcript)
+    try:
+        info = sf.info(str(audio))
+        seconds = float(info.frames) / float(info.samplerate) if info.samplerate else None
+    except Exception:  # noqa: BLE001 - libsndfile raises several types; load_audio names the problem
+        seconds = None
+    return check_word_timings(words, seconds, f"{transcript} ({label})")
+
+
 def word_frame_spans(words: list[Word], n_frames: int, fps: float = FPS) -> list[tuple[int, int]]:
     """Frame range [a, b) of each entry: frames i with start <= i/fps < end, at least one frame."""
     spans = []

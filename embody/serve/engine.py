@@ -145,7 +145,7 @@ class Engine:
         import soundfile as sf
 
         from embody.gesture.errors import FeatureError
-        from embody.gesture.features import read_word_timings
+        from embody.gesture.features import check_word_timings, read_word_timings
 
         for name in ("audio", "transcript"):
             if up.path(name) is None:
@@ -180,9 +180,10 @@ class Engine:
             except FeatureError as exc:
                 msg = _clean(str(exc), up)
                 raise RequestError(msg if msg.startswith(name) else f"{name}: {msg}") from None
-            if name == "transcript" and words and words[-1].end > up.duration_s + 1.0:
-                raise RequestError(f"transcript: word {words[-1].text!r} ends at {words[-1].end:g} s, after "
-                                   f"the {up.duration_s:.2f} s of audio (timings of another clip?)")
+            try:  # the one transcript check (embody.gesture.features), as generate and perform
+                check_word_timings(words, up.duration_s if name == "transcript" else None, name)
+            except FeatureError as exc:
+                raise RequestError(str(exc)) from None
 
     # ------------------------------------------------------------------------------- generation
     def _speech(self, up: Upload):
