@@ -255,3 +255,24 @@ def test_perform_refuses_the_same_transcripts_before_generating(capsys, setup, t
                         "--robot", "op3", "--checkpoint", str(tmp_path / "never-loaded.pt"))  # fmt: skip
     assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
     assert "(--transcript)" in err and match in err, err
+
+
+def test_a_bvh_or_random_bytes_as_checkpoint_says_what_the_file_is(capsys, tmp_path):
+    import torch
+
+    bvh = tmp_path / "take.bvh"
+    bvh.write_text("HIERARCHY\nROOT body_world\n{\n  OFFSET 0 0 0\n}\nMOTION\nFrames: 0\n")
+    noise = tmp_path / "noise.pt"
+    noise.write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    pickled = tmp_path / "pickled.pt"
+    torch.save({"weights": np.zeros(3)}, pickled)  # a numpy array: a pickled global, not plain data
+    cases = [(bvh, "a BVH motion file"), (noise, "unrecognised binary data"),
+             (pickled, "a torch file that holds pickled Python objects (numpy")]  # fmt: skip
+    for path, what in cases:
+        for argv in (["model-info", str(path)], ["generate", str(REPO / "embody/assets/demo/speech.wav"),
+                     "--transcript", str(REPO / "embody/assets/demo/speech.tsv"), "--checkpoint", str(path),
+                     "-o", str(tmp_path / "o.bvh")]):  # fmt: skip
+            code, _, err = _run(capsys, *argv)
+            assert code == 2 and len(err.strip().splitlines()) == 1, err
+            assert err.startswith(f"error: {path}: not a readable checkpoint: {what}"), err
+            assert "weights_only" not in err

@@ -105,7 +105,9 @@ def load_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict[st
         # when a checkpoint from elsewhere is loaded (embody serve loads what it is given)
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a truncated or foreign file
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+        # torch's own message advises weights_only=False, which would run the file's code: say instead
+        # what the file is
+        raise CheckpointError(f"{path}: not a readable checkpoint: {describe_file(path, exc)}") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(
             f"{path}: not an embody gesture checkpoint (expected format {CHECKPOINT_FORMAT})"
@@ -116,6 +118,51 @@ def load_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict[st
         if key not in ckpt:
             raise CheckpointError(f"{path}: checkpoint lacks '{key}'")
     return ckpt
+
+
+_SIGNATURES = (
+    (b"RIFF", "a RIFF file (WAV audio?), not a checkpoint"),
+    (b"fLaC", "FLAC audio, not a checkpoint"),
+    (b"OggS", "Ogg audio, not a checkpoint"),
+    (b"ID3", "MP3 audio, not a checkpoint"),
+    (b"\x89PNG", "a PNG image, not a checkpoint"),
+    (b"%PDF", "a PDF document, not a checkpoint"),
+)
+
+
+def describe_file(path: Path, exc: Exception | None = None) -> str:
+    """What a file that torch could not load as a checkpoint is, in words (from its first bytes)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError as err:
+        return f"cannot be read ({err.strerror or err})"
+    if not head:
+        return "the file is empty"
+    for magic, what in _SIGNATURES:
+        if head.startswith(magic):
+            return what
+    if head.startswith(b"PK\x03\x04"):
+        reason = str(exc or "")
+        if "Unsupported global" in reason or "GLOBAL" in reason:
+            name = reason.split("GLOBAL", 1)[-1].split()[0] if "GLOBAL" in reason else "a Python object"
+            return (
+                f"a torch file that holds pickled Python objects ({name}), which could run code when "
+                "loaded; an embody checkpoint holds only tensors and plain data (embody train writes one)"
+            )
+        return "a zip archive that is not a complete torch checkpoint (truncated, or another kind of zip)"
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        text = None
+    if text is not None and "\x00" not in text:
+        first = text.lstrip()
+        if first.startswith("HIERARCHY"):
+            return "a BVH motion file, not a checkpoint"
+        if first.startswith(("{", "[")):
+            return "a JSON text file, not a checkpoint"
+        return "a text file, not a checkpoint"
+    return "unrecognised binary data, not a torch checkpoint (truncated or corrupt?)"
 
 
 def checkpoint_config(ckpt: dict[str, Any], source: str = "checkpoint") -> ModelConfig:
