@@ -153,7 +153,7 @@ def test_train_bad_inputs_exit_2(capsys, tmp_path):
     )
     assert code == 2 and "--max-steps must be >= 1" in err
     code, _, err = _run(capsys, "model-info", str(tmp_path / "none.yaml"))
-    assert code == 2 and "not found" in err
+    assert code == 2 and "none.yaml: no such model config" in err
     code, _, err = _run(
         capsys, "train", "gesture", "--config", TINY, "--data", str(tmp_path), "--exclude", str(tmp_path)
     )
@@ -276,3 +276,16 @@ def test_a_bvh_or_random_bytes_as_checkpoint_says_what_the_file_is(capsys, tmp_p
             assert code == 2 and len(err.strip().splitlines()) == 1, err
             assert err.startswith(f"error: {path}: not a readable checkpoint: {what}"), err
             assert "weights_only" not in err
+
+
+def test_generation_shows_a_progress_bar_of_the_denoising_steps(capsys, setup):
+    from embody.gesture.generate import GestureGenerator
+
+    audio, text = setup["models"][1], setup["models"][3]
+    gen = GestureGenerator(setup["ckpt"], "cpu", audio, text)
+    capsys.readouterr()
+    gen.generate_motion(setup["wav"], setup["tsv"], sampler="ddim", steps=4, progress=True)
+    err = capsys.readouterr().err
+    assert "generate 126 frames (4.2 s of speech)" in err and "4/4" in err
+    gen.generate_motion(setup["wav"], setup["tsv"], sampler="ddim", steps=4)
+    assert capsys.readouterr().err == ""  # off by default (the server, the API)

@@ -73,6 +73,7 @@ def register(subparsers) -> None:
         "--audio-model", help="data2vec audio: a local folder or HF id (default: the checkpoint's)"
     )
     p.add_argument("--text-model", help="data2vec text: a local folder or HF id (default: the checkpoint's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar of the denoising steps")
     p.set_defaults(func=run_generate)
 
 
@@ -255,7 +256,7 @@ def run_generate(args: argparse.Namespace) -> int:
         path = gen.generate_bvh(
             args.speech, args.transcript, args.output,
             interlocutor_audio=args.interlocutor_audio, interlocutor_transcript=args.interlocutor_transcript,
-            **opts,
+            progress=not args.no_progress and sys.stderr.isatty(), **opts,
         )  # fmt: skip
     print(f"wrote {path}", file=sys.stderr)
     return 0

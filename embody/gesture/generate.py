@@ -193,14 +193,25 @@ class GestureGenerator:
         guidance_scale: float | None = None,
         sampler: str | None = None,
         steps: int | None = None,
+        progress: bool = False,
     ) -> Sample:
+        """Sample motion for the speech; ``progress`` shows a bar of the denoising steps on stderr."""
+        from tqdm import tqdm
+
         scale, sampler, k = self._sampling(guidance_scale, sampler, steps)
         cond = self.conditioning(main, other)
         eps_fn = self._eps_fn(cond, scale)
         gen = torch.Generator().manual_seed(int(seed))
-        with self._autocast():
+        n = main.n_frames
+        total = len(self.diffusion.ddim_timesteps(k)) if sampler == "ddim" else self.diffusion.steps
+        desc = f"generate {n} frames ({n / self.fps:.1f} s of speech)"
+        with self._autocast(), tqdm(total=total, desc=desc, unit="step", disable=not progress) as bar:
+
+            def advance(done: int, _total: int) -> None:
+                bar.update(done - bar.n)
+
             x = self.diffusion.sample(
-                eps_fn, (1, main.n_frames, self.cfg.motion_dim), gen, self.device, sampler, k
+                eps_fn, (1, n, self.cfg.motion_dim), gen, self.device, sampler, k, progress=advance
             )
         feats = self.norms["motion"].decode(x[0].float().cpu().numpy())
         return Sample(features=feats, fps=self.fps)
