@@ -48,6 +48,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument(
         "--audio-dir", default=None, help="folder with the speech WAVs (default: search both dirs)"
     )
+    e.add_argument(
+        "--guidance",
+        metavar="SCALES",
+        help="sweep: e.g. 0,0.5,1,1.5,2,3; samples REFERENCE_DIR's speech with --checkpoint at each scale "
+        "into GENERATED_DIR and writes sweep.md, sweep.png and sweep.json there",
+    )
+    e.add_argument("--checkpoint", help="--guidance: the gesture checkpoint, or 'demo' for the bundled one")
+    e.add_argument("--seed", type=int, default=0, help="--guidance: sampling seed (the same for every scale)")
+    e.add_argument("--device", help="--guidance: cpu, cuda ... (default: cuda when available)")
     e.set_defaults(func=run_evaluate)
 
 
@@ -82,6 +91,12 @@ def run_prepare(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from embody.data.evaluate import evaluate_dirs, format_table
+    from embody.errors import UsageError
+
+    if args.guidance is not None or args.checkpoint is not None:
+        if args.guidance is None or args.checkpoint is None:
+            raise UsageError("a guidance sweep needs both --guidance SCALES and --checkpoint C")
+        return _run_sweep(args)
 
     report = evaluate_dirs(
         args.generated, args.reference, fgd_checkpoint=args.fgd_checkpoint, audio_dir=args.audio_dir
@@ -91,4 +106,24 @@ def run_evaluate(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(format_table(report))
+    return 0
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    from embody.data.sweep import format_sweep, guidance_sweep, parse_scales
+    from embody.demo.assets import resolve_checkpoint
+    from embody.gesture.generate import GestureGenerator
+
+    scales = parse_scales(args.guidance)
+    gen = GestureGenerator(resolve_checkpoint(args.checkpoint), args.device)
+    result = guidance_sweep(
+        gen, args.reference, args.generated, scales, seed=args.seed, fgd_checkpoint=args.fgd_checkpoint,
+        progress=sys.stderr.isatty(),
+    )  # fmt: skip
+    if args.json:
+        json.dump({k: v for k, v in result.items() if k != "reports"}, sys.stdout, indent=2, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        print(format_sweep(result))
+        print(f"wrote {args.generated}/sweep.md, sweep.png and sweep.json", file=sys.stderr)
     return 0
