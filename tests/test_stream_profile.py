@@ -34,7 +34,7 @@ def test_op3_gets_a_time_based_profile_of_one_tick_and_feedforward_from_validati
     robot = load_robot("op3")
     codecs = [c.narrowed() for c in codecs_for(robot)]
     settings = servo_settings(robot, codecs)
-    assert robot.validation["velocity_feedforward"] == 0.8
+    assert robot.validation.velocity_feedforward == 0.8
     for regs in settings.values():
         assert regs["Drive_Mode"] == 4  # bit 2 time-based; bit 0 (reverse) off: directions are in software
         assert regs["Profile_Velocity"] == 34  # ceil(1000 / 30) ms: never ends before the next goal
@@ -55,8 +55,8 @@ def test_feedforward_gain_follows_the_torque_speed_line():
     assert feedforward_share("XM430-W350", 14) == pytest.approx(0.8, abs=0.01)
     with pytest.raises(ProfileError, match=r"velocity_feedforward must lie in \[0, 1\], got 1.5"):
         feedforward_gain("XM430-W350", 1.5)
-    with pytest.raises(ProfileError, match="MX-28: no datasheet no-load speed"):
-        feedforward_gain("MX-28", 0.5)
+    with pytest.raises(ProfileError, match="AX-12A: no Feedforward_1st_Gain"):
+        feedforward_gain("AX-12A", 0.5)  # Protocol 1.0 only: no feedforward register
     assert profile_time_ms(30.0) == 34 and profile_time_ms(100.0) == 10
     with pytest.raises(ProfileError, match="rate must be positive"):
         profile_time_ms(0.0)
@@ -66,14 +66,13 @@ def test_feedforward_per_joint_mapping_and_a_bad_value():
     robot = load_robot("op3")
     codecs = [c.narrowed() for c in codecs_for(robot)]
     ff = {"head_pan": 0.5}
-    per_joint = dataclasses.replace(robot, validation=dict(robot.validation, velocity_feedforward=ff))
+    per_joint = dataclasses.replace(robot, validation=dataclasses.replace(robot.validation,
+                                                                          velocity_feedforward=ff))
     s = servo_settings(per_joint, codecs)
     head = next(j.servo_id for j in robot.joints if j.name == "head_pan")
     assert s[head]["Feedforward_1st_Gain"] == feedforward_gain("XM430-W350", 0.5) == 9
     assert all(r["Feedforward_1st_Gain"] == 0 for sid, r in s.items() if sid != head)
-    bad = dataclasses.replace(robot, validation=dict(robot.validation, velocity_feedforward="fast"))
-    with pytest.raises(ProfileError, match="velocity_feedforward for r_sho_pitch: expected a number"):
-        servo_settings(bad, codecs)
+    # a bad value never gets this far: the robot loader refuses it naming the key (tests/test_config_typos.py)
 
 
 def test_protocol_1_keeps_moving_speed_as_a_cap_and_has_no_feedforward():
@@ -205,7 +204,7 @@ def _stream_genea(path, tel, capsys):
     sim = start_simulator("op3", physics=True)
     try:
         rc = main(["stream", str(path), "--robot", "op3", "--port", sim.port, "--no-ramp",
-                   "--telemetry", str(tel)])
+                   "--telemetry", str(tel), "--unvalidated", "--yes"])
         err = capsys.readouterr().err
         regs = _read_back(robot, sim.port, ("Drive_Mode", "Profile_Velocity", "Profile_Acceleration",
                                             "Feedforward_1st_Gain", "Feedforward_2nd_Gain"))
@@ -234,11 +233,11 @@ def test_streamed_genea_clip_tracks_on_the_physics_emulator_like_validation(gene
         # test) is ~5 deg worse. The emulator runs in real time in its own process: on a shared test
         # machine a descheduled emulator can spoil one run, so a second run is allowed; both must be
         # spoiled for a pass to turn into a failure, and a systematic lag spoils every run.
-        if runs[-1][0] <= v_rms + 1.5 and runs[-1][1] <= robot.validation.get("tracking_max_deg", 15.0):
+        if runs[-1][0] <= v_rms + 1.5 and runs[-1][1] <= robot.validation.tracking_max_deg:
             break
     rms, worst = min(runs)
     assert rms <= v_rms + 1.5, runs
-    assert worst <= robot.validation.get("tracking_max_deg", 15.0), runs
+    assert worst <= robot.validation.tracking_max_deg, runs
 
 
 def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_clip, tmp_path):
@@ -254,7 +253,7 @@ def test_the_old_velocity_based_profile_would_not_track_like_validation(genea_cl
     tel = tmp_path / "tel.jsonl"
     with start_process(robot="op3", physics=True, registers=old) as proc:
         rc = main(["stream", str(path), "--robot", "op3", "--port", proc.port, "--no-ramp",
-                   "--no-configure", "--telemetry", str(tel)])
+                   "--no-configure", "--telemetry", str(tel), "--unvalidated", "--yes"])
     if rc == 1:
         # The servo lags so far behind that the streamer's monitor may stop it first (seen when a loaded
         # host delayed a few ticks: 0.353 rad for 3 ticks): the same verdict, from the safety side.

@@ -14,14 +14,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser(
         "calibrate", help="record zero offsets and check directions -> calibration file"
     )
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     p.add_argument("--port", default=None, help="serial device (default: the robot's) or 'sim'")
     p.add_argument("--baud", type=int, default=None, help="baud rate (default: the robot's)")
     p.add_argument(
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from embody.robot import load_robot
     from embody.servo.calibration import (
         Calibration,
+        check_offsets,
         guided_move,
         now_note,
         record_zero_offsets,
@@ -93,14 +95,19 @@ def run(args: argparse.Namespace) -> int:
             if not _ask("Place the robot in its zero pose (see docs/hardware.md). Ready?", args.yes):
                 raise CheckFailed("calibration cancelled: robot not in its zero pose")
             offsets = record_zero_offsets(bus, codecs)
+            check_offsets(robot, offsets)  # before any guided move: a wrong pose is not worth moving for
             directions = {c.name: c.direction for c in codecs}
             for name in flips:
                 directions[name] = -directions[name]
             if not args.no_directions:
                 import dataclasses
 
+                coupled = {j.name for j in robot.joints if j.coupled}
                 for c in codecs:
                     if c.name not in chosen or c.name in flips:
+                        continue
+                    if c.name in coupled:  # one servo of a differential moves both joints: no one-joint move
+                        print(f"{c.name}: coupled joint, direction not checked (the coupling matrix sets it)")
                         continue
                     codec = dataclasses.replace(c, zero_offset=offsets[c.name], direction=directions[c.name])
                     moved = guided_move(bus, codec, math.radians(args.move_deg))
@@ -116,12 +123,6 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if sim is not None:
             sim.close()
-    big = [n for n, v in offsets.items() if abs(v) > math.radians(30)]
     print(f"wrote {out}: zero offsets and directions of {len(offsets)} joints")
-    if big:
-        print(
-            f"warning: offsets above 30 deg for {', '.join(big)}: was the robot in its zero pose?",
-            file=sys.stderr,
-        )
     print(f"point {robot.path.name} at it with:  calibration: {out.name}")
     return 0

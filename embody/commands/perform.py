@@ -9,12 +9,14 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from embody.robot import robot_help
+
     p = subparsers.add_parser(
         "perform", help="the whole chain: generate -> retarget -> validate -> stream with the speech"
     )
     p.add_argument("speech", type=Path, help="the speech audio (WAV)")
     p.add_argument("--transcript", type=Path, required=True, help="word timings (GENEA TSV or Gentle JSON)")
-    p.add_argument("--robot", required=True, help="robot name (op3, poppy_torso) or YAML path")
+    p.add_argument("--robot", required=True, help=robot_help())
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="gesture checkpoint (.pt), or 'demo'")
     src.add_argument("--server", help="URL of an `embody serve` host, e.g. http://gpu-host:8765")
@@ -49,6 +51,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _check_bus(args: argparse.Namespace) -> None:
+    """Open the port and ping the robot's servos before minutes of generation (exit 2 when the port
+    cannot be opened or the servos are not there; `embody stream` checks again when it starts)."""
+    from embody.robot import load_robot
+    from embody.servo.bus import check_bus
+
+    check_bus(load_robot(args.robot), args.port, args.baud)
+
+
 def run(args: argparse.Namespace) -> int:
     from embody.errors import UsageError
     from embody.perform import PerformOptions, perform
@@ -65,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         token = args.token_file.read_text().strip()
     if args.checkpoint is not None and args.live:
         raise UsageError("--live streams from a server: use --server URL (`embody serve` a checkpoint)")
+    if args.port not in (None, "sim"):
+        _check_bus(args)
     opts = PerformOptions(
         robot=args.robot, checkpoint=args.checkpoint, server=args.server, token=token, port=args.port,
         baud=args.baud, physics=args.physics, live=args.live, render=args.render, avatar=args.avatar,

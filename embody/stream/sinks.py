@@ -28,7 +28,7 @@ import numpy as np
 from embody.servo import tables as T
 from embody.servo.bus import P1_HW_MASK, DynamixelBus, ServoError, ServoState, describe_hw_error
 from embody.servo.profile import profile_registers
-from embody.servo.units import JointCodec, decode, encode
+from embody.servo.units import JointCodec, ServoMap, decode, encode
 from embody.stream.schedule import now
 
 log = logging.getLogger(__name__)
@@ -43,6 +43,7 @@ class Reading:
     temperature: np.ndarray | None = None  # (n,) degrees C, NaN where missing
     velocity: np.ndarray | None = None  # (n,) rad/s
     voltage: np.ndarray | None = None  # (n,) volts at each servo
+    current: np.ndarray | None = None  # (n,) amperes, NaN where the model reports load instead
     hw_errors: dict[int, str] = field(default_factory=dict)  # joint index -> what the servo reported
     corrupt: bool = False
 
@@ -60,7 +61,8 @@ class Sink(Protocol):
 
 
 def codecs_for(robot) -> list[JointCodec]:
-    """One codec per joint of a RobotSpec, in stream order."""
+    """One codec per joint of a RobotSpec, in stream order (a coupled joint's codec has gear 1: its
+    servo angle comes from :func:`servo_map`)."""
     protocol = float(robot.bus.protocol)
     return [
         JointCodec(
@@ -71,9 +73,19 @@ def codecs_for(robot) -> list[JointCodec]:
             zero_offset=float(j.zero_offset),
             lower=float(j.lower),
             upper=float(j.upper),
+            gear=1.0 if j.coupled else abs(float(j.gear_ratio)),
+            extended=j.mode == "extended_position",
         )
         for j in robot.joints
     ]
+
+
+def servo_map(robot, codecs: list[JointCodec]) -> ServoMap:
+    """The codecs with the robot's couplings: joint vector <-> ticks, both ways (limits as in ``codecs``)."""
+    if not getattr(robot, "couplings", ()):
+        return ServoMap.uncoupled(codecs)
+    tr = robot.transmission
+    return ServoMap(tuple(codecs), tr)
 
 
 GAIN_ITEMS = {  # (P, I, D) position-loop gain registers by table family
@@ -91,12 +103,14 @@ def servo_settings(
 ) -> dict[int, dict[str, int]]:
     """Registers written at start-up per servo (EEPROM with torque off, see DynamixelBus.configure).
 
-    Position mode, return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
-    limits as the servo's own position limits, the profile validation assumes (``embody.servo.profile``:
-    Protocol 2.0 X-series a time-based profile of one tick at ``rate_hz`` plus Feedforward_1st_Gain from
-    ``validation.velocity_feedforward``; Protocol 1.0 Moving_Speed = max velocity), and the position-loop
-    gains: ``gains`` (raw P, I, D) or the model's factory values (XM430: 800, 0, 0, as ROBOTIS' OP3).
-    Drive_Mode bit 0 (reverse) stays 0: directions are applied in software (JointSpec.direction).
+    Position mode (``mode: extended_position``: multi-turn, Operating_Mode 4, where the position limits
+    do not apply), return delay 0 (the default 500 us per servo dominates a 20-servo read), the joint
+    limits through the gears/couplings as the servo's own position limits, the profile validation
+    assumes (``embody.servo.profile``: Protocol 2.0 X-series a time-based profile of one tick at
+    ``rate_hz`` plus Feedforward_1st_Gain from ``validation.velocity_feedforward``; Protocol 1.0
+    Moving_Speed = max velocity), and the position-loop gains: ``gains`` (a one-off raw P, I, D for
+    every servo), else the joint's YAML ``gains``, else the model's factory values (XM430: 800, 0, 0, as
+    ROBOTIS' OP3). Drive_Mode bit 0 (reverse) stays 0: directions are applied in software.
     """
     return {sid: regs for sid, (regs, _text) in
             _settings_and_policy(robot, codecs, return_delay, gains, rate_hz).items()}
@@ -116,15 +130,17 @@ def _settings_and_policy(
     robot, codecs, return_delay, gains, rate_hz
 ) -> dict[int, tuple[dict[str, int], str]]:
     rate = float(rate_hz if rate_hz is not None else robot.rate_hz)
-    validation = getattr(robot, "validation", None) or {}
+    validation = robot.validation
     out: dict[int, tuple[dict[str, int], str]] = {}
-    for codec, joint in zip(codecs, robot.joints, strict=True):
+    limits = servo_map(robot, codecs).servo_tick_limits()
+    for codec, joint, (lo, hi) in zip(codecs, robot.joints, limits, strict=True):
         t = codec.table
-        lo, hi = sorted((codec.unclipped_ticks(codec.lower), codec.unclipped_ticks(codec.upper)))
         regs: dict[str, int] = {"Return_Delay_Time": return_delay}
         if "Operating_Mode" in t:
-            regs["Operating_Mode"] = 3
-        if "Min_Position_Limit" in t:
+            regs["Operating_Mode"] = 4 if codec.extended else 3
+        if codec.extended:
+            pass  # the e-manual: Min/Max_Position_Limit are not used in extended-position mode
+        elif "Min_Position_Limit" in t:
             regs["Min_Position_Limit"] = lo
             regs["Max_Position_Limit"] = hi
         elif "CW_Angle_Limit" in t:
@@ -133,8 +149,9 @@ def _settings_and_policy(
         policy = profile_registers(t, joint, rate, validation)
         regs.update(policy.registers)
         names = GAIN_ITEMS["p2"] if "Position_P_Gain" in t else GAIN_ITEMS["mx1"] if "P_Gain" in t else ()
+        own = gains if gains is not None else robot.effective_gains(joint)
         for k, name in enumerate(names):
-            regs[name] = int(gains[k]) if gains is not None else t[name].default
+            regs[name] = int(own[k]) if own is not None else t[name].default
         out[codec.servo_id] = (regs, policy.text)
     return out
 
@@ -179,6 +196,7 @@ class DynamixelSink:
                 )
             n.check_range()
             self.codecs.append(n)
+        self.map = servo_map(robot, self.codecs)
         self.lower = np.array([c.lower for c in self.codecs])
         self.upper = np.array([c.upper for c in self.codecs])
         self.ids = [c.servo_id for c in self.codecs]
@@ -219,7 +237,7 @@ class DynamixelSink:
         return reading
 
     def send(self, goal: np.ndarray) -> float:
-        self.bus.write_goals(encode(self.codecs, goal))
+        self.bus.write_goals(encode(self.map, goal))
         t = now()
         self.bus.request_state()
         return t
@@ -232,18 +250,21 @@ class DynamixelSink:
         return self._reading(state)
 
     def _reading(self, state: ServoState) -> Reading:
-        pos = decode(self.codecs, state.position)
+        pos = decode(self.map, state.position)
         temp = np.array([state.temperature.get(i, math.nan) for i in self.ids], dtype=np.float64)
-        vel = np.array(
+        servo_vel = np.array(
             [
-                c.direction * c.table.velocity_to_rad_s(state.velocity[c.servo_id])
-                if c.servo_id in state.velocity
-                else math.nan
+                c.table.velocity_to_rad_s(state.velocity[c.servo_id])
+                if c.servo_id in state.velocity else math.nan
                 for c in self.codecs
             ],
             dtype=np.float64,
         )
+        vel = self.map.joint_velocity(servo_vel)
         volts = np.array([state.voltage.get(i, math.nan) / 10.0 for i in self.ids], dtype=np.float64)
+        amps = np.array([state.current[c.servo_id] * c.table.current_unit_ma / 1000.0
+                         if c.table.current_unit_ma and c.servo_id in state.current else math.nan
+                         for c in self.codecs], dtype=np.float64)
         hw: dict[int, str] = {}
         if self.bus.protocol >= 2.0:
             for sid in state.alerts:  # the status packet's Alert bit: ask the servo what happened
@@ -263,6 +284,7 @@ class DynamixelSink:
             temperature=temp,
             velocity=vel,
             voltage=volts,
+            current=amps,
             hw_errors=hw,
             corrupt=state.corrupt,
         )
@@ -278,3 +300,104 @@ class DynamixelSink:
             pass
         finally:
             bus.close()
+
+
+class MultiBusSink:
+    """A robot on several adapters (``buses:`` in its YAML) as one Sink: one :class:`DynamixelSink` per
+    bus, driven on the same deadline.
+
+    Each tick's goal is split by bus and every bus gets its one pipelined transfer (sync write, then the
+    state request) from its own worker thread, so the buses run in parallel; the readings are merged
+    back into the robot's joint order. A fault on any bus (a lost port, a servo error, a failed start)
+    raises from ``open``/``send``/``read_present`` like a one-bus sink's, so the streamer's one abort
+    path stops all of them: ``close`` closes every bus (torque as requested) and never raises."""
+
+    def __init__(self, robot, ports: dict[str, str] | None = None, **kwargs) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        ports = ports or {}
+        unknown = sorted(set(ports) - set(robot.buses))
+        if unknown:
+            raise ServoError(f"no bus named {', '.join(unknown)} (robot {robot.name} has "
+                             f"{', '.join(robot.buses)})")
+        self.robot = robot
+        self.names = tuple(j.name for j in robot.joints)
+        self.bus_names = [name for name in robot.buses if any(j.bus == name for j in robot.joints)]
+        self.index = [np.array([i for i, j in enumerate(robot.joints) if j.bus == name], dtype=int)
+                      for name in self.bus_names]
+        self.sinks = [DynamixelSink(robot.on_bus(name), ports.get(name), **kwargs) for name in self.bus_names]
+        n = len(self.names)
+        self.lower = np.empty(n)
+        self.upper = np.empty(n)
+        for idx, sink in zip(self.index, self.sinks, strict=True):
+            self.lower[idx], self.upper[idx] = sink.lower, sink.upper
+        self.profile_policy = [f"bus {name}: {line}"
+                               for name, sink in zip(self.bus_names, self.sinks, strict=True)
+                               for line in sink.profile_policy]
+        self._pool = ThreadPoolExecutor(max_workers=len(self.sinks), thread_name_prefix="embody-bus")
+
+    @property
+    def bus(self) -> DynamixelBus:
+        """The first bus (what callers that report one bus's latency look at)."""
+        return self.sinks[0].bus
+
+    def _all(self, fn) -> list:
+        """``fn(k, sink)`` for every bus in parallel; the first exception (in bus order) is raised after
+        every bus has finished its call, so no bus is left mid-transfer."""
+        futures = [self._pool.submit(fn, k, s) for k, s in enumerate(self.sinks)]
+        results, error = [], None
+        for f in futures:
+            try:
+                results.append(f.result())
+            except BaseException as exc:  # noqa: BLE001 - re-raised below, after every bus returned
+                error = error or exc
+                results.append(None)
+        if error is not None:
+            raise error
+        return results
+
+    def _merge(self, readings: list[Reading]) -> Reading:
+        n = len(self.names)
+        out = Reading(position=np.full(n, math.nan), temperature=np.full(n, math.nan),
+                      velocity=np.full(n, math.nan), voltage=np.full(n, math.nan))
+        for idx, r in zip(self.index, readings, strict=True):
+            out.position[idx] = r.position
+            for name in ("temperature", "velocity", "voltage"):
+                part = getattr(r, name)
+                if part is not None:
+                    getattr(out, name)[idx] = part
+            out.missing += [int(idx[m]) for m in r.missing]
+            out.hw_errors.update({int(idx[k]): v for k, v in r.hw_errors.items()})
+            out.corrupt = out.corrupt or r.corrupt
+        out.missing.sort()
+        return out
+
+    def open(self) -> Reading:
+        try:
+            return self._merge(self._all(lambda _k, s: s.open()))
+        except BaseException:
+            self.close(torque_off=True)  # a bus that did start must not be left holding torque alone
+            raise
+
+    def send(self, goal: np.ndarray) -> float:
+        goal = np.asarray(goal, dtype=np.float64)
+        return max(self._all(lambda k, s: s.send(goal[self.index[k]])))
+
+    def read_present(self, reply_by: float | None = None) -> Reading:
+        return self._merge(self._all(lambda _k, s: s.read_present(reply_by)))
+
+    def close(self, torque_off: bool) -> None:
+        for s in self.sinks:
+            s.close(torque_off)
+        self._pool.shutdown(wait=False)
+
+
+def sink_for(robot, port: str | None = None, ports: dict[str, str] | None = None, **kwargs):
+    """The sink of a robot: a :class:`DynamixelSink` for one bus, a :class:`MultiBusSink` for ``buses:``
+    (``ports`` maps bus names to devices, default the YAML's)."""
+    if robot.buses:
+        if port is not None:
+            raise ServoError(f"robot {robot.name} has {len(robot.buses)} buses ({', '.join(robot.buses)}): "
+                             "give a port per bus")
+        return MultiBusSink(robot, ports, **kwargs)
+    return DynamixelSink(robot, port, **kwargs)
