@@ -282,7 +282,9 @@ def _narrowed(spec):
 def _inside_and_binding(y, spec):
     lo, hi = _narrowed(spec)
     assert (y >= lo - 1e-9).all() and (y <= hi + 1e-9).all(), "a frame left the narrowed range"
-    assert (np.isclose(y, lo, atol=1e-6) | np.isclose(y, hi, atol=1e-6)).any(), "the margin never bound"
+    # Binding within 1e-3 rad (0.06 deg): the offline plan is an interior-point QP (retarget/optimise.py),
+    # which presses against a bound from inside (0.017 deg measured) instead of landing on it exactly.
+    assert (np.isclose(y, lo, atol=1e-3) | np.isclose(y, hi, atol=1e-3)).any(), "the margin never bound"
 
 
 def _halved(motion):
