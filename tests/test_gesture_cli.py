@@ -85,6 +85,12 @@ def test_generate_writes_bvh_as_long_as_the_speech(capsys, setup, tmp_path):
     assert read_bvh(out2).n_frames == 126
 
 
+def _tsv(folder: Path, text: str) -> Path:
+    path = folder / "late.tsv"
+    path.write_text(text)
+    return path
+
+
 @pytest.mark.parametrize(
     "make, match",
     [
@@ -93,6 +99,13 @@ def test_generate_writes_bvh_as_long_as_the_speech(capsys, setup, tmp_path):
         (lambda d, s: ["--transcript", str(s["tsv"]), "--steps", "0"], "--steps must be >= 1"),
         (lambda d, s: ["--transcript", str(s["tsv"]), "--interlocutor-transcript", str(s["tsv"])],
          "--interlocutor-transcript needs --interlocutor-audio"),
+        (lambda d, s: ["--transcript", str(_tsv(d, "0.2\t0.7\thello\n3.0\t9.5\tlater\n"))],
+         r"late.tsv \(--transcript\): word 'later' ends at 9.5 s, after the 4.20 s of audio"),
+        (lambda d, s: ["--transcript", str(_tsv(d, "0.2\t0.9\thello\n0.5\t1.2\tthere\n"))],
+         r"\(--transcript\): word 'there' starts at 0.5 s, before 'hello' ends at 0.9 s"),
+        (lambda d, s: ["--transcript", str(s["tsv"]), "--interlocutor-audio", str(s["wav"]),
+                       "--interlocutor-transcript", str(_tsv(d, "0.1\t12\tlong\n"))],
+         r"\(--interlocutor-transcript\): word 'long' ends at 12 s"),
     ],
 )  # fmt: skip
 def test_generate_bad_inputs_exit_2(capsys, setup, tmp_path, make, match):
@@ -134,13 +147,13 @@ def test_train_bad_inputs_exit_2(capsys, tmp_path):
     code, _, err = _run(
         capsys, "train", "csmp", "--config", str(tmp_path / "no.yaml"), "--data", str(tmp_path)
     )
-    assert code == 2 and "no.yaml: model config not found" in err
+    assert code == 2 and "no.yaml: no such model config" in err
     code, _, err = _run(
         capsys, "train", "csmp", "--config", TINY, "--data", str(tmp_path), "--max-steps", "0"
     )
     assert code == 2 and "--max-steps must be >= 1" in err
     code, _, err = _run(capsys, "model-info", str(tmp_path / "none.yaml"))
-    assert code == 2 and "not found" in err
+    assert code == 2 and "none.yaml: no such model config" in err
     code, _, err = _run(
         capsys, "train", "gesture", "--config", TINY, "--data", str(tmp_path), "--exclude", str(tmp_path)
     )
@@ -172,3 +185,107 @@ def test_generate_motion_from_arrays(setup):
     assert motion.n_frames == 60 and motion.fps == 30.0
     with pytest.raises(FeatureError, match="expected finite"):
         gen.generate_motion((np.zeros(0, np.float32), 16000), [])
+
+
+def test_train_dry_run_prints_the_paper_length_and_last_step_lr(capsys):
+    import yaml
+
+    from embody.gesture.train import lr_lambda
+
+    paper = REPO / "configs" / "model" / "genea2023.yaml"
+    assert yaml.safe_load(paper.read_text())["train"]["max_steps"] == 387400  # the paper's 387.4k steps
+    code, out, _ = _run(capsys, "train", "gesture", "--config", str(paper), "--dry-run")
+    assert code == 0 and "387400 steps" in out
+    # the printed rate is the one the optimiser uses for its last step: step torch's scheduler there
+    model = torch.nn.Linear(1, 1)
+    opt = torch.optim.Adam(model.parameters(), lr=6e-4)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(3000, 0.99995, 10))
+    for _ in range(387400 - 1):
+        sched.step()
+    last = sched.get_last_lr()[0]
+    assert f"lr at the last step (step 387400) {last:.4g}" in out and 0.14 < last / 6e-4 < 0.15
+    code, out, _ = _run(
+        capsys, "train", "gesture", "--config", str(paper), "--dry-run", "--max-steps", "200000"
+    )
+    assert code == 0 and "200000 steps" in out and "0.368 x lr" in out
+    code, _, err = _run(capsys, "train", "fgd", "--config", str(paper), "--dry-run")
+    assert code == 2 and err.startswith("error: --dry-run is for")
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"train": {"max_step": 10}}, "train.max_step: unknown key (did you mean 'max_steps'?"),
+        ({"csmp": {"hedas": 8}}, "csmp.hedas: unknown key (did you mean 'heads'?"),
+        ({"diffusoin": {"steps": 10}}, "diffusoin: unknown key (did you mean 'diffusion'?"),
+        ({"denoiser": {"dropout": 1.5}}, "denoiser.dropout: 1.5 is out of range [0, 1]"),
+        ({"train": {"lr": 0.0}}, "train.lr: 0.0 is out of range (0, inf)"),
+        ({"train": {"max_steps": 0}}, "train.max_steps: 0 is out of range [1, inf)"),
+        ({"diffusion": {"guidance_scale": -1.0}}, "diffusion.guidance_scale: -1.0 is out of range [0, inf)"),
+        ({"train": {"decay_gamma": 1.5}}, "train.decay_gamma: 1.5 is out of range (0, 1]"),
+        ({"denoiser": {"residual_blocks": "15"}}, "denoiser.residual_blocks: expected an integer, got '15'"),
+    ],
+)  # fmt: skip
+def test_a_typo_or_out_of_range_value_in_a_model_config_is_exit_2_naming_the_key(
+    capsys, tmp_path, change, message
+):
+    import yaml
+
+    raw = yaml.safe_load((REPO / "configs" / "model" / "genea2023.yaml").read_text())
+    for section, values in change.items():
+        raw.setdefault(section, {}).update(values)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(raw))
+    code, _, err = _run(capsys, "train", "gesture", "--config", str(bad), "--dry-run")
+    assert code == 2 and err.startswith(f"error: {bad}: ") and len(err.strip().splitlines()) == 1, err
+    assert message in err, err
+
+
+@pytest.mark.parametrize(
+    "words, match",
+    [
+        ("0.2\t0.7\thello\n3.0\t9.5\tlater\n", "word 'later' ends at 9.5 s, after the 4.20 s of audio"),
+        ("0.2\t0.9\thello\n0.5\t1.2\tthere\n", "word 'there' starts at 0.5 s, before 'hello' ends at 0.9 s"),
+    ],
+)
+def test_perform_refuses_the_same_transcripts_before_generating(capsys, setup, tmp_path, words, match):
+    """perform runs generate's transcript check before any model is loaded (a bogus checkpoint path is
+    never reached), so the error comes at once, not after the generation."""
+    code, _, err = _run(capsys, "perform", str(setup["wav"]), "--transcript", str(_tsv(tmp_path, words)),
+                        "--robot", "op3", "--checkpoint", str(tmp_path / "never-loaded.pt"))  # fmt: skip
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+    assert "(--transcript)" in err and match in err, err
+
+
+def test_a_bvh_or_random_bytes_as_checkpoint_says_what_the_file_is(capsys, tmp_path):
+    import torch
+
+    bvh = tmp_path / "take.bvh"
+    bvh.write_text("HIERARCHY\nROOT body_world\n{\n  OFFSET 0 0 0\n}\nMOTION\nFrames: 0\n")
+    noise = tmp_path / "noise.pt"
+    noise.write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    pickled = tmp_path / "pickled.pt"
+    torch.save({"weights": np.zeros(3)}, pickled)  # a numpy array: a pickled global, not plain data
+    cases = [(bvh, "a BVH motion file"), (noise, "unrecognised binary data"),
+             (pickled, "a torch file that holds pickled Python objects (numpy")]  # fmt: skip
+    for path, what in cases:
+        for argv in (["model-info", str(path)], ["generate", str(REPO / "embody/assets/demo/speech.wav"),
+                     "--transcript", str(REPO / "embody/assets/demo/speech.tsv"), "--checkpoint", str(path),
+                     "-o", str(tmp_path / "o.bvh")]):  # fmt: skip
+            code, _, err = _run(capsys, *argv)
+            assert code == 2 and len(err.strip().splitlines()) == 1, err
+            assert err.startswith(f"error: {path}: not a readable checkpoint: {what}"), err
+            assert "weights_only" not in err
+
+
+def test_generation_shows_a_progress_bar_of_the_denoising_steps(capsys, setup):
+    from embody.gesture.generate import GestureGenerator
+
+    audio, text = setup["models"][1], setup["models"][3]
+    gen = GestureGenerator(setup["ckpt"], "cpu", audio, text)
+    capsys.readouterr()
+    gen.generate_motion(setup["wav"], setup["tsv"], sampler="ddim", steps=4, progress=True)
+    err = capsys.readouterr().err
+    assert "generate 126 frames (4.2 s of speech)" in err and "4/4" in err
+    gen.generate_motion(setup["wav"], setup["tsv"], sampler="ddim", steps=4)
+    assert capsys.readouterr().err == ""  # off by default (the server, the API)

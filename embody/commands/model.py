@@ -18,6 +18,11 @@ def register(subparsers) -> None:
     p.add_argument("kind", choices=["csmp", "gesture", "fgd"], help="what to train")
     p.add_argument("--config", required=True, type=Path, help="model config YAML (configs/model/*.yaml)")
     p.add_argument("--data", type=Path, help="training cache written by `embody prepare`")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="csmp/gesture: check the config and print the step count and learning-rate plan; no data read",
+    )
     p.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default: runs)")
     p.add_argument("--max-steps", type=int, help="stop after this many optimiser steps (default: config)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -68,6 +73,7 @@ def register(subparsers) -> None:
         "--audio-model", help="data2vec audio: a local folder or HF id (default: the checkpoint's)"
     )
     p.add_argument("--text-model", help="data2vec text: a local folder or HF id (default: the checkpoint's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar of the denoising steps")
     p.set_defaults(func=run_generate)
 
 
@@ -75,6 +81,8 @@ def register(subparsers) -> None:
 def run_train(args: argparse.Namespace) -> int:
     if args.max_steps is not None and args.max_steps < 1:
         raise UsageError(f"--max-steps must be >= 1, got {args.max_steps}")
+    if args.dry_run and args.kind == "fgd":
+        raise UsageError("--dry-run is for `embody train csmp` and `embody train gesture`")
     if args.kind == "fgd":
         try:
             from embody.gesture.fgd import train_fgd
@@ -87,6 +95,8 @@ def run_train(args: argparse.Namespace) -> int:
         path = train_fgd(args.config, args.data, args.out, args.max_steps, exclude=args.exclude)
         print(f"wrote {path}")
         return 0
+    if args.dry_run:
+        return _dry_run(args)
     if args.data is None:
         raise UsageError(f"embody train {args.kind} needs --data DIR (a cache from `embody prepare`)")
     if args.exclude is not None:
@@ -107,6 +117,19 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         path = train.train_gesture(cfg, args.data, args.out, csmp_checkpoint=args.csmp, **kwargs)
     print(f"wrote {path}")
+    return 0
+
+
+def _dry_run(args: argparse.Namespace) -> int:
+    from embody.gesture.config import load_config
+    from embody.gesture.train import lr_plan
+
+    plan = lr_plan(load_config(args.config), args.kind, args.max_steps)
+    print(
+        f"{args.kind}: {plan['max_steps']} steps, lr {plan['lr']:.3g} after {plan['warmup_steps']} warm-up "
+        f"steps; lr at the last step (step {plan['max_steps']}) {plan['lr_last_step']:.4g} "
+        f"({plan['last_to_base']:.3f} x lr)"
+    )
     return 0
 
 
@@ -202,6 +225,13 @@ def run_generate(args: argparse.Namespace) -> int:
         raise UsageError(f"--steps must be >= 1, got {args.steps}")
     if args.clip_x0 is not None and args.clip_x0 < 0:
         raise UsageError(f"--clip-x0 must be >= 0 (0 = off), got {args.clip_x0}")
+    from embody.gesture.features import check_transcript_file
+
+    check_transcript_file(args.transcript, args.speech, "--transcript")
+    if args.interlocutor_transcript is not None:
+        check_transcript_file(
+            args.interlocutor_transcript, args.interlocutor_audio, "--interlocutor-transcript"
+        )
     opts = dict(seed=args.seed, guidance_scale=args.guidance_scale, sampler=args.sampler, steps=args.steps)
     if args.server:
         try:
@@ -226,7 +256,7 @@ def run_generate(args: argparse.Namespace) -> int:
         path = gen.generate_bvh(
             args.speech, args.transcript, args.output,
             interlocutor_audio=args.interlocutor_audio, interlocutor_transcript=args.interlocutor_transcript,
-            **opts,
+            progress=not args.no_progress and sys.stderr.isatty(), **opts,
         )  # fmt: skip
     print(f"wrote {path}", file=sys.stderr)
     return 0

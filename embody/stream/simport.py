@@ -37,6 +37,11 @@ class SimHandle:
             with contextlib.suppress(Exception):
                 self.bus.stop()  # type: ignore[attr-defined]
 
+    @property
+    def realtime(self) -> str | None:
+        """``"SCHED_FIFO priority N"`` when the emulator's server thread runs under it, else None."""
+        return getattr(self.process, "realtime", None)
+
     def commands(self) -> list[dict]:
         """After close(): every write the servos received, from the emulator's side (needs ``record``)."""
         if self.process is not None:
@@ -59,8 +64,16 @@ def start_simulator(
     wire_timing: bool = True,
     separate_process: bool = True,
     record: str | os.PathLike | None = None,
+    realtime: bool | int = False,
+    bus: str | None = None,
 ) -> SimHandle:
-    """Start the emulator for ``robot`` (a name or YAML path); close the returned handle when done."""
+    """Start the emulator for ``robot`` (a name or YAML path; ``bus``: only that named bus of a robot
+    on several adapters); close the returned handle when done.
+
+    ``realtime`` (a priority, or True for the emulator's default) runs the emulator's server thread
+    under SCHED_FIFO where permitted: the emulator asks for it itself before that thread starts, since
+    Linux schedules per thread and a priority set on the process from outside reaches only its main
+    thread. ``handle.realtime`` says whether it was granted (own process only)."""
     try:
         if separate_process:
             from sim.servos.runner import start_process
@@ -72,17 +85,76 @@ def start_simulator(
                 physics=physics,
                 faults=faults,
                 record=record,
+                realtime=realtime,
+                bus=bus,
             )
             return SimHandle(proc.port, process=proc)
         from embody.robot import load_robot
         from sim.servos.server import SimulatedBus
 
-        bus = SimulatedBus.from_robot(
-            load_robot(robot), baudrate=baudrate, physics=physics, wire_timing=wire_timing, faults=faults
+        spec = load_robot(robot)
+        sb = SimulatedBus.from_robot(
+            spec.on_bus(bus) if bus is not None else spec, baudrate=baudrate, physics=physics,
+            wire_timing=wire_timing, faults=faults,
         )
-        bus.start()
-        return SimHandle(bus.port, bus=bus)
+        sb.start()
+        return SimHandle(sb.port, bus=sb)
     except EmbodyError:
         raise
     except Exception as exc:  # noqa: BLE001 - any start-up failure is one line for the user
         raise SimulatorError(f"cannot start the servo emulator for {robot}: {exc}") from None
+
+
+@dataclass
+class SimGroup:
+    """One emulator process per bus of a robot on several adapters (``--port sim`` for ``buses:``),
+    as the real robot has one adapter per bus."""
+
+    handles: dict[str, SimHandle]
+
+    @property
+    def ports(self) -> dict[str, str]:
+        return {name: h.port for name, h in self.handles.items()}
+
+    @property
+    def realtime(self) -> str | None:
+        """As :attr:`SimHandle.realtime`, when every bus's emulator got it (else None)."""
+        granted = [h.realtime for h in self.handles.values()]
+        return granted[0] if granted and all(granted) else None
+
+    def close(self) -> None:
+        for h in self.handles.values():
+            h.close()
+
+    def commands(self, bus: str) -> list[dict]:
+        """After close(): the writes bus ``bus``'s servos received (needs ``record``)."""
+        return self.handles[bus].commands()
+
+    def __enter__(self) -> SimGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def start_simulators(
+    robot: str,
+    buses: list[str],
+    *,
+    baudrate: int | None = None,
+    faults: dict[str, str] | None = None,
+    record: dict[str, str | os.PathLike] | None = None,
+    **kwargs,
+) -> SimGroup:
+    """Start one emulator per named bus of ``robot`` (``faults``/``record`` by bus name); if one fails to
+    start, the others are stopped before the error is raised."""
+    group = SimGroup({})
+    try:
+        for name in buses:
+            group.handles[name] = start_simulator(robot, baudrate=baudrate, bus=name,
+                                                  faults=(faults or {}).get(name),
+                                                  record=(record or {}).get(name), **kwargs)
+    except BaseException:
+        group.close()
+        raise
+    return group
