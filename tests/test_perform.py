@@ -283,8 +283,9 @@ def _narrowed(spec):
 def _inside_and_binding(y, spec):
     lo, hi = _narrowed(spec)
     assert (y >= lo - 1e-9).all() and (y <= hi + 1e-9).all(), "a frame left the narrowed range"
-    # Binding within 1e-3 rad (0.06 deg): the plan (offline, and live with look-ahead) is an interior-point QP (retarget/optimise.py),
-    # which presses against a bound from inside (0.017 deg measured) instead of landing on it exactly.
+    # Binding within 1e-3 rad (0.06 deg): the plan (offline, and live with look-ahead) is an interior-point
+    # QP (retarget/optimise.py), which presses against a bound from inside (0.017 deg measured) instead of
+    # landing on it exactly.
     assert (np.isclose(y, lo, atol=1e-3) | np.isclose(y, hi, atol=1e-3)).any(), "the margin never bound"
 
 
@@ -347,6 +348,9 @@ def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, cap
     assert code == 0, err
     assert ("live: retargeting each chunk (profile generated: amplitude 0.5, smoothing 4 Hz, joints 40 deg "
             "inside their limits, keep-out 4 cm, causal smoothing lag 1.7 frames)") in err
+    # the server's overlap (6 frames at 30 Hz) is the look-ahead, and its latency is said
+    assert ("live: online retargeting: receding-horizon optimisation over 6 frames of look-ahead, added "
+            "latency 200 ms") in err
     header = json.loads(tel.read_text().splitlines()[0])["header"]
     assert header["retarget_playback"]["profile"] == "generated"
     assert header["retarget_playback"]["joint_margin_deg"] == MARGIN_DEG
