@@ -75,6 +75,18 @@ class OptimiseInfo:
     limiter_change_rad: float = 0.0  # what the causal limiter changed afterwards (0: feasible as planned)
 
 
+def _block_diagonal(blocks: np.ndarray, offset: int) -> sp.csr_matrix:
+    """(W, n, n) dense blocks on the diagonal after ``offset`` empty rows/columns, built from index arrays
+    at once (``scipy.sparse.block_diag`` makes one sparse matrix per block: a third of a window's QP
+    assembly time, measured)."""
+    W, n, _ = blocks.shape
+    base = offset + n * np.arange(W)[:, None, None]
+    rows = np.broadcast_to(base + np.arange(n)[None, :, None], blocks.shape)
+    cols = np.broadcast_to(base + np.arange(n)[None, None, :], blocks.shape)
+    N = offset + W * n
+    return sp.csr_matrix((blocks.reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(N, N))
+
+
 class TrajectoryOptimiser:
     """Sequential QP over windows of frames for one prepared robot + skeleton (``pipeline.Prepared``)."""
 
@@ -115,21 +127,25 @@ class TrajectoryOptimiser:
 
     def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo):
         """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance."""
-        rows, lo, worst = [], [], np.inf
+        frames, grads, lo, worst = [], [], [], np.inf
         for t in range(qbar.shape[0]):
             p = self.collision.near(qbar[t], REACH)
-            if len(p.pair):
-                worst = min(worst, float((p.distance - p.margin).min()))
-            for k in range(len(p.pair)):
-                rows.append((t, p.grad[k]))
-                lo.append(p.margin[k] - p.distance[k] + p.grad[k] @ qbar[t])
+            if not len(p.pair):
+                continue
+            worst = min(worst, float((p.distance - p.margin).min()))
+            frames.append(np.full(len(p.pair), t))
+            grads.append(p.grad)
+            lo.append(p.margin - p.distance + p.grad @ qbar[t])
         info.min_clearance_m = min(info.min_clearance_m, worst)
-        return rows, np.array(lo), worst
+        if not frames:
+            return (np.zeros(0, dtype=np.int64), np.zeros((0, self.n))), np.zeros(0), worst
+        return (np.concatenate(frames), np.concatenate(grads)), np.concatenate(lo), worst
 
     def _qp(self, H, g, prev: np.ndarray | None, box_lo: np.ndarray, box_hi: np.ndarray, coll_rows, coll_lo,
             info: OptimiseInfo) -> np.ndarray:
         """Solve one window's QP. Variables: the fixed frames ``prev`` (equality rows), then the W free
-        ones with bounds ``box_lo``/``box_hi`` (W, n)."""
+        ones with bounds ``box_lo``/``box_hi`` (W, n); ``coll_rows`` = (frame (K,), gradient (K, n)) of the
+        clearance rows, ``coll_lo`` (K,) their lower bounds."""
         import clarabel
 
         W, n = g.shape
@@ -140,8 +156,7 @@ class TrajectoryOptimiser:
         N = (F + W) * n
         wc = self.prep.mapping.continuity_weight
         # Cost: 1/2 x^T P x + c^T x over all frames (fixed frames carry none).
-        blocks = [sp.csr_matrix((n, n))] * F + [sp.csr_matrix(2.0 * Hb) for Hb in H]
-        P = sp.block_diag(blocks, format="csr")
+        P = _block_diagonal(2.0 * H, F * n)
         c = np.concatenate([np.zeros(F * n), 2.0 * g.reshape(-1)])
         if wc > 0 and F + W > 1:
             D = sp.diags([-np.ones(N - n), np.ones(N - n)], [0, n], shape=(N - n, N), format="csr")
@@ -166,17 +181,14 @@ class TrajectoryOptimiser:
             fixed = sp.hstack([sp.identity(F * n), sp.csr_matrix((F * n, W * n))], format="csr")
             eq_rows.append(fixed)
             eq_b.append(prev.reshape(-1))
-        K = len(coll_rows)
+        frames, grads = coll_rows
+        K = len(frames)
         if K:
             # grad . x_t + s >= lo, s >= 0, with s (the slack) costing SLACK_COST per metre
-            data, ri, ci = [], [], []
-            for i, (t, grad) in enumerate(coll_rows):
-                data.extend(-grad)
-                ri.extend([i] * n)
-                ci.extend(range((F + t) * n, (F + t + 1) * n))
-            data.extend([-1.0] * K)
-            ri.extend(range(K))
-            ci.extend(range(N, N + K))
+            data = np.concatenate([-grads.reshape(-1), -np.ones(K)])
+            ri = np.concatenate([np.repeat(np.arange(K), n), np.arange(K)])
+            cols = ((F + frames) * n)[:, None] + np.arange(n)[None, :]
+            ci = np.concatenate([cols.reshape(-1), N + np.arange(K)])
             G = sp.csr_matrix((data, (ri, ci)), shape=(K, N + K))
             ineq = [(sp.hstack([m, sp.csr_matrix((m.shape[0], K))], format="csr"), vec) for m, vec in ineq]
             ineq += [(G, -coll_lo), (sp.hstack([sp.csr_matrix((K, N)), -sp.identity(K)], format="csr"),
@@ -212,7 +224,7 @@ class TrajectoryOptimiser:
         x = None
         st = self.settings
         for it in range(st.max_iterations):
-            rows, lo, worst = [], np.zeros(0), np.inf
+            rows, lo, worst = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n))), np.zeros(0), np.inf
             if self.collision is not None and st.collision:
                 rows, lo, worst = self._collision_rows(qbar, info)
             if x is not None and it >= st.iterations and worst >= -CLEAR_TOL:
