@@ -141,6 +141,17 @@ class TrajectoryOptimiser:
             return (np.zeros(0, dtype=np.int64), np.zeros((0, self.n))), np.zeros(0), worst
         return (np.concatenate(frames), np.concatenate(grads)), np.concatenate(lo), worst
 
+    def _clearance(self, qbar: np.ndarray, info: OptimiseInfo) -> float:
+        """The worst (distance - margin) over the frames of ``qbar`` for the pairs within reach, without
+        gradients (the check whether another iteration is needed)."""
+        worst = np.inf
+        for t in range(qbar.shape[0]):
+            p = self.collision.near(qbar[t], REACH, with_grad=False)
+            if len(p.pair):
+                worst = min(worst, float((p.distance - p.margin).min()))
+        info.min_clearance_m = min(info.min_clearance_m, worst)
+        return worst
+
     def _qp(self, H, g, prev: np.ndarray | None, box_lo: np.ndarray, box_hi: np.ndarray, coll_rows, coll_lo,
             info: OptimiseInfo) -> np.ndarray:
         """Solve one window's QP. Variables: the fixed frames ``prev`` (equality rows), then the W free
@@ -225,10 +236,13 @@ class TrajectoryOptimiser:
         st = self.settings
         for it in range(st.max_iterations):
             rows, lo, worst = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n))), np.zeros(0), np.inf
+            check = x is not None and it >= st.iterations
             if self.collision is not None and st.collision:
+                if check and self._clearance(qbar, info) >= -CLEAR_TOL:
+                    break  # the last plan keeps every margin (to CLEAR_TOL): done, no gradients needed
                 rows, lo, worst = self._collision_rows(qbar, info)
-            if x is not None and it >= st.iterations and worst >= -CLEAR_TOL:
-                break  # the last plan keeps every margin (to CLEAR_TOL): done
+            elif check:
+                break
             H, g = self._linearise(targets, qbar, W)
             box_lo = np.broadcast_to(self.lower, qbar.shape).copy()
             box_hi = np.broadcast_to(self.upper, qbar.shape).copy()
