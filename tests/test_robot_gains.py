@@ -78,6 +78,9 @@ def test_stream_records_the_resolved_gains_in_the_telemetry_header(tmp_path, sta
 
     spec = load_robot("toddlerbot")
     tel = tmp_path / "t.jsonl"
+    # the override is part of what was validated: stream refuses it until validate has seen it too
+    assert main(["validate", str(standing), "--robot", "toddlerbot", "--gains", "900,0,0"]) == 0, \
+        capsys.readouterr().out
     with SimulatedBus.from_robot(spec) as bus:
         rc = main(["stream", str(standing), "--robot", "toddlerbot", "--port", bus.port, "--no-soft-start",
                    "--no-ramp", "--telemetry", str(tel), "--gains", "900,0,0"])

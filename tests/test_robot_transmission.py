@@ -161,11 +161,13 @@ def test_stream_writes_the_yaml_gains_and_modes_to_the_emulator(tmp_path, capsys
     from sim.servos import SimulatedBus
 
     spec = load_robot("toddlerbot")
-    q = np.tile(spec.rest, (20, 1))
+    pose = spec.pose()  # the standing pose: the legs where validation holds them
+    q = np.tile([pose[n] for n in spec.joint_names], (20, 1))
     for k in range(20):  # a slow waist turn: both waist servos move together
         q[k, spec.index("waist_yaw")] = 0.004 * k
     traj = tmp_path / "t.npz"
     save_trajectory(Trajectory(spec.joint_names, q, 30.0), traj)
+    assert main(["validate", str(traj), "--robot", "toddlerbot"]) == 0, capsys.readouterr().out
     with SimulatedBus.from_robot(spec) as bus:
         rc = main(["stream", str(traj), "--robot", "toddlerbot", "--port", bus.port, "--no-soft-start",
                    "--no-ramp"])
