@@ -18,6 +18,22 @@ def op3_raw() -> dict:
     return raw
 
 
+def two_bus_op3_raw() -> dict:
+    """The OP3 with arms and head on adapter `upper`, legs on `legs` (/dev/ttyUSB1), the legs' ids
+    restarting at 1: the robot-on-two-buses fixture of the bus, stream and bring-up tests."""
+    raw = op3_raw()
+    bus = raw.pop("bus")
+    raw["buses"] = {"upper": dict(bus), "legs": dict(bus, port="/dev/ttyUSB1")}
+    leg_id = 1
+    for j in raw["joints"]:
+        if any(k in j["name"] for k in ("hip", "knee", "ank")):
+            j["bus"], j["id"] = "legs", leg_id
+            leg_id += 1
+        else:
+            j["bus"] = "upper"
+    return raw
+
+
 def write_robot(tmp_path: Path, raw: dict, name: str = "robot.yaml") -> Path:
     path = tmp_path / name
     path.write_text(yaml.safe_dump(raw, sort_keys=False))

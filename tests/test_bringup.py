@@ -223,19 +223,9 @@ def test_exercise_on_a_port_that_does_not_open_leaves_no_telemetry(tmp_path, cap
 
 
 def test_bring_up_of_a_robot_on_two_buses_takes_one_bus_at_a_time(tmp_path, capsys):
-    from robot_yaml import op3_raw, write_robot
+    from robot_yaml import two_bus_op3_raw, write_robot
 
-    raw = op3_raw()
-    one = raw.pop("bus")
-    raw["buses"] = {"upper": dict(one), "legs": dict(one, port="/dev/ttyUSB1")}
-    leg_id = 1
-    for j in raw["joints"]:
-        if any(k in j["name"] for k in ("hip", "knee", "ank")):
-            j["bus"], j["id"] = "legs", leg_id
-            leg_id += 1
-        else:
-            j["bus"] = "upper"
-    robot = str(write_robot(tmp_path, raw))
+    robot = str(write_robot(tmp_path, two_bus_op3_raw()))
     with bus(servos="1..12:XM430-W350") as proc:
         args = ["scan", "--port", proc.port, "--robot", robot, "--protocol", "2", "--baud", "2000000"]
         assert main(args) == 2 and "give --bus (upper, legs)" in last_error(capsys)

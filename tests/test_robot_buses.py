@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from robot_yaml import op3_raw, write_robot
+from robot_yaml import op3_raw, two_bus_op3_raw, write_robot
 
 from embody.errors import SafeAbort
 from embody.robot import RobotSpecError, load_robot
@@ -15,21 +15,9 @@ from embody.stream.telemetry import Telemetry
 
 SimulatedBus = pytest.importorskip("sim.servos.server").SimulatedBus
 
-LEGS = ("hip", "knee", "ank")
-
-
 def _two_bus_op3(tmp_path):
     """The OP3 with arms and head on adapter `upper`, legs on `legs`, the legs' ids restarting at 1."""
-    raw = op3_raw()
-    bus = raw.pop("bus")
-    raw["buses"] = {"upper": dict(bus), "legs": dict(bus, port="/dev/ttyUSB1")}
-    leg_id = 1
-    for j in raw["joints"]:
-        if any(k in j["name"] for k in LEGS):
-            j["bus"], j["id"] = "legs", leg_id
-            leg_id += 1
-        else:
-            j["bus"] = "upper"
+    raw = two_bus_op3_raw()
     return load_robot(write_robot(tmp_path, raw)), raw
 
 

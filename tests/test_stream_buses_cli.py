@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from robot_yaml import op3_raw, write_robot
+from robot_yaml import two_bus_op3_raw, write_robot
 
 from embody.cli import main
 from embody.commands._buses import parse_faults, parse_ports
@@ -20,22 +20,9 @@ from embody.trajectory import Trajectory, save_trajectory
 
 pytest.importorskip("sim.servos.runner")
 
-LEGS = ("hip", "knee", "ank")
-
-
 def two_bus_op3(tmp_path):
     """The OP3 with arms and head on adapter `upper`, legs on `legs` (ids restarting at 1)."""
-    raw = op3_raw()
-    bus = raw.pop("bus")
-    raw["buses"] = {"upper": dict(bus, port="/dev/ttyUSB0"), "legs": dict(bus, port="/dev/ttyUSB1")}
-    leg_id = 1
-    for j in raw["joints"]:
-        if any(k in j["name"] for k in LEGS):
-            j["bus"], j["id"] = "legs", leg_id
-            leg_id += 1
-        else:
-            j["bus"] = "upper"
-    return write_robot(tmp_path, raw, "op3_two_bus.yaml")
+    return write_robot(tmp_path, two_bus_op3_raw(), "op3_two_bus.yaml")
 
 
 def head_turn(path, spec, seconds=2.0):
