@@ -13,7 +13,10 @@ under the scene shows the speech waveform with a playhead, the current word and 
 
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -201,10 +204,12 @@ def visual_meshes(source: Path) -> list[VisualMesh]:
                          f"{fast_simplification is not None}|{mujoco.__version__}".encode()).hexdigest()[:16]
     cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "embody" / "visual"
     path = cache / f"{source.parent.name}-{key}.npz"
-    if path.is_file():
+    try:
         with np.load(path, allow_pickle=False) as z:
             return [VisualMesh(str(z[f"body{i}"]), z[f"vert{i}"], z[f"face{i}"], z[f"pos{i}"], z[f"quat{i}"],
                                z[f"rgba{i}"]) for i in range(int(z["n"]))]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # none yet, or unreadable: rebuild
+        pass
     m = mujoco.MjModel.from_xml_path(str(source))
     out = []
     for g in range(m.ngeom):
@@ -228,9 +233,16 @@ def visual_meshes(source: Path) -> list[VisualMesh]:
         for i, v in enumerate(out):
             arrays.update({f"body{i}": np.array(v.body), f"vert{i}": v.vert, f"face{i}": v.face,
                            f"pos{i}": v.pos, f"quat{i}": v.quat, f"rgba{i}": v.rgba})
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, **arrays)
-        tmp.replace(path)
+        # a temporary file of this writer's own, then an atomic rename: two processes filling the cache
+        # at once (parallel tests) never write into one file, and a reader sees a whole file or none
+        fd, tmp = tempfile.mkstemp(dir=cache, prefix=f".{path.stem}.", suffix=".npz")
+        try:
+            os.close(fd)
+            np.savez_compressed(tmp, **arrays)  # ends in .npz: numpy writes that very file
+            os.replace(tmp, path)
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
     except OSError:  # a read-only home: render without the cache
         pass
     return out
