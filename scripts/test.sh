@@ -1,8 +1,24 @@
 #!/usr/bin/env bash
 # Set up (idempotent) and run the whole test suite plus the linter. Extra arguments go to pytest.
+#
+# Two pytest passes: every test not marked `realtime` on all cores (pytest-xdist, one worker per core,
+# a test file per worker so module fixtures are built once), then the `realtime` tests (reply timeouts,
+# deadlines, SCHED_FIFO, a signal mid-stream) alone, so no CPU-heavy test on the other core can make
+# them late. The exit code is the first failing pass's; a pass that selects no test (exit 5) is not a
+# failure unless both select none.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/setup.sh"
 cd "$root"
 .venv/bin/ruff check .
-exec .venv/bin/python -m pytest "$@"
+set +e
+.venv/bin/python -m pytest -n auto --dist loadfile --split parallel "$@"
+parallel=$?
+.venv/bin/python -m pytest --split serial "$@"
+serial=$?
+set -e
+if [ "$parallel" = 5 ] && [ "$serial" = 5 ]; then exit 5; fi
+for rc in "$parallel" "$serial"; do
+    if [ "$rc" != 0 ] && [ "$rc" != 5 ]; then exit "$rc"; fi
+done
+exit 0

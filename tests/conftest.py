@@ -29,13 +29,26 @@ def shared_file():
     return shared_path
 
 
-# ------------------------------------------------------------------------------ the slow marker
+# ------------------------------------------------------------------------ the slow and realtime markers
 def pytest_addoption(parser):
     parser.addoption("--run-slow", action="store_true", default=False,
                      help="also run the tests marked slow (real-time end-to-end runs); CI passes it")
+    parser.addoption("--split", choices=("parallel", "serial"), default=None,
+                     help="parallel: leave out the tests marked realtime (scripts/test.sh runs the rest "
+                          "under pytest-xdist); serial: only those, run alone after it")
 
 
 def pytest_collection_modifyitems(config, items):
+    split = config.getoption("--split")
+    if split is not None:
+        # A test marked realtime measures real time (reply timeouts, deadlines, SCHED_FIFO, a signal
+        # mid-stream): a CPU-heavy test on the other core must not be able to make it late.
+        keep, drop = [], []
+        for item in items:
+            (keep if ("realtime" in item.keywords) == (split == "serial") else drop).append(item)
+        if drop:
+            config.hook.pytest_deselected(items=drop)
+        items[:] = keep
     if config.getoption("--run-slow"):
         return
     skip = pytest.mark.skip(reason="slow: run with --run-slow (CI does)")
@@ -82,7 +95,9 @@ class Loopback:
     clock (``embody.stream.schedule.SimulatedClock``) that the streaming loop shares: ``embody stream
     --port loopback`` (or any ``DynamixelSink`` on port ``loopback``) plays seconds of motion in its
     computing time, every byte through dynamixel-sdk, faults at their times, and no tick is ever late
-    however busy the machine. ``commands()``: every write the servos received (as ``--record`` writes)."""
+    however busy the machine. A robot on several adapters gets one emulator per bus
+    (``start(robot, bus="legs")``, port ``loopback-legs``, as ``--port legs=loopback-legs``).
+    ``commands()``: every write the servos received (as ``--record`` writes)."""
 
     port = "loopback"
 
@@ -93,32 +108,41 @@ class Loopback:
         self.clock = schedule.SimulatedClock()
         monkeypatch.setattr(schedule, "CLOCK", self.clock)
         real = driver.PolledPortHandler
-        self.sim = None
+        self.sims: dict[str, object] = {}  # port name -> SimulatedBus
 
         def make_port(name, latency_ms):
-            if name != self.port:
+            if not name.startswith(self.port):
                 return real(name, latency_ms)
             from sim.servos.loopback import LoopbackPort
 
-            assert self.sim is not None, "Loopback.start() first"
-            return LoopbackPort(self.sim.bus, name, latency_ms)
+            assert name in self.sims, f"Loopback.start(...) for {name} first"
+            return LoopbackPort(self.sims[name].bus, name, latency_ms)
 
         monkeypatch.setattr(driver, "PolledPortHandler", make_port)
 
+    @property
+    def sim(self):
+        """The emulator of the robot's one bus (``start(robot)`` without ``bus``)."""
+        return self.sims.get(self.port)
+
+    def port_of(self, bus: str | None = None) -> str:
+        return self.port if bus is None else f"{self.port}-{bus}"
+
     def start(self, robot, faults: str | None = None, physics: bool = False,
-              registers: dict[str, int] | None = None) -> Loopback:
+              registers: dict[str, int] | None = None, bus: str | None = None) -> Loopback:
         from embody.robot import load_robot
         from sim.servos.server import SimulatedBus
 
         spec = robot if hasattr(robot, "joints") else load_robot(robot)
-        self.sim = SimulatedBus.from_robot(spec, faults=faults, physics=physics, registers=registers,
-                                           clock=self.clock.now)
+        part = spec if bus is None else spec.on_bus(bus)
+        self.sims[self.port_of(bus)] = SimulatedBus.from_robot(part, faults=faults, physics=physics,
+                                                               registers=registers, clock=self.clock.now)
         return self
 
-    def commands(self) -> list[dict]:
+    def commands(self, bus: str | None = None) -> list[dict]:
         from sim.servos.runner import record_lines
 
-        return record_lines(self.sim)
+        return record_lines(self.sims[self.port_of(bus)])
 
 
 @pytest.fixture

@@ -362,6 +362,7 @@ def test_cli_streams_a_motion_npz(tmp_path, capsys):
     assert len(rec.frames[-1].bones) == 49 and "UpperChest" not in rec.frames[-1].bones
 
 
+@pytest.mark.realtime  # a signal mid-stream
 def test_cli_sigint_stops_the_stream_with_exit_1():
     import signal
     import time

@@ -2,7 +2,8 @@
 a failed validation never streamed, live mode, and a connection dropped mid-stream stopping with a ramp
 (checked from the emulator's own record of what the servos received). The offline runs stream to the
 emulator in this process on a simulated clock (the ``loopback`` fixture); live runs follow a server that
-streams in real time, so they use ``--port sim`` (the emulator in its own process) on the real clock."""
+streams in real time, so they use ``--port sim`` (the emulator in its own process) on the real clock and
+are marked ``realtime`` (run alone, after the parallel pass: a busy core can starve that emulator)."""
 
 from __future__ import annotations
 
@@ -119,6 +120,7 @@ def test_bad_usage_is_exit_2(setup, tmp_path, capsys):
 
 
 @pytest.mark.slow  # live: the server streams in real time, the robot follows on the real clock
+@pytest.mark.realtime
 def test_live_perform_measures_first_command_latency(setup, tmp_path, capsys):
     s = setup
     tel = tmp_path / "t.jsonl"
@@ -171,6 +173,7 @@ class CuttingProxy:
 
 
 @pytest.mark.slow  # live: the server streams in real time, the robot follows on the real clock
+@pytest.mark.realtime
 def test_dropped_connection_mid_live_stream_ramps_to_rest(setup, tmp_path, capsys, monkeypatch):
     from embody.servo.tables import table_for
     from embody.servo.units import JointCodec
@@ -226,6 +229,7 @@ def test_dropped_connection_mid_live_stream_ramps_to_rest(setup, tmp_path, capsy
     assert moved > 0  # some joint did move away from rest and came back
 
 
+@pytest.mark.realtime  # live: the robot follows the server on the real clock
 def test_live_chunk_failing_validation_is_not_streamed(setup, tmp_path, capsys):
     s = setup
     tel = tmp_path / "t.jsonl"
@@ -326,6 +330,7 @@ def test_offline_perform_plays_the_robots_generated_profile(setup, tmp_path):
 
 
 @pytest.mark.slow  # live: the server streams in real time, the robot follows on the real clock
+@pytest.mark.realtime
 def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, capsys, monkeypatch):
     import retarget.online as online
 

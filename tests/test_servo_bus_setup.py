@@ -66,6 +66,7 @@ def test_a_status_packet_lost_on_every_try_is_a_named_failure():
         assert bus.read(5, "Torque_Enable") == 1  # the drop budget is spent: it answers again
 
 
+@pytest.mark.realtime  # late replies against the SDK's reply timeouts
 def test_set_up_waits_for_a_late_emulator_instead_of_timing_out():
     # 40 ms late: three times the SDK's own timeout on a pty (wire + 2 x 5 ms + 2 ms), well inside the
     # set-up floor. Every set-up transfer gets its own answer, first try, with the right value.
@@ -83,6 +84,7 @@ def test_set_up_waits_for_a_late_emulator_instead_of_timing_out():
         assert bus.stats["setup_retries"] == 0
 
 
+@pytest.mark.realtime
 def test_streaming_reads_keep_the_sdk_timeout_and_no_set_up_floor():
     with sim_with("late:all=40") as sim, open_bus(sim) as bus:
         bus.read_mode = "fast"
@@ -93,6 +95,7 @@ def test_streaming_reads_keep_the_sdk_timeout_and_no_set_up_floor():
         assert not bus.collect_state().missing  # off the clock (abort paths): the set-up floor
 
 
+@pytest.mark.realtime
 def test_a_read_requested_late_gets_the_sdk_timeout_even_past_reply_by():
     # The request went out late, so the instant the streamer wants the reply by has already passed;
     # the replies are still on the wire for the SDK's own timeout and the goal cannot be written over
@@ -104,6 +107,7 @@ def test_a_read_requested_late_gets_the_sdk_timeout_even_past_reply_by():
         assert not state.missing and set(state.position) == set(IDS)
 
 
+@pytest.mark.realtime
 def test_a_packet_split_while_the_emulator_was_not_scheduled_is_still_answered(monkeypatch):
     """The firmware's 10 ms receive timeout counts gaps on the wire: the rest of a packet that arrived
     while the emulator was not running is waiting in the pty, not missing."""

@@ -39,6 +39,7 @@ def test_bad_input_is_one_error_line_and_exit_2(argv, message, capsys):
     assert err.startswith("error: ") and message in err and err.count("\n") == 1
 
 
+@pytest.mark.realtime
 def test_realtime_process_serves_and_reports_its_scheduling():
     """--realtime asks for SCHED_FIFO before the server thread starts (scheduling is per thread in Linux
     and inherited): granted where permitted, refused with a line on stderr elsewhere; serves either way."""
@@ -78,6 +79,7 @@ def _policies(pid: int) -> list[tuple[int, int]]:
     return [(os.sched_getscheduler(t), os.sched_getparam(t).sched_priority) for t in server_threads(pid)]
 
 
+@pytest.mark.realtime
 @pytest.mark.skipif(not _realtime_allowed(), reason="SCHED_FIFO is not permitted here")
 def test_port_sim_realtime_reaches_the_thread_that_answers():
     """A priority set on the emulator process from outside reaches its main thread only; the thread that
@@ -95,6 +97,7 @@ def test_port_sim_realtime_reaches_the_thread_that_answers():
 
 
 @pytest.mark.slow  # the CLI streams 4 s, the emulator in its own process
+@pytest.mark.realtime
 @pytest.mark.skipif(not _realtime_allowed(), reason="SCHED_FIFO is not permitted here")
 def test_stream_realtime_makes_the_emulators_server_thread_real_time(tmp_path):
     """`embody stream --port sim --realtime 30`: while it streams, the emulator's server thread (not just
@@ -188,6 +191,7 @@ def test_vanishing_port_looks_like_an_unplugged_adapter():
         port.ser.close()
 
 
+@pytest.mark.realtime  # a reply 40 ms late must miss the SDK's 18 ms timeout, and others must not
 def test_in_process_fault_api_silence_restore_and_hardware_error():
     with SimulatedBus.from_servos([(1, "XM430-W350"), (2, "XM430-W350")]) as bus:
         port = sdk.PortHandler(bus.port)

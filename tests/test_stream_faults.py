@@ -189,6 +189,7 @@ def test_nan_trajectory_is_refused_before_the_bus(tmp_path, capsys, loopback):
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_sigint_during_the_stream_ramps_to_rest_and_exits_1(tmp_path):
     """The real-time smoke test: the CLI in its own process, the emulator in another, on a pty."""
     traj = write_traj(tmp_path / "t.npz", seconds=6.0)

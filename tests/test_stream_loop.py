@@ -177,6 +177,7 @@ def test_missed_replies_abort_after_the_threshold():
         make(Deaf(), soft_start=False).run(wave(30))
 
 
+@pytest.mark.realtime
 def test_a_tick_late_by_whole_periods_is_skipped_and_counted():
     streamer = make(FakeSink(slow_tick=3), soft_start=False, end_ramp=False, clock=None)  # real time
     summary = streamer.run(wave(20))
@@ -198,6 +199,7 @@ def test_start_at_in_the_past_skips_frames_and_on_start_fires_once():
     assert summary.missed_deadlines >= 5 and summary.ticks <= 10
 
 
+@pytest.mark.realtime  # a signal mid-stream, on the real clock
 def test_sigterm_aborts_safely_and_the_previous_handlers_come_back():
     before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     streamer = make(FakeSink(), soft_start=False, clock=None)  # real time: the signal comes mid-stream

@@ -14,6 +14,8 @@ from embody.robot import load_robot
 from embody.stream.realtime import request_realtime
 from embody.trajectory import Trajectory, save_trajectory
 
+pytestmark = pytest.mark.realtime  # SCHED_FIFO and a real-time stream: alone, after the parallel pass
+
 
 def test_refusal_is_reported_not_raised():
     granted, line = request_realtime(10, pid=2**22 + 12345)  # no such process
