@@ -86,10 +86,16 @@ def test_feature_models_are_rebuilt_bit_for_bit(tmp_path):
 
 # ------------------------------------------------------------------------------------- embody demo
 @pytest.mark.slow
-def test_demo_end_to_end_writes_every_file(tmp_path, capsys):
-    out = tmp_path / "out"
-    assert main(["demo", "--out", str(out), "--seconds", "3"]) == 0
-    text = capsys.readouterr().out
+def test_demo_end_to_end_writes_every_file(tmp_path, loopback):
+    """The whole chain in this process, streaming through dynamixel-sdk to the emulated servos with
+    physics on the loopback's simulated clock (no real-time wait); `embody demo` itself, with its
+    emulator process and real-time stream, is the subprocess test below."""
+    from embody.demo.run import run_demo
+
+    out, said = tmp_path / "out", []
+    loopback.start("op3", physics=True)
+    run_demo(out, seconds=3, say=said.append, port=loopback.port)
+    text = "\n".join(said)
     for name in OUTPUTS.values():
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert "not human-likeness" in text and "validation  PASSED" in text and "stream      completed" in text
@@ -112,7 +118,10 @@ def test_demo_end_to_end_writes_every_file(tmp_path, capsys):
     assert traj["positions"].shape[0] == 90 and len(traj["names"]) == traj["positions"].shape[1]
     assert json.loads((out / "validation.json").read_text())["passed"] is True
     lines = (out / "telemetry.jsonl").read_text().splitlines()
-    assert "header" in json.loads(lines[0]) and "summary" in json.loads(lines[-1])
+    assert json.loads(lines[0])["header"]["port"] == "loopback" and "summary" in json.loads(lines[-1])
+    assert summary["stream"]["missed_deadlines"] == 0  # the simulated clock: no tick is ever late
+    goals = [c for c in loopback.commands() if c.get("item") == "Goal_Position"]
+    assert len({c["id"] for c in goals}) == 20 and len(goals) >= 20 * 90  # every servo, every frame
     from media import probe
 
     video = probe(out / "demo.mp4")
@@ -122,6 +131,26 @@ def test_demo_end_to_end_writes_every_file(tmp_path, capsys):
     assert f"the report page: {(out / 'report.html').resolve()}" in text
     page = (out / "report.html").read_text()
     assert "PASSED: op3" in page and "Retargeting:" in page and "l_hand" in page
+
+
+@pytest.mark.slow
+@pytest.mark.realtime  # a real-time stream to the emulator's own process: alone, after the parallel pass
+def test_embody_demo_runs_as_users_run_it(tmp_path):
+    """`embody demo` as a user starts it: its own interpreter, the emulator with physics in its own
+    process on a pty, a 30 Hz stream in real time, every file written, exit 0."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "embody", "demo", "--out", str(out), "--seconds", "1"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "validation  PASSED" in proc.stdout and "stream      completed" in proc.stdout
+    assert "Traceback" not in proc.stderr
+    for name in OUTPUTS.values():
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    header = json.loads((out / "telemetry.jsonl").read_text().splitlines()[0])["header"]
+    assert header["port"].startswith("/dev/pts/")  # the emulator's pty, not the loopback
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["motion_frames"] == 30 and not summary["stream"]["aborted"]
+    assert summary["tracking_error"]["final_max_deg"] < 20
 
 
 def test_failed_validation_is_never_streamed(tmp_path, monkeypatch, capsys):

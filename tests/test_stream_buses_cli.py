@@ -108,22 +108,21 @@ def test_a_vanishing_bus_aborts_both_with_exit_1_naming_it(tmp_path, capsys):
     assert 10 < len(ticks) < 8 * spec.rate_hz  # it streamed on both, then both stopped
 
 
-@pytest.mark.slow  # a real-time stream, the silence and the abort ramp (about 15 s)
-def test_a_silent_bus_aborts_both_and_the_healthy_one_ramps_to_rest(tmp_path, capsys):
+def test_a_silent_bus_aborts_both_and_the_healthy_one_ramps_to_rest(tmp_path, capsys, loopback):
+    """Both buses in this process on the loop's simulated clock (the silence at 3 s, the monitor's
+    consecutive missing reads and the abort ramp cost their computing time, not 15 s of real time)."""
     robot = two_bus_op3(tmp_path)
     spec = load_robot(robot)
     traj = head_turn(tmp_path / "t.npz", spec, seconds=8.0)
-    upper = start_simulator(str(robot), bus="upper", record=tmp_path / "upper.jsonl")
-    legs = start_simulator(str(robot), bus="legs", faults="silent:all@3-60")
-    try:
-        rc = main(["stream", str(traj), "--robot", str(robot), "--port", f"upper={upper.port}",
-                   "--port", f"legs={legs.port}", "--unvalidated", "--yes", "--torque-at-exit", "off"])
-    finally:
-        upper.close()
-        legs.close()
+    loopback.start(spec, bus="upper")
+    loopback.start(spec, bus="legs", faults="silent:all@3-60")
+    rc = main(["stream", str(traj), "--robot", str(robot), "--port", f"upper={loopback.port_of('upper')}",
+               "--port", f"legs={loopback.port_of('legs')}", "--unvalidated", "--yes", "--torque-at-exit",
+               "off"])
     err = capsys.readouterr().err
     assert rc == 1 and "Traceback" not in err and "no valid reply" in err, err
-    cmds = upper.commands()
+    assert "bus legs" in err  # the silent bus is the one named
+    cmds = loopback.commands("upper")
     head = spec.joint("head_pan")
     last_goal = goals(cmds)[head.servo_id][-1]
     rest_tick = table_for(head.model, 2.0).rad_to_tick(spec.rest[spec.index("head_pan")])

@@ -139,10 +139,13 @@ def run_demo(
     amplitude: float | None = None,
     look: str = "auto",
     overlay: bool = False,
+    port: str | None = None,
 ) -> DemoResult:
     """The demo chain into ``out``; raises ``ValidationRejected`` (exit 1) without streaming on a failed
     validation, after writing the motion, trajectory, report and report page. ``amplitude`` overrides the
-    profile's; ``look`` and ``overlay`` are the video's (``sim.render``)."""
+    profile's; ``look`` and ``overlay`` are the video's (``sim.render``). ``port``: stream to this
+    Dynamixel port instead of starting the emulator with physics in its own process (``embody demo``
+    never passes one; the tests pass the in-process loopback on a simulated clock)."""
     from embody.demo.assets import DEMO_CHECKPOINT
     from embody.gesture.features import read_word_timings
     from embody.gesture.generate import GestureGenerator
@@ -200,7 +203,7 @@ def run_demo(
             f"the trajectory failed validation in MuJoCo; nothing was streamed (see {files['report']})",
             report.to_dict(),
         )
-    summary = _stream(spec, traj, files["telemetry"], step)
+    summary = _stream(spec, traj, files["telemetry"], step, port)
     result = DemoResult(out, files, passed=True, amplitude=playback["amplitude"], playback=playback)
     result.stream = summary.as_dict()
     result.tracking = tracking_error(files["telemetry"])
@@ -233,28 +236,32 @@ def caption(report, result: DemoResult) -> list[str]:
     return lines
 
 
-def _stream(spec, traj, telemetry: Path, step: Callable[[str], None]):
+def _stream(spec, traj, telemetry: Path, step: Callable[[str], None], port: str | None = None):
     """30 Hz to the emulated bus (its own process, servos moved by MuJoCo physics), as `embody stream
-    --port sim --physics` does; the ramp from the present pose to the first frame and back is the
-    streamer's."""
-    from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
+    --port sim --physics` does, or to ``port``; the ramp from the present pose to the first frame and
+    back is the streamer's."""
     from embody.stream.simport import start_simulator
 
+    if port is not None:
+        return _stream_to(spec, traj, telemetry, step, port)
     step("starting the emulated Dynamixel bus with MuJoCo physics ...")
-    sim = start_simulator(str(spec.path), physics=True)
-    try:
-        sink = DynamixelSink(spec, sim.port, None)
-        rate = float(spec.rate_hz)
-        options = StreamOptions(rate_hz=rate, thresholds=Thresholds.from_mapping(spec.monitoring))
-        header = {"names": list(spec.joint_names), "rate_hz": rate, "robot": spec.name, "port": sim.port}
-        streamer = Streamer.for_robot(sink, spec, options, Telemetry(telemetry, header))
-        frames = plan_frames(traj, spec.joint_names, spec.rest, rate)
-        step(f"streaming {len(frames)} frames to {sim.port} at {rate:g} Hz ...")
-        summary = streamer.run(frames)
-        step(summary.human(rate))
-        return summary
-    finally:
-        sim.close()
+    with start_simulator(str(spec.path), physics=True) as sim:
+        return _stream_to(spec, traj, telemetry, step, sim.port)
+
+
+def _stream_to(spec, traj, telemetry: Path, step: Callable[[str], None], port: str):
+    from embody.stream import DynamixelSink, Streamer, StreamOptions, Telemetry, Thresholds, plan_frames
+
+    sink = DynamixelSink(spec, port, None)
+    rate = float(spec.rate_hz)
+    options = StreamOptions(rate_hz=rate, thresholds=Thresholds.from_mapping(spec.monitoring))
+    header = {"names": list(spec.joint_names), "rate_hz": rate, "robot": spec.name, "port": port}
+    streamer = Streamer.for_robot(sink, spec, options, Telemetry(telemetry, header))
+    frames = plan_frames(traj, spec.joint_names, spec.rest, rate)
+    step(f"streaming {len(frames)} frames to {port} at {rate:g} Hz ...")
+    summary = streamer.run(frames)
+    step(summary.human(rate))
+    return summary
 
 
 def _threads() -> None:
