@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -67,7 +66,6 @@ class FGDConfig:
     split: str = "trn"
     role: str = "main-agent"
     device: str = "auto"
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> FGDConfig:
