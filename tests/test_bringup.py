@@ -1,5 +1,7 @@
-"""Bring-up commands against the emulator (`embody sim-servos` in its own process) with scripted faults:
-a missing servo, a servo at another baud rate, a wrong model, a hardware error, a wrong mode."""
+"""Bring-up commands against the emulator on a pty with scripted faults: a missing servo, a servo at
+another baud rate, a wrong model, a hardware error, a wrong mode. The emulator's server thread runs in
+this process (``bus()``: no interpreter to start per bus); the scans of a mismatching bus and of a
+Protocol 1.0 bus talk to `python -m sim.servos` in its own process, as `embody sim-servos` runs."""
 
 from __future__ import annotations
 
@@ -19,8 +21,10 @@ FAULTY = "1..18:XM430-W350,19:XL430-W250"
 
 
 def bus(servos=FAULTY, baud=OP3_BAUD, regs=None, faults=None):
-    return runner.start_process(servos=servos, baud=baud, strict_baud=True, servo_registers=regs,
-                                faults=faults)
+    from sim.servos.server import SimulatedBus
+
+    return SimulatedBus.from_servos(runner.parse_servo_list(servos), baudrate=baud, strict_baud=True,
+                                    servo_registers=runner.parse_servo_registers(regs), faults=faults)
 
 
 def last_error(capsys):
@@ -30,7 +34,8 @@ def last_error(capsys):
 
 
 def test_scan_reports_each_mismatch_against_the_robot_and_exits_1(capsys):
-    with bus(regs="18:Baud_Rate=1,3:Operating_Mode=1", faults="hwerror:2=overload@0") as proc:
+    with runner.start_process(servos=FAULTY, baud=OP3_BAUD, strict_baud=True, faults="hwerror:2=overload@0",
+                              servo_registers="18:Baud_Rate=1,3:Operating_Mode=1") as proc:
         rc = main(["scan", "--port", proc.port, "--robot", "op3", "--protocol", "2",
                    "--baud", "2000000,57600", "--json"])
     assert rc == 1
@@ -91,9 +96,9 @@ def test_setup_servos_refuses_a_wrong_model_and_an_empty_bus(capsys):
                    "--baud", "57600"])
     out = capsys.readouterr().out
     assert rc == 1 and "r_el: not set up: the connected servo is XL430-W250, r_el needs XM430-W350" in out
-    with bus(servos="1:XM430-W350", baud=1_000_000) as proc:
+    with bus(servos="1:XM430-W350", baud=1_000_000) as proc:  # nothing can answer: short timeouts do
         rc = main(["setup-servos", "--robot", "op3", "--port", proc.port, "--joint", "r_el", "--yes",
-                   "--baud", "57600"])
+                   "--baud", "57600", "--latency-ms", "1"])
     assert rc == 1 and "no servo answers" in capsys.readouterr().out
 
 
