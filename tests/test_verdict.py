@@ -32,15 +32,12 @@ def gesture(path, jump=False):
     return save_trajectory(Trajectory(NAMES, pos, ROBOT.rate_hz), path)
 
 
-def stream(tmp_path, traj, *extra):
-    from embody.stream.simport import start_simulator
-
-    sim = start_simulator("op3", record=tmp_path / "rec.jsonl")
-    try:
-        rc = main(["stream", str(traj), "--robot", "op3", "--port", sim.port, "--no-ramp", *extra])
-    finally:
-        sim.close()
-    goals = [c for c in sim.commands() if c.get("item") == "Goal_Position"]
+def stream(loopback, traj, *extra):
+    """`embody stream` to a fresh emulator behind the loopback port (a port that is not `sim`, so the
+    confirmation rules of a real port apply), on the simulated clock: (exit code, goals received)."""
+    loopback.start("op3")
+    rc = main(["stream", str(traj), "--robot", "op3", "--port", loopback.port, "--no-ramp", *extra])
+    goals = [c for c in loopback.commands() if c.get("item") == "Goal_Position"]
     return rc, goals
 
 
@@ -50,9 +47,9 @@ def last_error(capsys):
     return err[-1]
 
 
-def test_unvalidated_and_failed_trajectories_are_refused_and_a_passed_one_streams(tmp_path, capsys):
+def test_unvalidated_and_failed_trajectories_are_refused_and_a_passed_one_streams(tmp_path, capsys, loopback):
     good = gesture(tmp_path / "good.npz")
-    rc, goals = stream(tmp_path, good)
+    rc, goals = stream(loopback, good)
     assert rc == 2 and goals == []
     err = last_error(capsys)
     assert "not validated (no good.verdict.json)" in err and "embody validate" in err
@@ -60,14 +57,14 @@ def test_unvalidated_and_failed_trajectories_are_refused_and_a_passed_one_stream
     bad = gesture(tmp_path / "bad.npz", jump=True)
     assert main(["validate", str(bad), "--robot", "op3"]) == 1
     assert "verdict:" in capsys.readouterr().out
-    rc, goals = stream(tmp_path, bad)
+    rc, goals = stream(loopback, bad)
     assert rc == 2 and goals == []
     assert "FAILED validation for op3 (velocity" in last_error(capsys)
 
     assert main(["validate", str(good), "--robot", "op3"]) == 0
     capsys.readouterr()
     tel = tmp_path / "tel.jsonl"
-    rc, goals = stream(tmp_path, good, "--telemetry", str(tel))
+    rc, goals = stream(loopback, good, "--telemetry", str(tel))
     assert rc == 0 and goals
     header = json.loads(tel.read_text().splitlines()[0])["header"]
     assert header["validation"]["verdict"] == "passed" and header["validation"]["unvalidated"] is False
@@ -101,13 +98,14 @@ def test_a_changed_file_or_other_settings_need_validation_again(tmp_path, capsys
     assert rc == 2 and "not a readable verdict file" in last_error(capsys)
 
 
-def test_unvalidated_needs_confirmation_on_a_real_port_and_is_recorded(tmp_path, capsys, monkeypatch):
+def test_unvalidated_needs_confirmation_on_a_real_port_and_is_recorded(tmp_path, capsys, monkeypatch,
+                                                                      loopback):
     path = gesture(tmp_path / "g.npz")
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))  # a script: nobody to answer
     rc = main(["stream", str(path), "--robot", "op3", "--port", str(tmp_path / "ttyUSB9"), "--unvalidated"])
     assert rc == 2 and "asks for confirmation" in last_error(capsys)
     tel = tmp_path / "tel.jsonl"
-    rc, goals = stream(tmp_path, path, "--unvalidated", "--yes", "--telemetry", str(tel))
+    rc, goals = stream(loopback, path, "--unvalidated", "--yes", "--telemetry", str(tel))
     assert rc == 0 and goals
     header = json.loads(tel.read_text().splitlines()[0])["header"]
     assert header["validation"]["unvalidated"] is True and header["validation"]["confirmed"] == "--yes"
@@ -128,24 +126,24 @@ class _Terminal(io.StringIO):
         return True
 
 
-def test_unvalidated_on_a_real_port_asks_and_a_no_moves_nothing(tmp_path, capsys, monkeypatch):
+def test_unvalidated_on_a_real_port_asks_and_a_no_moves_nothing(tmp_path, capsys, monkeypatch, loopback):
     path = gesture(tmp_path / "g.npz")
     monkeypatch.setattr(sys, "stdin", _Terminal("no\n"))
-    rc, goals = stream(tmp_path, path, "--unvalidated")
+    rc, goals = stream(loopback, path, "--unvalidated")
     assert rc == 1 and goals == [] and "not confirmed: nothing was streamed" in last_error(capsys)
     monkeypatch.setattr(sys, "stdin", _Terminal("yes\n"))
     tel = tmp_path / "tel.jsonl"
-    rc, goals = stream(tmp_path, path, "--unvalidated", "--telemetry", str(tel))
+    rc, goals = stream(loopback, path, "--unvalidated", "--telemetry", str(tel))
     assert rc == 0 and goals
     assert json.loads(tel.read_text().splitlines()[0])["header"]["validation"]["confirmed"] == "typed yes"
 
 
-def test_a_gains_override_is_a_setting_the_verdict_must_match(tmp_path, capsys):
+def test_a_gains_override_is_a_setting_the_verdict_must_match(tmp_path, capsys, loopback):
     good = gesture(tmp_path / "g.npz")
     assert main(["validate", str(good), "--robot", "op3", "--gains", "640,0,0"]) == 0
     capsys.readouterr()
-    rc, goals = stream(tmp_path, good)
+    rc, goals = stream(loopback, good)
     assert rc == 2 and goals == []
     assert "validated with gains 640,0,0 at 30 Hz, not with the robot's gains at 30 Hz" in last_error(capsys)
-    rc, goals = stream(tmp_path, good, "--gains", "640,0,0")
+    rc, goals = stream(loopback, good, "--gains", "640,0,0")
     assert rc == 0 and goals
