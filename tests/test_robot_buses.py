@@ -81,17 +81,19 @@ def test_one_stream_drives_both_buses_on_the_same_deadline(tmp_path):
             spec.standing_pose["l_knee"])
 
 
-def test_a_fault_on_one_bus_aborts_both(tmp_path):
+def test_a_fault_on_one_bus_aborts_both(tmp_path, loopback):
+    """Both emulators in this process behind loopback ports, on the loop's simulated clock: the 4 s
+    before the silence cost their computing time only."""
     spec, _ = _two_bus_op3(tmp_path)
     pose = np.array([spec.pose()[n] for n in spec.joint_names])
     frames = np.tile(pose, (300, 1))  # 10 s: the legs go silent 4 s after their emulator started
-    upper, legs = _emulators(spec, legs_faults="silent:all@4-60")
-    with upper, legs:
-        sink = sink_for(spec, ports={"upper": upper.port, "legs": legs.port})
-        with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 \(r_hip_yaw\)"):
-            _stream(spec, sink, frames)
-        sent = len(upper.goal_history(spec.joint("head_pan").servo_id))
-        assert 10 < sent < 300  # it streamed, then the healthy bus stopped with the faulty one
-        assert all(s.bus.port is None for s in sink.sinks)  # every port released
+    loopback.start(spec, bus="upper")
+    loopback.start(spec, bus="legs", faults="silent:all@4-60")
+    sink = sink_for(spec, ports={bus: loopback.port_of(bus) for bus in ("upper", "legs")})
+    with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 \(r_hip_yaw\)"):
+        _stream(spec, sink, frames)
+    sent = len(loopback.sims[loopback.port_of("upper")].goal_history(spec.joint("head_pan").servo_id))
+    assert 4 * 30 - 5 <= sent < 300  # it streamed until the silence, then the healthy bus stopped too
+    assert all(s.bus.port is None for s in sink.sinks)  # every port released
     with pytest.raises(Exception, match="give a port per bus"):
         sink_for(spec, port="/dev/ttyUSB0")

@@ -70,14 +70,14 @@ def test_the_motion_line_says_which_seconds(tmp_path, monkeypatch):
     assert line.startswith("motion: 278 frames at 30 fps (9.3 s of motion, generated in ")
 
 
-def test_telemetry_records_the_settings_and_the_servo_status(tmp_path):
+def test_telemetry_records_the_settings_and_the_servo_status(tmp_path, loopback):
     pytest.importorskip("sim.servos.runner")
     rest = Trajectory(ROBOT.joint_names, np.tile(ROBOT.rest, (75, 1)), 30.0)
     path = save_trajectory(rest, tmp_path / "t.npz")
     tel = tmp_path / "tel.jsonl"
-    rc = main(["stream", str(path), "--robot", "op3", "--port", "sim", "--unvalidated", "--telemetry",
-               str(tel), "--speed", "0.5", "--torque-off", "--faults", "hwerror:7=overheating@3.5",
-               "--no-ramp"])
+    loopback.start("op3", faults="hwerror:7=overheating@3.5")  # on the loop's simulated clock
+    rc = main(["stream", str(path), "--robot", "op3", "--port", loopback.port, "--unvalidated", "--yes",
+               "--telemetry", str(tel), "--speed", "0.5", "--torque-off", "--no-ramp"])
     assert rc == 1  # the hardware error aborts
     lines = [json.loads(x) for x in tel.read_text().splitlines()]
     header = lines[0]["header"]
