@@ -1,0 +1,64 @@
+"""scripts/test.sh's two passes: ``--split parallel`` runs everything but the tests marked realtime,
+``--split serial`` only those, so that together they run every test exactly once; ``--run-slow`` still
+decides about the slow ones in either pass."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest_plugins = ["pytester"]
+
+
+@pytest.fixture(autouse=True)
+def _no_plugins_inside(monkeypatch):
+    monkeypatch.setenv("PYTEST_DISABLE_PLUGIN_AUTOLOAD", "1")  # the inner runs load no xdist, hypothesis...
+
+CONFTEST = Path(__file__).with_name("conftest.py").read_text()
+TESTS = """
+import pytest
+
+def test_plain():
+    pass
+
+@pytest.mark.realtime
+def test_timed():
+    pass
+
+@pytest.mark.realtime
+@pytest.mark.slow
+def test_timed_and_slow():
+    pass
+
+@pytest.mark.slow
+def test_slow():
+    pass
+"""
+
+
+def _run(pytester, *args):
+    pytester.makeconftest(CONFTEST)
+    pytester.makeini("[pytest]\nmarkers =\n    slow: x\n    realtime: x\n")
+    pytester.makepyfile(test_split=TESTS)
+    result = pytester.runpytest("-p", "no:cacheprovider", "-rA", *args)
+    ran = {line.split("::")[1] for line in result.outlines if line.startswith(("PASSED", "SKIPPED"))
+           and "::" in line}
+    return result, ran
+
+
+def test_the_two_passes_run_every_test_once(pytester):
+    parallel, ran_parallel = _run(pytester, "--split", "parallel", "--run-slow")
+    parallel.assert_outcomes(passed=2, deselected=2)
+    serial, ran_serial = _run(pytester, "--split", "serial", "--run-slow")
+    serial.assert_outcomes(passed=2, deselected=2)
+    assert ran_parallel == {"test_plain", "test_slow"} and ran_serial == {"test_timed", "test_timed_and_slow"}
+
+
+def test_without_run_slow_the_slow_ones_skip_in_both_passes(pytester):
+    _run(pytester, "--split", "parallel")[0].assert_outcomes(passed=1, skipped=1, deselected=2)
+    _run(pytester, "--split", "serial")[0].assert_outcomes(passed=1, skipped=1, deselected=2)
+
+
+def test_without_split_every_test_runs(pytester):
+    _run(pytester, "--run-slow")[0].assert_outcomes(passed=4)
