@@ -100,8 +100,9 @@ def test_port_sim_realtime_reaches_the_thread_that_answers():
 @pytest.mark.realtime
 @pytest.mark.skipif(not _realtime_allowed(), reason="SCHED_FIFO is not permitted here")
 def test_stream_realtime_makes_the_emulators_server_thread_real_time(tmp_path):
-    """`embody stream --port sim --realtime 30`: while it streams, the emulator's server thread (not just
-    its main thread) runs under SCHED_FIFO one priority below the streamer."""
+    """`embody stream --port sim --realtime 30`: the CLI streams under SCHED_FIFO with its memory locked,
+    and while it streams the emulator's server thread (not just its main thread) runs under SCHED_FIFO
+    one priority below the streamer."""
     import os
     import subprocess
     import sys
@@ -136,7 +137,10 @@ def test_stream_realtime_makes_the_emulators_server_thread_real_time(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert seen == [(os.SCHED_FIFO, 29)]
-    assert "emulator real-time too" in err
+    if os.geteuid() == 0:
+        assert "scheduling: SCHED_FIFO priority 30, memory locked; emulator real-time too" in err
+    else:  # mlockall needs root or a memlock limit: the memory part of the line may differ
+        assert "scheduling: SCHED_FIFO priority 30" in err and "emulator real-time too" in err
 
 
 def test_broken_robot_yaml_is_exit_2(tmp_path, capsys):

@@ -7,12 +7,9 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from embody.robot import load_robot
 from embody.stream.realtime import request_realtime
-from embody.trajectory import Trajectory, save_trajectory
 
 pytestmark = pytest.mark.realtime  # SCHED_FIFO and a real-time stream: alone, after the parallel pass
 
@@ -38,36 +35,9 @@ def test_child_gets_sched_fifo_when_permitted():
         assert granted == "True" and "SCHED_FIFO priority 20" in out
 
 
-@pytest.mark.slow  # real time: the CLI and the emulator each in its own process
-@pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO needs root here")
-def test_cli_streams_under_sched_fifo(tmp_path):
-    robot = load_robot("op3")
-    t = np.arange(30) / robot.rate_hz
-    pos = np.tile(robot.rest, (len(t), 1))
-    pos[:, 0] = 0.2 * np.sin(2 * np.pi * t)
-    traj = save_trajectory(Trajectory(robot.joint_names, pos, robot.rate_hz), tmp_path / "t.npz")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "embody",
-            "stream",
-            str(traj),
-            "--robot",
-            "op3",
-            "--port",
-            "sim",
-            "--realtime",
-            "30",
-            "--no-soft-start",
-            "--unvalidated",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert "scheduling: SCHED_FIFO priority 30, memory locked; emulator real-time too" in proc.stderr
+# The CLI streaming under SCHED_FIFO (memory locked, the emulator real-time too) is
+# test_sim_servos_cli.py::test_stream_realtime_makes_the_emulators_server_thread_real_time: one
+# real-time stream checks both the streamer's line and the emulator's server thread.
 
 
 def test_cli_refuses_a_bad_priority(tmp_path):
