@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from embody.yamlconf import Problems, Section, read_yaml_mapping
+from retarget.balance import BalanceSettings, parse_balance
 from retarget.errors import RetargetError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -70,7 +71,7 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 SKELETON_KEYS = ("name", "up", "frame", "bones")
 SECTION_KEYS = ("skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
                 "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
-                "collision", "planner", "amplitude", "joint_margin_deg", "profiles")
+                "collision", "planner", "amplitude", "joint_margin_deg", "profiles", "balance")
 #: ``retarget.planner``: how a whole motion is planned offline (``optimise``: the whole-trajectory
 #: optimisation; ``causal``: the per-frame limiter, for a robot whose balance the plan cannot keep yet).
 PLANNERS = ("optimise", "causal")
@@ -263,6 +264,7 @@ class RetargetMapping:
     source: str = "retarget"
     collision: CollisionSettings = CollisionSettings()
     planner: str = PLANNERS[0]
+    balance: BalanceSettings | None = None  # retarget.balance (retarget/balance.py parses it)
 
     def playback(self) -> dict:
         """The playback settings as the reports record them (``retarget_motion``'s ``playback``)."""
@@ -532,6 +534,7 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         source=source,
         collision=_collision(raw.get("collision"), f"{where}.collision"),
         planner=_planner(raw.get("planner", PLANNERS[0]), f"{where}.planner"),
+        balance=parse_balance(raw.get("balance"), source),
     )
 
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from retarget.balance import balance_for
 from retarget.collision import SelfCollision
 
 #: Relative tightening of the velocity and acceleration limits (and absolute, rad, of the position
@@ -70,6 +71,8 @@ class OptimiseInfo:
 
     qp_solves: int = 0
     collision_rows: int = 0
+    balance_rows: int = 0
+    balance: dict | None = None  # the balance replay loop's record (retarget.balance.plan_balanced)
     min_clearance_m: float = math.inf  # worst (distance - margin) seen at any linearisation point (m)
     statuses: list[str] = field(default_factory=list)
     limiter_change_rad: float = 0.0  # what the causal limiter changed afterwards (0: feasible as planned)
@@ -104,6 +107,7 @@ class TrajectoryOptimiser:
         self.vstep = prep.max_velocity[s] * dt * (1.0 - SLACK)
         self.h = prep.max_acceleration[s] * dt * dt * (1.0 - SLACK)
         self.tail = int(math.ceil(float((self.vstep / self.h).max()))) + 2
+        self.balance = balance_for(prep)  # None unless the robot's retarget section has `balance`
 
     # ------------------------------------------------------------------ one window
     def _linearise(self, targets: np.ndarray, qbar: np.ndarray, n_real: int):
@@ -207,7 +211,6 @@ class TrajectoryOptimiser:
             eq_rows = [sp.hstack([m, sp.csr_matrix((m.shape[0], K))], format="csr") for m in eq_rows]
             P = sp.block_diag([P, sp.csr_matrix((K, K))], format="csr")
             c = np.concatenate([c, np.full(K, SLACK_COST)])
-            info.collision_rows += K
         A = sp.vstack([*eq_rows, *[m for m, _ in ineq]], format="csc")
         b = np.concatenate([*eq_b, *[vec for _, vec in ineq]])
         cones = []
@@ -227,8 +230,9 @@ class TrajectoryOptimiser:
         return x[F:]
 
     def _window(self, targets: np.ndarray, q_init: np.ndarray, prev: np.ndarray | None,
-                info: OptimiseInfo) -> np.ndarray:
-        """Frames of one window (plus its tail, dropped on return), from the fixed ``prev`` frames."""
+                info: OptimiseInfo, first: int = 0) -> np.ndarray:
+        """Frames of one window (plus its tail, dropped on return), from the fixed ``prev`` frames;
+        ``first``: the clip frame of the window's frame 0 (the balance margins are per clip frame)."""
         W = targets.shape[0]
         tail = np.repeat(q_init[-1:], self.tail, axis=0)
         qbar = np.concatenate([q_init, tail])
@@ -243,6 +247,12 @@ class TrajectoryOptimiser:
                 rows, lo, worst = self._collision_rows(qbar, info)
             elif check:
                 break
+            info.collision_rows += len(lo)
+            if self.balance is not None:  # centre of mass over the feet: rows of the same format
+                (bf, bg), blo = self.balance.rows(qbar, first)
+                info.balance_rows += len(blo)
+                rows = (np.concatenate([rows[0], bf]), np.concatenate([rows[1], bg]))
+                lo = np.concatenate([lo, blo])
             H, g = self._linearise(targets, qbar, W)
             box_lo = np.broadcast_to(self.lower, qbar.shape).copy()
             box_hi = np.broadcast_to(self.upper, qbar.shape).copy()
@@ -267,7 +277,7 @@ class TrajectoryOptimiser:
         step = max(st.window - st.overlap, 1)
         while start < T:
             stop = min(start + st.window, T)
-            x = self._window(targets[start:stop], q_init[start:stop], fixed, info)
+            x = self._window(targets[start:stop], q_init[start:stop], fixed, info, start)
             keep = stop - start if stop == T else min(step, stop - start)
             out[start:start + keep] = x[:keep]
             start += keep

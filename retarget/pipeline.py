@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from retarget.balance import plan_balanced
 from retarget.collision import SelfCollision
 from retarget.errors import RetargetError
 from retarget.limits import Limiter, apply_limits
@@ -415,9 +416,8 @@ def optimise_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
         start = zero_phase(ideal, smoothing_hz, fps)
         goal = achieved(prep.solver, start)
     opt = TrajectoryOptimiser(prep, fps, prep.self_collision(), settings)
-    q, info = opt.run(goal, start)
-    out = np.repeat(prep.hold[None], T, axis=0)
-    out[:, prep.solved] = q
+    q, info = plan_balanced(opt, goal, start, lambda qs: _with_held(prep, qs), fps)
+    out = _with_held(prep, q)
     final = out
     if guard:
         final, _ = apply_limits(out, prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, fps)
@@ -426,6 +426,13 @@ def optimise_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
     active = np.zeros(final.shape, dtype=bool)
     active[:, prep.solved] = np.abs(final[:, prep.solved] - start) > ACTIVE_TOL
     return ideal, final, active, info
+
+
+def _with_held(prep: Prepared, q: np.ndarray) -> np.ndarray:
+    """(T, n) every joint: the solved ones from ``q`` (T, n_solved), the rest at the hold pose."""
+    out = np.repeat(prep.hold[None], len(q), axis=0)
+    out[:, prep.solved] = q
+    return out
 
 
 def scale_motion(motion, amplitude: float):

@@ -193,6 +193,8 @@ def optimisation_record(info) -> dict:
         "method": "whole-trajectory sequential QP (clarabel)",
         "qp_solves": info.qp_solves,
         "collision_rows": info.collision_rows,
+        "balance_rows": info.balance_rows,
+        "balance_replay": info.balance,
         "min_clearance_m": None if info.min_clearance_m == float("inf") else info.min_clearance_m,
         "solver_status": sorted(set(info.statuses)),
         "limiter_change_rad": info.limiter_change_rad,
