@@ -5,9 +5,9 @@ Why both: ToddlerBot's legs are position servos at upstream's gains (kp = P / 12
 swing the whole robot rocks on them, and the rocking, not where the arms end up, takes it over its
 heels (docs/retarget.md, "Balance"). A static bound alone (the centre of mass, fixed-base kinematics,
 ``margin`` inside every edge of the support polygon) keeps each pose standing but does not see that;
-the replay does. Where the simulated base tilts past ``tilt_deg``, the frames before it get a wider
-margin (the centre of mass kept nearer the middle of the feet, so the strokes that swing it are
-smaller) and the clip is planned again, at most ``replans`` times.
+the replay does. Where the simulated base tilts past ``tilt_deg``, the frames before each such episode
+get a wider margin (the centre of mass kept nearer the middle of the feet, so the strokes that swing it
+are smaller) and the clip is planned again, at most ``replans`` times.
 
 The rows (one per support-polygon edge near the centre of mass, per frame) have the collision rows'
 format (``retarget.optimise``): frame index, gradient in the solved joints, lower bound, from MuJoCo's
@@ -238,9 +238,9 @@ def simulated_tilt(spec, q: np.ndarray, fps: float) -> np.ndarray:
 def plan_balanced(opt, goal: np.ndarray, start: np.ndarray, full: Any, fps: float):
     """``opt.run(goal, start)`` (a ``TrajectoryOptimiser``), then, where the robot's balance has
     ``tilt_deg``: replay the plan (``simulated_tilt``); while the base tilts past it, widen the margin by
-    ``margin_step`` over ``lookback_s`` before the first tilted frame and plan again (at most ``replans``
-    times). ``full(q)`` -> (T, n) every joint of the robot for solved joints ``q`` (the held ones at
-    their pose). Returns (q, the last plan's OptimiseInfo, with ``balance`` the loop's record)."""
+    ``margin_step`` over ``lookback_s`` before the first frame of each tilt episode and plan again (at
+    most ``replans`` times). ``full(q)`` -> (T, n) every joint of the robot for solved joints ``q`` (the
+    held ones at their pose). Returns (q, the last plan's OptimiseInfo; its ``balance``: the record)."""
     q, info = opt.run(goal, start)
     bal = opt.balance
     if bal is None or bal.settings.tilt_deg is None:
@@ -257,8 +257,8 @@ def plan_balanced(opt, goal: np.ndarray, start: np.ndarray, full: Any, fps: floa
         rec.tilt_frame = int(bad[0]) if len(bad) else None
         if not len(bad) or rec.replans >= st.replans:
             break
-        k = int(bad[0])
-        bal.extra[max(0, k - back):k + 1] += st.margin_step
+        for k in bad[np.diff(bad, prepend=-2) > 1]:  # each tilt episode's first frame
+            bal.extra[max(0, int(k) - back):int(k) + 1] += st.margin_step
         rec.replans += 1
         q, info = opt.run(goal, start)
     rec.widened_frames = int((bal.extra > 0).sum())
@@ -266,3 +266,14 @@ def plan_balanced(opt, goal: np.ndarray, start: np.ndarray, full: Any, fps: floa
     bal.extra = np.zeros(0)
     info.balance = rec.to_dict()
     return q, info
+
+
+def offline_only(mapping) -> str | None:
+    """Why a mapping's plan cannot run online (None: it can). A balance that needs the replay
+    (``tilt_deg``) needs the whole plan: a receding horizon has only its look-ahead, and the rows alone
+    did not keep ToddlerBot standing (twh_sample1 with a 20-frame look-ahead tipped over, 94 deg), so the
+    live path plays the causal limiter for such a robot."""
+    bal = getattr(mapping, "balance", None)
+    if bal is not None and bal.tilt_deg is not None:
+        return "the robot's retarget.balance replays the whole plan"
+    return None

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from retarget.balance import offline_only
 from retarget.errors import RetargetError
 from retarget.optimise import OptimiseSettings, TrajectoryOptimiser
 from retarget.pipeline import FrameStepper, check_motion, motion_targets, prepare
@@ -47,7 +48,10 @@ class OnlineRetargeter:
         # a robot whose section says ``planner: causal`` (its balance does not hold the plan) plays the
         # causal limiter online too
         self.planner = self.prep.mapping.planner
-        self.lookahead = int(lookahead) if self.planner == "optimise" else 0
+        # ... and so does one whose balance needs the whole plan replayed (retarget.balance)
+        self._causal_why = ("the robot's retarget.planner is causal" if self.planner == "causal"
+                            else offline_only(self.prep.mapping))
+        self.lookahead = int(lookahead) if self._causal_why is None else 0
         self._opt = None
         if self.lookahead:
             self._opt = TrajectoryOptimiser(self.prep, self.fps, self.prep.self_collision(), settings)
@@ -73,7 +77,7 @@ class OnlineRetargeter:
     def describe(self) -> str:
         """One line for a terminal: how frames are planned and what it costs in latency."""
         if not self.lookahead:
-            why = " (the robot's retarget.planner is causal)" if self.planner == "causal" else ""
+            why = f" ({self._causal_why})" if self._causal_why else ""
             return f"online retargeting: causal limiter{why}, no added latency"
         return (f"online retargeting: receding-horizon optimisation over {self.lookahead} frames of "
                 f"look-ahead, added latency {1000.0 * self.latency_s:.0f} ms")

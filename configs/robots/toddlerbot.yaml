@@ -129,12 +129,13 @@ retarget:
   joints: [neck_yaw, neck_pitch,
            left_sho_pitch, left_sho_roll, left_sho_yaw, left_elbow_roll, left_elbow_yaw,
            right_sho_pitch, right_sho_roll, right_sho_yaw, right_elbow_roll, right_elbow_yaw]
-  # Balance and the head: with both arms swung back at human speed, and again after raising them overhead,
-  # the 3.4 kg robot tipped over its 12 cm feet (93 deg tilt, twh_sample1), so shoulder pitch stays within
-  # 100 deg forward / 30 deg back; beyond 105 deg of elbow flexion the hands reached the head (elbows bend
-  # one way, like a human's: the rest of the range is a second branch).
+  # Beyond 105 deg of elbow flexion the hands reached the head (elbows bend one way, like a human's: the
+  # rest of the range is a second branch). Shoulder pitch swings at most 30 deg back: not for balance any
+  # more (`balance` below does that: with the full range twh_sample1 stands too, tilt 7.1 deg), but with
+  # it the soft arm servos' tracking came within 0.2 deg of its 20 deg limit (left shoulder yaw, frame 196;
+  # 14.6 with the bound, hands 4.85 against 4.8 deg). Forward (overhead) the range is the servos'.
   bounds: {left_elbow_roll: [0, 105], right_elbow_roll: [0, 105],
-           left_sho_pitch: [-100, 30], right_sho_pitch: [-30, 100]}
+           left_sho_pitch: [-177, 30], right_sho_pitch: [-30, 177]}
   points:                      # where the arm's axes cross (MJCF body + offset in metres)
     l_shoulder: {body: left_sho_roll_link, pos: [0.0, 0.0, -0.019]}
     l_shoulder_case: {body: left_sho_roll_link, pos: [-0.0117, -0.0027, -0.0199]}   # 2XL430 sphere centre
@@ -176,11 +177,14 @@ retarget:
             [l_palm, head], [r_palm, head], [l_hand, head], [r_hand, head], [l_wrist, head], [r_wrist, head]]
     distance: 0.09
     weight: 3000.0
-  # The whole-trajectory plan keeps the full arm strokes that the causal limiter shaves off, and with them
-  # the robot tips over in validation (twh_sample1: tilt 92 deg from frame ~295, feet sliding). Balance is
-  # not a constraint of the plan yet (docs/retarget.md: a ZMP-in-the-feet model of those frames stays
-  # 8-50 mm inside the soles, so it would not have caught this fall), so this robot plays the causal limiter.
-  planner: causal
+  # Balance (retarget/balance.py, docs/retarget.md "ToddlerBot and balance"): the plan keeps the full arm
+  # strokes, and at upstream's leg gains (kp = P / 128) the robot rocks on its legs under them: twh_sample1
+  # tipped over its heels at frame ~295 (92 deg) with the centre of mass still 45 mm inside them. So the
+  # centre of mass stays 4 cm inside the soles' polygon (12.0 x 11.6 cm, the standing one 5.6 cm from the
+  # heels), and the plan is replayed in validation's simulator: where the torso tilts past 8 deg (the check
+  # fails at 15), the second before gets 1 cm more margin and the clip is planned again (twh_sample1: 4
+  # replans).
+  balance: {margin: 0.04, tilt_deg: 8, replans: 5, margin_step: 0.01, lookback_s: 1.0}
   posture_weight: 0.01
   continuity_weight: 0.1
   iterations: 2
