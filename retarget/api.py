@@ -62,7 +62,8 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
     smoothing or the section's ``planner: causal`` give the causal per-frame limiter instead (what the
     online path does without look-ahead).
     ``costs`` adds what each constraint cost per term (the report's ``optimisation.constraint_cost``;
-    two more optimisations, one without the velocity and acceleration limits, one without collision).
+    two more optimisations, one without the velocity and acceleration limits, one without collision;
+    a third without balance where the robot's section has ``balance``).
     Raises ``RetargetError`` (exit 2) for unusable input.
     """
     check_motion(motion, source)
@@ -106,8 +107,11 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
     report["optimisation"] = optimisation_record(info)
     if costs and info is not None:
         without = {}
-        for name, settings in (("velocity", OptimiseSettings(velocity=False)),
-                               ("collision", OptimiseSettings(collision=False))):
+        dropped = [("velocity", OptimiseSettings(velocity=False)),
+                   ("collision", OptimiseSettings(collision=False))]
+        if prep.mapping.balance is not None:
+            dropped.append(("balance", OptimiseSettings(balance=False)))
+        for name, settings in dropped:
             without[name] = optimise_targets(prep, targets, rate, smoothing_hz, settings, guard=False)[1]
         report["optimisation"]["constraint_cost"] = constraint_costs(prep, targets, final, without)
     return traj, report

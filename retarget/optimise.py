@@ -63,6 +63,7 @@ class OptimiseSettings:
     max_iterations: int = 5  # more while a plan still cuts a collision margin by over CLEAR_TOL
     velocity: bool = True  # constraint switches, for the report's "what each constraint cost"
     collision: bool = True
+    balance: bool = True  # the robot's retarget.balance, where it has one
 
 
 @dataclass
@@ -107,7 +108,8 @@ class TrajectoryOptimiser:
         self.vstep = prep.max_velocity[s] * dt * (1.0 - SLACK)
         self.h = prep.max_acceleration[s] * dt * dt * (1.0 - SLACK)
         self.tail = int(math.ceil(float((self.vstep / self.h).max()))) + 2
-        self.balance = balance_for(prep)  # None unless the robot's retarget section has `balance`
+        # None unless the robot's retarget section has `balance` (and the settings keep it)
+        self.balance = balance_for(prep) if self.settings.balance else None
 
     # ------------------------------------------------------------------ one window
     def _linearise(self, targets: np.ndarray, qbar: np.ndarray, n_real: int):

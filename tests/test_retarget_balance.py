@@ -143,3 +143,19 @@ def test_a_balance_that_replays_the_plan_keeps_the_live_path_causal(toddlerbot):
     spec = load_robot("toddlerbot")
     spec.retarget["balance"] = {"margin": 0.04}
     assert OnlineRetargeter(spec, motion.skeleton, lookahead=20).lookahead == 20
+
+
+def test_the_report_says_what_balance_cost():
+    from retarget import retarget_motion
+
+    spec = load_robot("toddlerbot")
+    spec.retarget["balance"] = {"margin": 0.052}
+    motion = random_motion(11, 40, 0.25, False)
+    _, report = retarget_motion(motion, spec, costs=True)
+    opt = report["optimisation"]
+    assert opt["balance_rows"] > 0 and opt["balance_replay"] is None  # rows only: no tilt_deg
+    cost = opt["constraint_cost"]["l_hand"]
+    assert set(cost) == {"velocity", "collision", "balance"}
+    # 52 mm of 55.6 leaves the arms little room: keeping the centre of mass in costs the hands
+    assert cost["balance"]["direction_error_deg"] + opt["constraint_cost"]["r_hand"]["balance"][
+        "direction_error_deg"] > 0.0

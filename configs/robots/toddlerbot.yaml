@@ -161,7 +161,9 @@ retarget:
     r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 100.0}
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
-    head: {kind: orientation, human: head, robot: head, weight: 0.5}
+    # The head at 2 (was 0.5): the neck is the cheapest mass for `balance` to move, and at 0.5 the plan spent
+    # it (twh_sample1 head error 11.6 deg against 4.7 in the IK; 8.6 at 2, hands 4.7 against 4.8).
+    head: {kind: orientation, human: head, robot: head, weight: 2.0}
   # Self-collision: arm points stay 4.5 cm outside boxes around the torso's, hips', thighs' and shins'
   # collision geoms (legs at the standing pose): the 2XL430 spheres' radius 3.1 cm, plus what the limiter's
   # lag behind the solved path needed on twh_sample1. `apart` keeps hands, wrists and forearms 9 cm from
