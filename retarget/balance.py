@@ -3,16 +3,19 @@ the plan in validation's simulator that tightens that bound where the robot woul
 
 Why both: ToddlerBot's legs are position servos at upstream's gains (kp = P / 128): under a fast arm
 swing the whole robot rocks on them, and the rocking, not where the arms end up, takes it over its
-heels (docs/retarget.md, "Balance"). A static bound alone (the centre of mass, fixed-base kinematics,
-``margin`` inside every edge of the support polygon) keeps each pose standing but does not see that;
-the replay does. Where the simulated base tilts past ``tilt_deg``, the frames before each such episode
-get a wider margin (the centre of mass kept nearer the middle of the feet, so the strokes that swing it
-are smaller) and the clip is planned again, at most ``replans`` times.
+heels (docs/retarget.md, "ToddlerBot and balance"). A static bound alone (the centre of mass,
+fixed-base kinematics, ``margin`` inside every edge of the support polygon) keeps each pose standing
+but does not see that; the replay does. Where the simulated base tilts past ``tilt_deg``, the frames
+before each such episode get a wider margin (the centre of mass kept nearer the middle of the feet, so
+the strokes that swing it are smaller) and the clip is planned again, at most ``replans`` times.
 
 The rows (one per support-polygon edge near the centre of mass, per frame) have the collision rows'
 format (``retarget.optimise``): frame index, gradient in the solved joints, lower bound, from MuJoCo's
 ``mj_jacSubtreeCom`` at the linearisation point. The support polygon is the convex hull of the lowest
-collision geoms' contact points (the soles) at the hold pose (legs at the standing pose).
+collision geoms' contact points (the soles) at the hold pose (legs at the standing pose). Only a
+floating base may ask for balance. The replay needs the whole plan, so the live path (a receding horizon
+over its look-ahead) plays the causal limiter for a robot whose balance has ``tilt_deg``
+(``offline_only``).
 
 Robot YAML (``retarget.balance``; absent: no balance rows)::
 
@@ -20,8 +23,8 @@ Robot YAML (``retarget.balance``; absent: no balance rows)::
       margin: 0.02          # m: centre of mass this far inside every edge of the support polygon
       tilt_deg: 8           # optional: replay the plan, replan where the base tilts past this
       replans: 3            # at most this many replans (with tilt_deg)
-      margin_step: 0.01     # m: margin added to the frames before a tilt per replan
-      lookback_s: 1.0       # those frames: this long before the first tilted frame
+      margin_step: 0.01     # m: margin added per replan to the frames before each tilt episode
+      lookback_s: 1.0       # those frames: this long before the episode's first tilted frame
 """
 
 from __future__ import annotations
@@ -197,6 +200,9 @@ def balance_for(prep) -> Balance | None:
     if settings is None:
         return None
     where = prep.spec.path.name if getattr(prep.spec, "path", None) else prep.spec.name
+    if getattr(prep.spec, "base", "floating") != "floating":
+        raise RetargetError(f"{where}: retarget.balance: the robot's base is {prep.spec.base} (balance is "
+                            "for a floating base standing on its feet); remove the section")
     com = CentreOfMass(prep.spec.mjcf, list(prep.mapping.joints),
                        dict(zip(prep.names, prep.hold, strict=True)), f"{where}: retarget")
     return Balance(com, settings)

@@ -159,3 +159,12 @@ def test_the_report_says_what_balance_cost():
     # 52 mm of 55.6 leaves the arms little room: keeping the centre of mass in costs the hands
     assert cost["balance"]["direction_error_deg"] + opt["constraint_cost"]["r_hand"]["balance"][
         "direction_error_deg"] > 0.0
+
+
+def test_balance_on_a_fixed_base_is_refused_naming_the_section():
+    from retarget import retarget_motion
+
+    spec = load_robot("poppy_torso")
+    spec.retarget["balance"] = {"margin": 0.02}
+    with pytest.raises(RetargetError, match=r"poppy_torso\.yaml: retarget\.balance: the robot's base is "):
+        retarget_motion(random_motion(1, 5, 0.1, False), spec)
