@@ -277,7 +277,7 @@ def plan_balanced(opt, goal: np.ndarray, start: np.ndarray, full: Any, fps: floa
 def offline_only(mapping) -> str | None:
     """Why a mapping's plan cannot run online (None: it can). A balance that needs the replay
     (``tilt_deg``) needs the whole plan: a receding horizon has only its look-ahead, and the rows alone
-    did not keep ToddlerBot standing (twh_sample1 with a 20-frame look-ahead tipped over, 94 deg), so the
+    did not keep ToddlerBot standing (twh_sample1 with a 20-frame look-ahead tipped over, 93.5 deg), so the
     live path plays the causal limiter for such a robot."""
     bal = getattr(mapping, "balance", None)
     if bal is not None and bal.tilt_deg is not None:

@@ -132,7 +132,7 @@ def test_the_cli_refuses_a_balance_typo_with_one_line(tmp_path, capsys):
 
 def test_a_balance_that_replays_the_plan_keeps_the_live_path_causal(toddlerbot):
     """The replay needs the whole plan; with a 20-frame look-ahead and the rows alone ToddlerBot tipped
-    over on twh_sample1 (94 deg), so its live path plays the causal limiter, and says why."""
+    over on twh_sample1 (93.5 deg), so its live path plays the causal limiter, and says why."""
     from retarget import OnlineRetargeter
 
     motion = random_motion(0, 2, 0.1, False)
