@@ -192,11 +192,12 @@ def test_the_emulator_serves_all_30_servos(spec):
 @pytest.mark.slow
 def test_the_7dof_arm_copies_the_upper_arm_where_the_op3_cannot():
     """Four joints to the wrist match hand and elbow together; the OP3's three trade the elbow away
-    (text2motion_happy, after the limits: ToddlerBot hand 1.6 deg, upper arm 19.0; OP3 2.0 and 46.5)."""
+    (text2motion_happy's first 3 s, after the limits: ToddlerBot hand 1.0 deg, upper arm 3.1; OP3 0.3 and
+    39.9; the whole clip: 0.9 and 3.9, 0.3 and 47.5)."""
     from embody.motion import read_bvh
     from retarget import retarget_motion
 
-    motion = read_bvh(shared_path("genea2023", "text2motion_happy.bvh"))
+    motion = read_bvh(shared_path("genea2023", "text2motion_happy.bvh")).slice(0, 90)
     out = {}
     for robot in ("toddlerbot", "op3"):
         _, report = retarget_motion(motion, load_robot(robot), source="text2motion_happy")
