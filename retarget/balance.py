@@ -245,8 +245,10 @@ def plan_balanced(opt, goal: np.ndarray, start: np.ndarray, full: Any, fps: floa
     """``opt.run(goal, start)`` (a ``TrajectoryOptimiser``), then, where the robot's balance has
     ``tilt_deg``: replay the plan (``simulated_tilt``); while the base tilts past it, widen the margin by
     ``margin_step`` over ``lookback_s`` before the first frame of each tilt episode and plan again (at
-    most ``replans`` times). ``full(q)`` -> (T, n) every joint of the robot for solved joints ``q`` (the
-    held ones at their pose). Returns (q, the last plan's OptimiseInfo; its ``balance``: the record)."""
+    most ``replans`` times; each replan solves again only the windows from the first widened frame on,
+    ``TrajectoryOptimiser.run``'s ``reuse``). ``full(q)`` -> (T, n) every joint of the robot for solved
+    joints ``q`` (the held ones at their pose). Returns (q, the OptimiseInfo of all the plans' solves; its
+    ``balance``: the record)."""
     q, info = opt.run(goal, start)
     bal = opt.balance
     if bal is None or bal.settings.tilt_deg is None:
@@ -263,10 +265,12 @@ def plan_balanced(opt, goal: np.ndarray, start: np.ndarray, full: Any, fps: floa
         rec.tilt_frame = int(bad[0]) if len(bad) else None
         if not len(bad) or rec.replans >= st.replans:
             break
-        for k in bad[np.diff(bad, prepend=-2) > 1]:  # each tilt episode's first frame
+        firsts = bad[np.diff(bad, prepend=-2) > 1]  # each tilt episode's first frame
+        for k in firsts:
             bal.extra[max(0, int(k) - back):int(k) + 1] += st.margin_step
         rec.replans += 1
-        q, info = opt.run(goal, start)
+        # the windows before the first widened frame see nothing new: kept, not solved again
+        q, info = opt.run(goal, start, reuse=(q, max(0, int(firsts[0]) - back), info))
     rec.widened_frames = int((bal.extra > 0).sum())
     rec.max_extra_margin_m = float(bal.extra.max())
     bal.extra = np.zeros(0)

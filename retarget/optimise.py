@@ -265,21 +265,27 @@ class TrajectoryOptimiser:
             qbar = x
         return x[:W]
 
-    def run(self, targets: np.ndarray, q_init: np.ndarray, prev: np.ndarray | None = None
-            ) -> tuple[np.ndarray, OptimiseInfo]:
+    def run(self, targets: np.ndarray, q_init: np.ndarray, prev: np.ndarray | None = None,
+            reuse: tuple[np.ndarray, int, OptimiseInfo] | None = None) -> tuple[np.ndarray, OptimiseInfo]:
         """(T, n_terms, 3, 3) targets and the per-frame IK (T, n_solved) -> the optimised (T, n_solved),
         in overlapping windows; ``prev`` (up to 2 frames) fixes where the trajectory comes from (None:
-        from rest at the first frame)."""
+        from rest at the first frame). ``reuse``: (an earlier plan of the same inputs, the first clip frame
+        whose balance margin has changed since, its record): windows that end, tail included, before that
+        frame are taken from it as they are, unsolved (the same result: nothing they see has changed), and
+        the record is added to (the balance replay's replans, ``retarget.balance.plan_balanced``)."""
         T = targets.shape[0]
         st = self.settings
-        info = OptimiseInfo()
+        info = OptimiseInfo() if reuse is None else reuse[2]
         out = np.empty((T, self.n))
         start = 0
         fixed = None if prev is None else np.asarray(prev, dtype=np.float64)[-2:]
         step = max(st.window - st.overlap, 1)
         while start < T:
             stop = min(start + st.window, T)
-            x = self._window(targets[start:stop], q_init[start:stop], fixed, info, start)
+            if reuse is not None and start + st.window + self.tail <= reuse[1]:
+                x = reuse[0][start:stop]
+            else:
+                x = self._window(targets[start:stop], q_init[start:stop], fixed, info, start)
             keep = stop - start if stop == T else min(step, stop - start)
             out[start:start + keep] = x[:keep]
             start += keep

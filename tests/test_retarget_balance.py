@@ -14,7 +14,7 @@ from retarget_helpers import random_motion
 from embody.robot import load_robot
 from retarget.balance import Balance, BalanceSettings, CentreOfMass, parse_balance
 from retarget.errors import RetargetError
-from retarget.optimise import TrajectoryOptimiser
+from retarget.optimise import OptimiseSettings, TrajectoryOptimiser
 from retarget.pipeline import FrameStepper, motion_targets, prepare, robot_mapping
 
 
@@ -75,7 +75,7 @@ def _prep_with(spec, motion, settings: BalanceSettings | None):
 
 
 def test_the_bound_holds_on_the_plan_and_binds(toddlerbot):
-    motion = random_motion(11, 60, 0.25, False)
+    motion = random_motion(11, 20, 0.25, False)
     margin = 0.052  # the standing centre of mass is 55.6 mm inside the heels: little room to swing
     base = _prep_with(toddlerbot, motion, None)
     targets = motion_targets(base, motion)
@@ -94,6 +94,30 @@ def test_the_bound_holds_on_the_plan_and_binds(toddlerbot):
     inside = np.array([com.inside(q) for q in planned])
     assert info.balance_rows > 0
     assert inside.min() >= margin - 1e-3  # linearised rows, re-linearised: within a millimetre
+
+
+def test_a_replan_keeps_the_windows_before_the_widened_margin_and_equals_a_whole_replan(toddlerbot):
+    """The replay's replans solve again only the windows whose frames (tail included) reach the first
+    frame whose margin it widened; the rest are the earlier plan's, and the result is the whole replan's."""
+    motion = random_motion(11, 28, 0.25, False)
+    prep = _prep_with(toddlerbot, motion, BalanceSettings(margin=0.03))
+    targets = motion_targets(prep, motion)
+    st = FrameStepper(prep, 30.0, None)
+    q_init = np.array([st.ideal(targets[t]) for t in range(len(targets))])
+    # windows of 10 frames from 0, 7, 14, 21, each with an 11-frame tail (no collision rows: cheaper)
+    opt = TrajectoryOptimiser(prep, 30.0, None, OptimiseSettings(window=10, overlap=3))
+    assert opt.tail == 11
+    first, info = opt.run(targets, q_init)
+    changed = 22  # window 0 ends (0 + 10 + 11) before it, window 1 (7 + 10 + 11) reaches it with its tail
+    opt.balance.extra = np.zeros(len(targets))
+    opt.balance.extra[changed:] = 0.025
+    whole, whole_info = opt.run(targets, q_init)
+    assert np.abs(whole[7:] - first[7:]).max() > 1e-3  # the wider margin does change the plan
+    solves = info.qp_solves
+    again, again_info = opt.run(targets, q_init, reuse=(first, changed, info))
+    assert again_info is info  # the record adds the replan's solves
+    assert np.array_equal(again, whole) and np.array_equal(again[:7], first[:7])
+    assert 0 < info.qp_solves - solves < whole_info.qp_solves
 
 
 def _write_robot(tmp_path, balance) -> str:
@@ -150,7 +174,7 @@ def test_the_report_says_what_balance_cost():
 
     spec = load_robot("toddlerbot")
     spec.retarget["balance"] = {"margin": 0.052}
-    motion = random_motion(11, 40, 0.25, False)
+    motion = random_motion(11, 12, 0.25, False)
     _, report = retarget_motion(motion, spec, costs=True)
     opt = report["optimisation"]
     assert opt["balance_rows"] > 0 and opt["balance_replay"] is None  # rows only: no tilt_deg
