@@ -88,7 +88,7 @@ def test_a_fault_on_one_bus_aborts_both(tmp_path):
     upper, legs = _emulators(spec, legs_faults="silent:all@4-60")
     with upper, legs:
         sink = sink_for(spec, ports={"upper": upper.port, "legs": legs.port})
-        with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 \(r_hip_yaw\)"):
+        with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 on bus legs \(r_hip_yaw\)"):
             _stream(spec, sink, frames)
         sent = len(upper.goal_history(spec.joint("head_pan").servo_id))
         assert 10 < sent < 300  # it streamed, then the healthy bus stopped with the faulty one

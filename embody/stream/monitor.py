@@ -29,9 +29,13 @@ log = logging.getLogger(__name__)
 class Monitor:
     """Stateful checks over the stream of readings; :meth:`check` returns an abort reason or None."""
 
-    def __init__(self, names: Sequence[str], servo_ids: Sequence[int], thresholds: Thresholds) -> None:
+    def __init__(self, names: Sequence[str], servo_ids: Sequence[int], thresholds: Thresholds,
+                 buses: Sequence[str] | None = None) -> None:
+        """``buses``: each joint's bus name (``JointSpec.bus``); where there is more than one, a message
+        names the bus beside the id, since ids repeat across buses."""
         self.names = tuple(names)
         self.ids = tuple(servo_ids)
+        self.buses = tuple(buses) if buses is not None and len(set(buses)) > 1 else None
         self.th = thresholds
         self.missed = np.zeros(len(self.names), dtype=np.int64)
         self.over = np.zeros(len(self.names), dtype=np.int64)
@@ -42,7 +46,8 @@ class Monitor:
         self.recent: deque[np.ndarray] = deque(maxlen=max(1, thresholds.tracking_window_ticks))
 
     def _who(self, i: int) -> str:
-        return f"servo {self.ids[i]} ({self.names[i]})"
+        on = "" if self.buses is None else f" on bus {self.buses[i]}"
+        return f"servo {self.ids[i]}{on} ({self.names[i]})"
 
     def sent(self, goal: np.ndarray) -> None:
         """Record a goal put on the bus (the tracking error looks at the last few)."""

@@ -176,10 +176,11 @@ class Streamer:
 
     @classmethod
     def for_robot(cls, sink, robot, options: StreamOptions, telemetry: Telemetry):
-        """The streamer for a robot's servo sink: the robot's joints, ids, speeds and rest pose, and the
-        sink's limits (the YAML's, cut to what the servos can reach)."""
+        """The streamer for a robot's servo sink: the robot's joints, ids, buses, speeds and rest pose, and
+        the sink's limits (the YAML's, cut to what the servos can reach)."""
         return cls(sink, robot.joint_names, [j.servo_id for j in robot.joints], sink.lower, sink.upper,
-                   robot.max_velocity, robot.rest, options, telemetry)  # fmt: skip
+                   robot.max_velocity, robot.rest, options, telemetry,
+                   buses=[j.bus for j in robot.joints])  # fmt: skip
 
     def __init__(
         self,
@@ -192,6 +193,7 @@ class Streamer:
         rest: np.ndarray,
         options: StreamOptions,
         telemetry: Telemetry,
+        buses: Sequence[str] | None = None,
     ) -> None:
         self.sink = sink
         self.names = tuple(names)
@@ -203,7 +205,7 @@ class Streamer:
         self.gate = SafetyGate(names, lower, upper, max_velocity, self.dt)
         self.max_velocity = np.asarray(max_velocity, float)
         self.rest = np.clip(np.asarray(rest, float), self.gate.lower, self.gate.upper)
-        self.monitor = Monitor(names, servo_ids, options.thresholds)
+        self.monitor = Monitor(names, servo_ids, options.thresholds, buses)  # buses: ids repeat across them
         self.tel = telemetry
         self._tick_no = 0
         self._signals: list[str] = []
