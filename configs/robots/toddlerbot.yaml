@@ -184,8 +184,8 @@ retarget:
   # tipped over its heels at frame ~295 (92 deg) with the centre of mass still 45 mm inside them. So the
   # centre of mass stays 4 cm inside the soles' polygon (12.0 x 11.6 cm, the standing one 5.6 cm from the
   # heels), and the plan is replayed in validation's simulator: where the torso tilts past 8 deg (the check
-  # fails at 15), the second before gets 1 cm more margin and the clip is planned again (twh_sample1: 4
-  # replans).
+  # fails at 15), the second before gets 1 cm more margin and the clip is planned again from there
+  # (twh_sample1: 2 replans).
   balance: {margin: 0.04, tilt_deg: 8, replans: 5, margin_step: 0.01, lookback_s: 1.0}
   posture_weight: 0.01
   continuity_weight: 0.1
