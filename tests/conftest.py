@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytest_plugins = ["_shared_artifacts"]  # session fixtures: retargeted GENEA clips, one headless Chromium
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("EMBODY_SHARED_DATA", REPO.parent / "shared" / "data"))
 

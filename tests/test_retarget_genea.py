@@ -11,9 +11,6 @@ import numpy as np
 import pytest
 from conftest import shared_path
 
-from embody.motion import read_bvh
-from embody.robot import load_robot
-from retarget import retarget_motion
 from retarget.pipeline import prepare
 from retarget.report import keypoint_figures
 
@@ -30,13 +27,13 @@ def _pooled(per_clip: dict, key: str) -> float:
 
 
 @pytest.fixture(scope="module")
-def op3_figures():
+def op3_figures(genea_clips):
     keypoints = shared_path("robots", "robotis_op3", "op3_body25_keypoints.xml")
-    spec = load_robot("op3")
+    spec = genea_clips.robot("op3")
     out = {}
     for clip in CLIPS:
-        motion = read_bvh(shared_path("genea2023", f"{clip}.bvh"))
-        traj, report = retarget_motion(motion, spec, source=clip)
+        motion = genea_clips.motion(clip)
+        traj, report = genea_clips.retargeted("op3", clip)
         assert report["limits"]["max_velocity_ratio"] <= 1 + 1e-9
         assert report["limits"]["max_acceleration_ratio"] <= 1 + 1e-9
         prep = prepare(spec, motion.skeleton)
@@ -82,14 +79,13 @@ def test_op3_slow_clips_track_closely(op3_figures):
 
 
 @pytest.mark.slow
-def test_poppy_torso_matches_hand_and_elbow_together():
-    spec = load_robot("poppy_torso")
+def test_poppy_torso_matches_hand_and_elbow_together(genea_clips):
+    spec = genea_clips.robot("poppy_torso")
     if not spec.retarget:
         pytest.skip("poppy_torso has no retarget: section")
     hands, uppers, frames = [], [], []
     for clip in CLIPS:
-        motion = read_bvh(shared_path("genea2023", f"{clip}.bvh"))
-        traj, report = retarget_motion(motion, spec, source=clip)
+        traj, report = genea_clips.retargeted("poppy_torso", clip)
         t = report["terms"]
         after = {name: term["after_limits"]["direction_error_deg"]["mean"] for name, term in t.items()
                  if "direction_error_deg" in term["after_limits"]}

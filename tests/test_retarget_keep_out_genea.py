@@ -1,42 +1,33 @@
 """Retargeted GENEA clips pass `embody validate` on both robots: the retargeter prevents the
 self-contacts validation would catch (Poppy's forearm into the chest/neck/head on twh_sample2, the
 OP3's clasped hands on twh_sample2) and Poppy's bust stays within its limits under gravity
-(twh_sample1). Third-party data; skipped when absent."""
+(twh_sample1). Third-party data; skipped when absent. The clips are retargeted and validated once per
+session (``genea_clips``, tests/_shared_artifacts.py), shared with test_retarget_genea and
+test_validate_servo."""
 
 from __future__ import annotations
 
 import pytest
-from conftest import shared_path
 
-from embody.motion import read_bvh
-from embody.robot import load_robot
-from retarget import retarget_motion
-from sim.validate import format_table, validate
+from sim.validate import format_table
 
 CLIPS = ["twh_sample1", "twh_sample2", "text2motion_happy", "text2motion_waiter", "welcome"]
 
 
-@pytest.fixture(scope="module")
-def poppy():
-    return load_robot("poppy_torso")
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("clip", CLIPS)
-def test_poppy_genea_clip_passes_validation(poppy, clip):
-    traj, _ = retarget_motion(read_bvh(shared_path("genea2023", f"{clip}.bvh")), poppy, source=clip)
-    report = validate(poppy, traj, source=clip)
+def test_poppy_genea_clip_passes_validation(genea_clips, clip):
+    report = genea_clips.validated("poppy_torso", clip)
     assert report.passed, format_table(report)
     assert report.check("self_collision").worst <= 1.0
     assert report.check("limits_achieved").worst <= 1.0  # bust gravity sag kept inside by retarget.bounds
 
 
 @pytest.mark.slow
-def test_op3_clasped_hands_do_not_touch():
+def test_op3_clasped_hands_do_not_touch(genea_clips):
     """twh_sample2 clasps the hands from frame ~380: `apart` keeps the forearms off each other."""
-    op3 = load_robot("op3")
-    traj, report = retarget_motion(read_bvh(shared_path("genea2023", "twh_sample2.bvh")), op3)
-    v = validate(op3, traj, source="twh_sample2")
+    _, report = genea_clips.retargeted("op3", "twh_sample2")
+    v = genea_clips.validated("op3", "twh_sample2")
     c = v.check("self_collision")
     assert c.passed and c.worst <= 1.0, format_table(v)
     assert v.passed, format_table(v)

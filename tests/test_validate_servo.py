@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import shared_path
 
 from embody.robot import load_robot
 from embody.trajectory import Trajectory
@@ -136,12 +135,7 @@ def test_feedforward_outside_zero_one_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("clip", ["text2motion_happy", "twh_sample1"])
-def test_retargeted_genea_clip_passes_validation(op3, clip):
-    from embody.motion import read_bvh
-    from retarget import retarget_motion
-
-    path = shared_path("genea2023", f"{clip}.bvh")
-    traj, _ = retarget_motion(read_bvh(path), op3)
-    report = validate(op3, traj, source=clip)
+def test_retargeted_genea_clip_passes_validation(genea_clips, clip):
+    report = genea_clips.validated("op3", clip)
     assert report.passed, format_table(report)
     assert report.check("self_collision").worst <= 1.0

@@ -1,0 +1,83 @@
+"""Session fixtures for artifacts that several test files build identically and that cost seconds of CPU:
+the GENEA 2023 samples retargeted (and validated) per robot, and one headless Chromium.
+
+Loaded by tests/conftest.py (``pytest_plugins``). Each pytest process builds its own copy on first use
+(under pytest-xdist every worker has its own session and its own ``tmp_path_factory`` folder), so nothing
+is shared through a fixed path. What a fixture hands out is shared by every test that asks for it:
+trajectories come back read-only and reports as copies, so a test cannot change what the next one sees.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+
+class GeneaClips:
+    """The GENEA 2023 sample clips (third-party data, ``shared/data/genea2023``) retargeted to a robot with
+    its ``retarget:`` section as written (no profile), and that trajectory validated, each at most once.
+
+    ``retargeted(robot, clip)`` is ``retarget.retarget_motion(read_bvh(clip), load_robot(robot),
+    source=clip)``; ``validated(robot, clip)`` is ``sim.validate.validate`` of that trajectory. A clip
+    that is not on this machine skips the calling test."""
+
+    def __init__(self) -> None:
+        self._robots: dict = {}
+        self._motions: dict = {}
+        self._retargeted: dict = {}
+        self._validated: dict = {}
+
+    def robot(self, name: str):
+        from embody.robot import load_robot
+
+        if name not in self._robots:
+            self._robots[name] = load_robot(name)
+        return self._robots[name]
+
+    def motion(self, clip: str):
+        """The clip as read from its BVH (a copy: scipy's rotations refuse read-only arrays)."""
+        from conftest import shared_path
+
+        from embody.motion import read_bvh
+
+        if clip not in self._motions:
+            self._motions[clip] = read_bvh(shared_path("genea2023", f"{clip}.bvh"))
+        return self._motions[clip].copy()
+
+    def retargeted(self, robot: str, clip: str):
+        """(trajectory, report) of the clip on the robot; the trajectory's positions are read-only."""
+        from retarget import retarget_motion
+
+        key = (robot, clip)
+        if key not in self._retargeted:
+            traj, report = retarget_motion(self.motion(clip), self.robot(robot), source=clip)
+            traj.positions.flags.writeable = False
+            self._retargeted[key] = (traj, report)
+        traj, report = self._retargeted[key]
+        return traj, copy.deepcopy(report)
+
+    def validated(self, robot: str, clip: str):
+        """``sim.validate.validate`` of ``retargeted(robot, clip)``'s trajectory."""
+        from sim.validate import validate
+
+        key = (robot, clip)
+        if key not in self._validated:
+            traj, _ = self.retargeted(robot, clip)
+            self._validated[key] = validate(self.robot(robot), traj, source=clip)
+        return self._validated[key]
+
+
+@pytest.fixture(scope="session")
+def genea_clips() -> GeneaClips:
+    return GeneaClips()
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """One headless Chromium for the session (tests/browser.py); skips where none is installed."""
+    from browser import Browser
+
+    b = Browser()
+    yield b
+    b.close()
