@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
-import subprocess
 
 import pytest
 from genea_layout import build_genea
@@ -58,28 +56,12 @@ def test_no_planted_pop_flags_no_take(tmp_path):
     assert "No take was flagged" in (tmp_path / "out" / "review.html").read_text()
 
 
-CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
-
-
-def test_review_page_opens_in_headless_chromium(interlocutor_pop, tmp_path):
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        pytest.skip("chromium is not installed (apt-get install chromium)")
+def test_review_page_opens_in_headless_chromium(browser, interlocutor_pop):
     lay, out = interlocutor_pop
-    profile = tmp_path / "profile"
-    profile.mkdir()
-    cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}"]
-    url = (out / "review.html").resolve().as_uri()
-    dom = subprocess.run(cmd + ["--dump-dom", url], capture_output=True, text=True, timeout=120)
-    assert dom.returncode == 0, dom.stderr[-2000:]
+    opened = browser.open(out / "review.html", 900, 700)
     # the browser parsed the page and built the figures: both inline SVGs with their drawn paths
-    assert f'<section id="{lay.pop[0]}">' in dom.stdout
-    assert dom.stdout.count("<svg") == 2 and dom.stdout.count("<path") > 20
-    shot = tmp_path / "review.png"
-    run = subprocess.run(
-        cmd + [f"--screenshot={shot}", "--window-size=900,700", url], capture_output=True, timeout=120
-    )
-    assert run.returncode == 0 and shot.stat().st_size > 5000
+    assert f'<section id="{lay.pop[0]}">' in opened.dom
+    assert opened.dom.count("<svg") == 2 and opened.dom.count("<path") > 20
+    assert opened.console == [], opened.console
+    shot = opened.screenshot
+    assert shot.shape == (700, 900, 3) and len(opened.png) > 5000 and shot.std() > 10  # not a blank page

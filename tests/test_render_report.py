@@ -9,7 +9,6 @@ import re
 
 import numpy as np
 import pytest
-from browser import open_page
 
 from embody.cli import main
 from embody.report.html import MARKER_RGB
@@ -91,11 +90,11 @@ def _self_contained(text: str) -> None:
 
 
 @pytest.mark.parametrize("which", ["good", "bad"])
-def test_page_renders_in_headless_chromium(pages, which):
+def test_page_renders_in_headless_chromium(browser, pages, which):
     page = pages[0] if which == "good" else pages[1]
     text = page.read_text()
     _self_contained(text)
-    opened = open_page(page)
+    opened = browser.open(page)
     assert opened.console == [], opened.console
     n_figs = len(_figures(text))
     spec = load_robot("op3")
@@ -127,35 +126,56 @@ def test_passing_page_marks_no_frame(pages):
     assert "first-bad-frame" not in text and "first failing frame" not in text
 
 
-def test_console_errors_are_caught(tmp_path):
+def test_console_errors_are_caught(browser, tmp_path):
     broken = tmp_path / "broken.html"
-    broken.write_text("<html><body><script>undefinedFunction();</script></body></html>")
-    assert any("undefinedFunction" in line for line in open_page(broken, 200, 200).console)
+    broken.write_text("<html><body><script>console.warn('careful'); undefinedFunction();</script>"
+                      "<img src='missing.png'></body></html>")
+    console = browser.open(broken, 200, 200).console
+    assert any("undefinedFunction" in line for line in console), console  # an uncaught exception
+    assert any("careful" in line for line in console), console  # a console call
+    assert any("missing.png" in line for line in console), console  # a resource that did not load
+    again = browser.open(tmp_path / "broken.html", 200, 200).console
+    assert sorted(again) == sorted(console)  # a new tab: nothing left over from the last one
 
 
-def test_retarget_page_draws_hand_directions(tmp_path, shared_file, capsys):
-    bvh = shared_file("genea2023", "welcome.bvh")
-    page = tmp_path / "rt.html"
-    assert main(["retarget", str(bvh), "--robot", "op3", "-o", str(tmp_path / "t.npz"),
-                 "--report", str(tmp_path / "r.json"), "--html", str(page)]) == 0
-    assert f"page: {page}" in capsys.readouterr().out
+@pytest.fixture(scope="module")
+def retargeted_welcome(tmp_path_factory):
+    """`embody retarget welcome.bvh --robot op3 --report --html` once for the two pages below:
+    (bvh, trajectory, report, page, what the command printed)."""
+    import contextlib
+
+    from conftest import shared_path
+
+    bvh = shared_path("genea2023", "welcome.bvh")
+    d = tmp_path_factory.mktemp("retarget_page")
+    traj, rep, page = d / "t.npz", d / "r.json", d / "rt.html"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["retarget", str(bvh), "--robot", "op3", "-o", str(traj), "--report", str(rep),
+                     "--html", str(page)])
+    assert code == 0
+    return bvh, traj, rep, page, out.getvalue()
+
+
+def test_retarget_page_draws_hand_directions(browser, retargeted_welcome):
+    _, _, _, page, printed = retargeted_welcome
+    assert f"page: {page}" in printed
     text = page.read_text()
     _self_contained(text)
     terms = {f.get("term") for f in _figures(text)}
     assert {"l_hand", "r_hand"} <= terms
-    opened = open_page(page)
+    opened = browser.open(page)
     assert opened.console == []
     assert re.search(r'data-plots="(\d+)/\1"', opened.dom)
 
 
-def test_validate_page_takes_a_retarget_report_and_tolerates_extra_keys(tmp_path, shared_file):
+def test_validate_page_takes_a_retarget_report_and_tolerates_extra_keys(tmp_path, retargeted_welcome):
     import json
 
-    bvh = shared_file("genea2023", "welcome.bvh")
-    traj, rep = tmp_path / "t.npz", tmp_path / "r.json"
-    assert main(["retarget", str(bvh), "--robot", "op3", "-o", str(traj), "--report", str(rep)]) == 0
-    data = json.loads(rep.read_text())
+    bvh, traj, written, _, _ = retargeted_welcome
+    data = json.loads(written.read_text())
     data["constraint_costs"] = {"keep_out": {"mean_deg": 0.5}, "velocity": 0.25}  # a key this page predates
+    rep = tmp_path / "r.json"
     rep.write_text(json.dumps(data))
     page = tmp_path / "v.html"
     code = main(["validate", str(traj), "--robot", "op3", "--html", str(page), "--retarget-report", str(rep),
