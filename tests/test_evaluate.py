@@ -37,10 +37,16 @@ def fgd_ckpt(twh, tmp_path_factory):
     return train_fgd("configs/model/fgd.yaml", twh, out, max_steps=4)
 
 
-def _run(args):
-    cmd = [sys.executable, "-m", "embody", *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    return proc.returncode, proc.stdout, proc.stderr
+def _run(args, capsys, process: bool = False):
+    """`embody ARGS` in this process (capsys holds what it wrote), or as ``python -m embody`` with
+    ``process``: what a user's terminal shows, import-time warnings included."""
+    if process:
+        proc = subprocess.run([sys.executable, "-m", "embody", *args], capture_output=True, text=True,
+                              timeout=300)
+        return proc.returncode, proc.stdout, proc.stderr
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
 
 
 def test_identical_sets_give_fgd_zero(twh, fgd_ckpt, capsys):
@@ -154,7 +160,7 @@ def test_genea_split_folder_is_accepted(twh, tmp_path, capsys):
         ("ckpt", "not a readable torch checkpoint"),
     ],
 )
-def test_bad_input_is_one_error_line_exit_2(twh, tmp_path, case, message):
+def test_bad_input_is_one_error_line_exit_2(twh, tmp_path, capsys, case, message):
     gen = tmp_path / "gen"
     gen.mkdir()
     extra = []
@@ -179,7 +185,9 @@ def test_bad_input_is_one_error_line_exit_2(twh, tmp_path, case, message):
         bad = tmp_path / "fgd.pt"
         bad.write_bytes(b"not a checkpoint")
         extra = ["--fgd-checkpoint", str(bad)]
-    rc, out, err = _run(["evaluate", str(gen), str(twh), *extra])
+    # in-process: an exception main() does not turn into the error line fails the test as a traceback;
+    # one case goes through a real process (the others differ only in which check refuses the input)
+    rc, out, err = _run(["evaluate", str(gen), str(twh), *extra], capsys, process=case == "missing")
     assert rc == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], err
