@@ -196,12 +196,15 @@ def test_train_dry_run_prints_the_paper_length_and_last_step_lr(capsys):
     assert yaml.safe_load(paper.read_text())["train"]["max_steps"] == 387400  # the paper's 387.4k steps
     code, out, _ = _run(capsys, "train", "gesture", "--config", str(paper), "--dry-run")
     assert code == 0 and "387400 steps" in out
-    # the printed rate is the one the optimiser uses for its last step: step torch's scheduler there
+    # the printed rate is the one the optimiser uses for its last step: torch's scheduler there. It is
+    # built as resumed one step before (``last_epoch``) and stepped once: LambdaLR's rate is
+    # lambda(last_epoch), so that is the state 387399 steps from the start leave, in one step
     model = torch.nn.Linear(1, 1)
     opt = torch.optim.Adam(model.parameters(), lr=6e-4)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(3000, 0.99995, 10))
-    for _ in range(387400 - 1):
-        sched.step()
+    opt.param_groups[0]["initial_lr"] = 6e-4  # what a scheduler resumed from a checkpoint finds
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(3000, 0.99995, 10), last_epoch=387400 - 3)
+    sched.step()
+    assert sched.last_epoch == 387400 - 1  # optimiser step 387400 (1-based) uses this rate
     last = sched.get_last_lr()[0]
     assert f"lr at the last step (step 387400) {last:.4g}" in out and 0.14 < last / 6e-4 < 0.15
     code, out, _ = _run(
