@@ -1,5 +1,6 @@
 """Session fixtures for artifacts that several test files build identically and that cost seconds of CPU:
-the GENEA 2023 samples retargeted (and validated) per robot, and one headless Chromium.
+the GENEA 2023 samples retargeted (and validated) per robot, the tiny data2vec models, and one headless
+Chromium.
 
 Loaded by tests/conftest.py (``pytest_plugins``). Each pytest process builds its own copy on first use
 (under pytest-xdist every worker has its own session and its own ``tmp_path_factory`` folder), so nothing
@@ -10,6 +11,7 @@ trajectories come back read-only and reports as copies, so a test cannot change 
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import pytest
 
@@ -66,6 +68,19 @@ class GeneaClips:
             traj, _ = self.retargeted(robot, clip)
             self._validated[key] = validate(self.robot(robot), traj, source=clip)
         return self._validated[key]
+
+
+def tiny_data2vec(tmp_path_factory) -> tuple[Path, Path]:
+    """(audio, text): the tiny random-weight data2vec models of ``embody.gesture.toy`` (seeded, so every
+    caller would make the same files), made once per session under its base temporary folder."""
+    from embody.gesture.toy import make_tiny_data2vec
+
+    root = tmp_path_factory.getbasetemp() / "tiny_data2vec"
+    done = root / "done"
+    if not done.exists():
+        make_tiny_data2vec(root)
+        done.touch()
+    return root / "audio", root / "text"
 
 
 @pytest.fixture(scope="session")

@@ -74,9 +74,9 @@ def free_udp_port():
 @pytest.fixture(scope="session")
 def tiny_models(tmp_path_factory):
     """(audio, text): tiny random-weight data2vec models saved in the Hugging Face layout, made once."""
-    from embody.gesture.toy import make_tiny_data2vec
+    from _shared_artifacts import tiny_data2vec
 
-    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
+    return tiny_data2vec(tmp_path_factory)
 
 
 class Loopback:

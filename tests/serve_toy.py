@@ -67,16 +67,15 @@ def make_twh_cache(root: Path, n_takes: int = 3, n_frames: int = 240, feature_di
     return root
 
 
-def tiny_twh_checkpoint(root: Path) -> dict:
-    """Train the tiny model for a few steps; returns paths of the checkpoint and data2vec folders."""
+def tiny_twh_checkpoint(root: Path, models: tuple[Path, Path] | None = None) -> dict:
+    """Train the tiny model for a few steps; returns paths of the checkpoint and data2vec folders.
+    ``models``: (audio, text) tiny data2vec folders already made; made under ``root`` when absent."""
     import torch
 
     from embody.cli import main
 
-    make_tiny_data2vec = _toy().make_tiny_data2vec
-
     torch.set_num_threads(1)
-    audio_model, text_model = make_tiny_data2vec(root / "hf")
+    audio_model, text_model = models or _toy().make_tiny_data2vec(root / "hf")
     data = make_twh_cache(root / "data")
     out = root / "runs"
     for kind, steps in (("csmp", "3"), ("gesture", "5")):
@@ -140,7 +139,9 @@ def cached_checkpoint(tmp_path_factory) -> dict:
     if done.exists():
         return {k: Path(v) for k, v in json.loads(done.read_text()).items()}
     root.mkdir(parents=True, exist_ok=True)
-    info = tiny_twh_checkpoint(root)
+    from _shared_artifacts import tiny_data2vec
+
+    info = tiny_twh_checkpoint(root, tiny_data2vec(tmp_path_factory))
     info["calm"] = calm_checkpoint(info["checkpoint"], root / "calm.pt")
     done.write_text(json.dumps({k: str(v) for k, v in info.items()}))
     return info

@@ -25,12 +25,12 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    from embody.gesture.toy import make_tiny_data2vec, make_toy_cache
+def setup(tmp_path_factory, tiny_models):
+    from embody.gesture.toy import make_toy_cache
 
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("cli")
-    audio_model, text_model = make_tiny_data2vec(root / "hf")
+    audio_model, text_model = tiny_models
     data = make_toy_cache(root / "data")
     out = root / "runs"
     assert main(["train", "csmp", "--config", TINY, "--data", str(data), "--out", str(out),
