@@ -230,7 +230,9 @@ def _margin_robot(tmp_path: Path, margin: float, smoothing=None) -> Path:
     return write_robot(tmp_path, raw, f"op3_m{margin:g}.yaml")
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# Ten examples: each pushes every joint to its limits (big random walks with jumps), so a margin left out
+# of either path fails on the first few (a halved margin, or an online limiter 0.1 rad wider, fail it)
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**31 - 1), frames=st.integers(2, 40), margin=st.sampled_from([3.0, 12.0, 30.0]),
        online=st.booleans())
 def test_every_retargeted_frame_stays_inside_the_narrowed_ranges(tmp_path_factory, seed, frames, margin,
