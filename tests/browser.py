@@ -15,6 +15,7 @@ import base64
 import io
 import json
 import os
+import select
 import shutil
 import subprocess
 import tempfile
@@ -58,17 +59,16 @@ class Browser:
         self._profile = tempfile.TemporaryDirectory(prefix="chromium-")
         to_chrome_r, self._to_chrome = os.pipe()
         self._from_chrome, from_chrome_w = os.pipe()
-        # Chromium's ends above 4, so that putting them on 3 and 4 in the child clobbers neither
-        to_chrome_r, from_chrome_w = (_above_4(fd) for fd in (to_chrome_r, from_chrome_w))
-
-        def fds_3_and_4() -> None:  # the DevTools pipe: Chromium reads fd 3 and writes fd 4
-            os.dup2(to_chrome_r, 3)
-            os.dup2(from_chrome_w, 4)
-
-        cmd = [chromium(), *FLAGS, f"--user-data-dir={self._profile.name}", "about:blank"]
+        # The DevTools pipe: Chromium reads fd 3 and writes fd 4. bash puts Chromium's ends there before
+        # exec (no preexec_fn, which is not safe once a test has started threads); above 4 first, so that
+        # neither is overwritten on the way.
+        to_chrome_r, from_chrome_w = _above_4(to_chrome_r), _above_4(from_chrome_w)
+        on_3_and_4 = f'exec "$0" "$@" 3<&{to_chrome_r} 4>&{from_chrome_w} {to_chrome_r}<&- {from_chrome_w}>&-'
+        cmd = ["bash", "-c", on_3_and_4, chromium(), *FLAGS, f"--user-data-dir={self._profile.name}",
+               "about:blank"]
         self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL, cwd=self._profile.name,
-                                      preexec_fn=fds_3_and_4, pass_fds=(3, 4))
+                                      pass_fds=(to_chrome_r, from_chrome_w))
         os.close(to_chrome_r)
         os.close(from_chrome_w)
         self._buffer = b""
@@ -86,8 +86,9 @@ class Browser:
 
     def _read(self, deadline: float) -> dict:
         while b"\0" not in self._buffer:
-            if time.monotonic() > deadline:
-                raise BrowserError("chromium did not answer in time")
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._from_chrome], [], [], left)[0]:
+                raise BrowserError(f"chromium did not answer in {TIMEOUT_S:g} s")
             chunk = os.read(self._from_chrome, 1 << 16)
             if not chunk:
                 raise BrowserError(f"chromium closed the DevTools pipe (exit {self._proc.poll()})")
