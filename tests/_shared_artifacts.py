@@ -5,7 +5,8 @@ Chromium.
 Loaded by tests/conftest.py (``pytest_plugins``). Each pytest process builds its own copy on first use
 (under pytest-xdist every worker has its own session and its own ``tmp_path_factory`` folder), so nothing
 is shared through a fixed path. What a fixture hands out is shared by every test that asks for it:
-trajectories come back read-only and reports as copies, so a test cannot change what the next one sees.
+trajectories come back read-only and reports (retargeting and validation) as copies, so a test cannot
+change what the next one sees.
 """
 
 from __future__ import annotations
@@ -60,14 +61,14 @@ class GeneaClips:
         return traj, copy.deepcopy(report)
 
     def validated(self, robot: str, clip: str):
-        """``sim.validate.validate`` of ``retargeted(robot, clip)``'s trajectory."""
+        """``sim.validate.validate`` of ``retargeted(robot, clip)``'s trajectory (a copy of the report)."""
         from sim.validate import validate
 
         key = (robot, clip)
         if key not in self._validated:
             traj, _ = self.retargeted(robot, clip)
             self._validated[key] = validate(self.robot(robot), traj, source=clip)
-        return self._validated[key]
+        return copy.deepcopy(self._validated[key])
 
 
 def tiny_data2vec(tmp_path_factory) -> tuple[Path, Path]:
