@@ -16,6 +16,10 @@ from pathlib import Path
 
 import pytest
 
+#: Mark for tests that use ``genea_clips``: under ``pytest -n 2 --dist loadgroup`` they all run on one
+#: worker, so each clip is retargeted once in the whole run (other --dist modes ignore the mark).
+GENEA_WORKER = pytest.mark.xdist_group("genea_clips")
+
 
 class GeneaClips:
     """The GENEA 2023 sample clips (third-party data, ``shared/data/genea2023``) retargeted to a robot with

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _shared_artifacts import GENEA_WORKER
 from conftest import shared_path
 
 from retarget.pipeline import prepare
 from retarget.report import keypoint_figures
 
+pytestmark = GENEA_WORKER
 CLIPS = ["twh_sample1", "twh_sample2", "text2motion_happy", "text2motion_waiter", "welcome"]
 SITES = {f"{s}_{p}": f"BODY_25:{S}{P}" for s, S in (("l", "L"), ("r", "R"))
          for p, P in (("shoulder", "Shoulder"), ("elbow", "Elbow"), ("wrist", "Wrist"))}

@@ -8,9 +8,11 @@ test_validate_servo."""
 from __future__ import annotations
 
 import pytest
+from _shared_artifacts import GENEA_WORKER
 
 from sim.validate import format_table
 
+pytestmark = GENEA_WORKER
 CLIPS = ["twh_sample1", "twh_sample2", "text2motion_happy", "text2motion_waiter", "welcome"]
 
 

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from _shared_artifacts import GENEA_WORKER
 
 from embody.robot import load_robot
 from embody.trajectory import Trajectory
@@ -134,6 +135,7 @@ def test_feedforward_outside_zero_one_is_refused(tmp_path):
         load_robot(write_robot(tmp_path, raw))
 
 
+@GENEA_WORKER
 @pytest.mark.parametrize("clip", ["text2motion_happy", "twh_sample1"])
 def test_retargeted_genea_clip_passes_validation(genea_clips, clip):
     report = genea_clips.validated("op3", clip)
