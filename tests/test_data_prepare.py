@@ -29,6 +29,7 @@ def prepared(tmp_path_factory):
 def test_cleaned_audio_numerically(prepared):
     lay, out = prepared
     ramp = None
+    ramps_checked = 0
     for wav in sorted(lay.root.glob("*/*/wav/*.wav")):
         rel = wav.relative_to(lay.root)
         cleaned = out / rel
@@ -54,18 +55,24 @@ def test_cleaned_audio_numerically(prepared):
         keep = inside & (raw != 0)
         assert abs(dc) > 100  # the builder planted a DC offset
         assert np.max(np.abs(got[keep] - (raw[keep] - dc))) <= 0.5 + 1e-9  # DC gone, speech intact
-        # the ramp before the first word is 200 ms long (rising gain over exactly `ramp` samples)
-        a = int(round(words[0].start * sr))
-        if a >= ramp and not inside[a - ramp : a].any():
-            seg_raw = raw[a - ramp : a].astype(float) - dc
-            seg = got[a - ramp : a].astype(float)
-            gain = np.divide(seg, seg_raw, out=np.full(ramp, np.nan), where=np.abs(seg_raw) > 2000)
-            g = gain[np.isfinite(gain)]
-            assert g.size > 10 and np.all(g > -0.01) and np.all(g < 1.01)
-            idx = np.flatnonzero(np.isfinite(gain))
-            assert np.corrcoef(idx, g)[0, 1] > 0.9  # rising over the 200 ms
-            assert np.all(got[: a - ramp][~inside[: a - ramp]][-10:] == 0)
+        # the ramp before a word that follows silence is 200 ms long (rising gain over exactly `ramp`
+        # samples): before the first word, or after a pause longer than the previous word's falling ramp
+        quiet_from = 0
+        for w in words:
+            a, b = int(round(w.start * sr)), int(round(w.end * sr))
+            if a - ramp >= quiet_from + 10:
+                seg_raw = raw[a - ramp : a].astype(float) - dc
+                seg = got[a - ramp : a].astype(float)
+                gain = np.divide(seg, seg_raw, out=np.full(ramp, np.nan), where=np.abs(seg_raw) > 2000)
+                g = gain[np.isfinite(gain)]
+                assert g.size > 10 and np.all(g > -0.01) and np.all(g < 1.01), f"{rel}: {w}"
+                idx = np.flatnonzero(np.isfinite(gain))
+                assert np.corrcoef(idx, g)[0, 1] > 0.9, f"{rel}: {w}"  # rising over the 200 ms
+                assert np.all(got[a - ramp - 10 : a - ramp] == 0), f"{rel}: {w}"  # silent before it
+                ramps_checked += 1
+            quiet_from = b + ramp
     assert ramp is not None
+    assert ramps_checked > 0  # the ramp was checked somewhere (with or without the shared samples)
 
 
 def test_cleaning_report_flags_the_planted_pop(prepared):
