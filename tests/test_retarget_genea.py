@@ -83,8 +83,7 @@ def test_op3_slow_clips_track_closely(op3_figures):
 @pytest.mark.slow
 def test_poppy_torso_matches_hand_and_elbow_together(genea_clips):
     spec = genea_clips.robot("poppy_torso")
-    if not spec.retarget:
-        pytest.skip("poppy_torso has no retarget: section")
+    assert spec.retarget, "poppy_torso.yaml has no retarget: section"  # a failure, not a skip
     hands, uppers, frames = [], [], []
     for clip in CLIPS:
         traj, report = genea_clips.retargeted("poppy_torso", clip)
