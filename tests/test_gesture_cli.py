@@ -203,6 +203,7 @@ def test_train_dry_run_prints_the_paper_length_and_last_step_lr(capsys):
     opt = torch.optim.Adam(model.parameters(), lr=6e-4)
     opt.param_groups[0]["initial_lr"] = 6e-4  # what a scheduler resumed from a checkpoint finds
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lr_lambda(3000, 0.99995, 10), last_epoch=387400 - 3)
+    opt.step()  # (no gradients: nothing moves; torch warns about a scheduler stepped before its optimiser)
     sched.step()
     assert sched.last_epoch == 387400 - 1  # optimiser step 387400 (1-based) uses this rate
     last = sched.get_last_lr()[0]
