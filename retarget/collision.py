@@ -5,7 +5,8 @@ Why the MJCF: the geoms are what validation collides (``sim/checks/collision.py`
 keeps to the same shapes and the same filter (``contype``/``conaffinity``, parent/child welds, the
 MJCF's ``<exclude>`` pairs) instead of hand-placed points and boxes. Distances come from MuJoCo's
 ``mj_geomDistance`` (negative inside), the gradient of distance ``d`` between the closest points
-``p1`` (on geom 1) and ``p2`` is ``n^T (J(p1) - J(p2))`` with ``n = (p1 - p2) / d``, from ``mj_jac``.
+``p1`` (on geom 1) and ``p2`` is ``n^T (J(p1) - J(p2))`` with ``n = (p1 - p2) / d``, the point
+Jacobians from MuJoCo's joint axes and anchors (``retarget.batched.point_jacobians``).
 Joints the mapping does not solve stay at the hold pose (the legs at the standing pose).
 
 A clearance (``margin``, metres) applies to every pair, overridden per body pair in the robot YAML's
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
+from retarget.batched import point_jacobians
 from retarget.errors import RetargetError
 
 _HINGE, _SLIDE = 3, 2
@@ -53,6 +55,8 @@ class SelfCollision:
             if jid >= 0 and int(m.jnt_type[jid]) in (_HINGE, _SLIDE):
                 self.data.qpos[m.jnt_qposadr[jid]] = value
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
+        self.jids = np.array(jids, dtype=np.int64)
+        self.hinge = m.jnt_type[self.jids] == _HINGE
         self.qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
         self.dadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
         moved = np.zeros((m.nbody, len(jids)), dtype=bool)  # solved joint i moves body b
@@ -91,12 +95,12 @@ class SelfCollision:
                 g1s.append(g1)
                 g2s.append(g2)
                 marg.append(want.get((lo, hi), default_margin))
+        self.moved = moved
         self.g1 = np.array(g1s, dtype=np.int64)
         self.g2 = np.array(g2s, dtype=np.int64)
         self.margin = np.array(marg, dtype=np.float64)
         self.b1, self.b2 = m.geom_bodyid[self.g1], m.geom_bodyid[self.g2]
         self.rbound = m.geom_rbound[self.g1] + m.geom_rbound[self.g2]
-        self._jac = np.zeros((3, m.nv))
         self._fromto = np.zeros(6)
 
     @property
@@ -114,39 +118,72 @@ class SelfCollision:
     def near(self, q: np.ndarray, reach: float, with_grad: bool = True) -> Proximity:
         """Pairs whose distance at solved-joint pose ``q`` is below margin + ``reach`` (bounding spheres
         first, then ``mj_geomDistance`` on the rest), with gradients when ``with_grad``."""
+        return self.near_many(np.asarray(q, dtype=np.float64)[None], reach, with_grad)[1]
+
+    def near_many(self, Q: np.ndarray, reach: float, with_grad: bool = True) -> tuple[np.ndarray, Proximity]:
+        """``near`` for every row of ``Q`` (W, n_solved) at once: (frame index (k,), the pairs of all
+        frames stacked in one ``Proximity``). MuJoCo runs per frame (kinematics, then
+        ``mj_geomDistance`` on the pairs whose bounding spheres come within reach); the sphere test and
+        the gradients run over all frames together, the gradient columns from the joint axes and
+        anchors (a hinge's point Jacobian is ``axis x (p - anchor)``, a slide's its axis)."""
         mj, m, d = self._mj, self.model, self.data
-        self.set(q)
-        gap = np.linalg.norm(d.geom_xpos[self.g1] - d.geom_xpos[self.g2], axis=1) - self.rbound
-        cand = np.nonzero(gap < self.margin + reach)[0]
-        n = len(self.qadr)
-        ks, ds, gs = [], [], []
-        if len(cand) and with_grad:
-            mj.mj_comPos(m, d)
-        for k in cand.tolist():
-            limit = float(self.margin[k] + reach)
-            dist = mj.mj_geomDistance(m, d, int(self.g1[k]), int(self.g2[k]), limit, self._fromto)
-            if dist >= limit:
+        Q = np.asarray(Q, dtype=np.float64)
+        W, n = Q.shape[0], len(self.qadr)
+        gpos = np.empty((W, m.ngeom, 3))
+        qpos = d.qpos
+        for t in range(W):
+            qpos[self.qadr] = Q[t]
+            mj.mj_kinematics(m, d)
+            gpos[t] = d.geom_xpos
+        gap = np.linalg.norm(gpos[:, self.g1] - gpos[:, self.g2], axis=2) - self.rbound
+        limit = self.margin + reach
+        cand_t, cand_k = np.nonzero(gap < limit[None, :])
+        frames, ks, ds, p12, axes, anchors = [], [], [], [], [], []
+        fromto = self._fromto
+        limits = limit.tolist()
+        g1, g2 = self.g1.tolist(), self.g2.tolist()
+        last = -1
+        for t, k in zip(cand_t.tolist(), cand_k.tolist(), strict=True):
+            if t != last:
+                qpos[self.qadr] = Q[t]
+                mj.mj_kinematics(m, d)
+                last = t
+                if with_grad:
+                    ax, an = d.xaxis[self.jids].copy(), d.xanchor[self.jids].copy()
+            dist = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto)
+            if dist >= limits[k]:
                 continue
+            frames.append(t)
             ks.append(k)
             ds.append(dist)
-            if not with_grad:
-                continue
-            p1, p2 = self._fromto[:3].copy(), self._fromto[3:].copy()
-            v = p1 - p2
-            nv = float(np.linalg.norm(v))
-            if nv < 1e-9:  # touching: the centres' direction stands in for the normal
-                v = d.geom_xpos[self.g1[k]] - d.geom_xpos[self.g2[k]]
-                nv, sign = float(np.linalg.norm(v)), 1.0
-            else:
-                sign = 1.0 if dist >= 0 else -1.0
-            normal = sign * v / max(nv, 1e-12)
-            mj.mj_jac(m, d, self._jac, None, p1, int(self.b1[k]))
-            j1 = self._jac[:, self.dadr].copy()
-            mj.mj_jac(m, d, self._jac, None, p2, int(self.b2[k]))
-            gs.append(normal @ (j1 - self._jac[:, self.dadr]))
+            if with_grad:
+                p12.append(fromto.copy())
+                axes.append(ax)
+                anchors.append(an)
+        frame = np.array(frames, dtype=np.int64)
         idx = np.array(ks, dtype=np.int64)
-        grad = np.array(gs, dtype=np.float64).reshape(-1, n) if with_grad else np.zeros((len(ks), n))
-        return Proximity(idx, np.array(ds, dtype=np.float64), self.margin[idx], grad)
+        dist = np.array(ds, dtype=np.float64)
+        grad = np.zeros((len(ks), n))
+        if with_grad and len(ks):
+            grad = self._gradients(np.array(p12), dist, gpos[frame, self.g1[idx]] - gpos[frame, self.g2[idx]],
+                                   idx, np.array(axes), np.array(anchors))
+        return frame, Proximity(idx, dist, self.margin[idx], grad)
+
+    def _gradients(self, p12: np.ndarray, dist: np.ndarray, centres: np.ndarray, idx: np.ndarray,
+                   axis: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """(k, n) d distance / d q from the closest points ``p12`` (k, 6), the signed distances, the
+        geoms' centre offsets (the normal where the closest points coincide), the joints' axes/anchors."""
+        p1, p2 = p12[:, :3], p12[:, 3:]
+        v = p1 - p2
+        nv = np.linalg.norm(v, axis=1)
+        touching = nv < 1e-9  # the centres' direction stands in for the normal
+        sign = np.where(touching | (dist >= 0), 1.0, -1.0)
+        v = np.where(touching[:, None], centres, v)
+        normal = sign[:, None] * v / np.maximum(np.linalg.norm(v, axis=1), 1e-12)[:, None]
+        P = np.stack([p1, p2], axis=1)  # (k, 2, 3): one "frame" per pair
+        moves = np.stack([self.moved[self.b1[idx]], self.moved[self.b2[idx]]], axis=1)  # (k, 2, n)
+        J = point_jacobians(P, axis, anchor, moves, self.hinge)  # (k, 2, 3, n)
+        return np.einsum("ki,kin->kn", normal, J[:, 0] - J[:, 1])
 
     def clearance(self, q: np.ndarray) -> float:
         """Smallest (distance - margin) over every pair at ``q`` (positive: clear), 0.05 m at most."""

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from retarget.batched import WindowResiduals
 from retarget.collision import SelfCollision
 
 #: Relative tightening of the velocity and acceleration limits (and absolute, rad, of the position
@@ -50,6 +51,10 @@ SLACK_COST = 1e5
 #: Trust region (rad) around the linearisation point after the first iteration: where distances and
 #: terms are linearised, steps stay where the linear model holds.
 TRUST = 0.25
+#: The QP's absolute tolerance (PIQP ``eps_abs``; relative: a tenth of it), far below SLACK.
+QP_TOL = 1e-9
+#: What plans the windows (the report's ``optimisation.method`` names it).
+QP_SOLVER = "piqp"
 
 
 @dataclass(frozen=True)
@@ -75,16 +80,52 @@ class OptimiseInfo:
     limiter_change_rad: float = 0.0  # what the causal limiter changed afterwards (0: feasible as planned)
 
 
-def _block_diagonal(blocks: np.ndarray, offset: int) -> sp.csr_matrix:
-    """(W, n, n) dense blocks on the diagonal after ``offset`` empty rows/columns, built from index arrays
-    at once (``scipy.sparse.block_diag`` makes one sparse matrix per block: a third of a window's QP
-    assembly time, measured)."""
-    W, n, _ = blocks.shape
-    base = offset + n * np.arange(W)[:, None, None]
-    rows = np.broadcast_to(base + np.arange(n)[None, :, None], blocks.shape)
-    cols = np.broadcast_to(base + np.arange(n)[None, None, :], blocks.shape)
-    N = offset + W * n
-    return sp.csr_matrix((blocks.reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(N, N))
+class _Layout:
+    """The fixed part of a window's QP for ``F`` fixed and ``W`` free frames of ``n`` joints: the cost's
+    upper-triangle pattern (per-frame blocks, continuity) and the rate rows as index arrays, so each
+    solve only fills in values (``scipy.sparse`` stacking of the blocks cost a fifth of a solve).
+
+    Rate rows (``l <= G x <= u``), with ``velocity``: the first differences (``|.| <= v_max dt``), the
+    second (``|.| <= a_max dt^2``) and, from rest, the first frame's step (``|.| <= a_max dt^2``)."""
+
+    def __init__(self, F: int, W: int, n: int, wc: float, vstep: np.ndarray, h: np.ndarray, velocity: bool):
+        T = F + W
+        self.N = N = T * n
+        self.iu0, self.iu1 = np.triu_indices(n)
+        base = ((F + np.arange(W)) * n)[:, None]
+        rows, cols = [(base + self.iu0).reshape(-1)], [(base + self.iu1).reshape(-1)]
+        self.cont_vals = np.zeros(0)
+        if wc > 0 and T > 1:
+            D = sp.diags([-np.ones(N - n), np.ones(N - n)], [0, n], shape=(N - n, N), format="csr")
+            if F:
+                D = D[(F - 1) * n:]  # continuity only from the last fixed frame on
+            C = sp.triu(2.0 * wc * (D.T @ D)).tocoo()
+            rows.append(C.row)
+            cols.append(C.col)
+            self.cont_vals = C.data
+        self.p_rows = np.concatenate(rows).astype(np.int64)
+        self.p_cols = np.concatenate(cols).astype(np.int64)
+        blocks, bound = [], []
+        if velocity and T > 1:
+            D1 = sp.diags([-np.ones(N - n), np.ones(N - n)], [0, n], shape=(N - n, N))
+            blocks.append(D1)
+            bound.append(np.tile(vstep, T - 1))
+            if T > 2:
+                blocks.append(sp.diags([np.ones(N - 2 * n), -2.0 * np.ones(N - 2 * n), np.ones(N - 2 * n)],
+                                       [0, n, 2 * n], shape=(N - 2 * n, N)))
+                bound.append(np.tile(h, T - 2))
+            if F <= 1:
+                # From rest: zero velocity before the first frame, so its first step obeys the acceleration.
+                blocks.append(sp.csr_matrix(D1)[:n])
+                bound.append(h)
+        G = sp.vstack(blocks).tocoo() if blocks else sp.coo_matrix((0, N))
+        self.g_rows, self.g_cols, self.g_vals = G.row.astype(np.int64), G.col.astype(np.int64), G.data
+        self.m = G.shape[0]
+        self.rate = np.concatenate(bound) if bound else np.zeros(0)
+        # the fixed frames: x = prev (equality rows)
+        self.fixed = None
+        if F:
+            self.fixed = sp.hstack([sp.identity(F * n), sp.csr_matrix((F * n, W * n))], format="csc")
 
 
 class TrajectoryOptimiser:
@@ -104,127 +145,101 @@ class TrajectoryOptimiser:
         self.vstep = prep.max_velocity[s] * dt * (1.0 - SLACK)
         self.h = prep.max_acceleration[s] * dt * dt * (1.0 - SLACK)
         self.tail = int(math.ceil(float((self.vstep / self.h).max()))) + 2
+        self._residuals = WindowResiduals(self.solver)
+        self._layouts: dict[tuple[int, int], _Layout] = {}
 
     # ------------------------------------------------------------------ one window
     def _linearise(self, targets: np.ndarray, qbar: np.ndarray, n_real: int):
         """Per frame: Hessian block and linear term of the Gauss-Newton cost at ``qbar`` (frames beyond
-        ``n_real`` are the tail: only damping towards their point)."""
+        ``n_real`` are the tail: only damping towards their point); all frames of the window at once."""
         mp, solver = self.prep.mapping, self.solver
         W, n = qbar.shape
         reg = mp.posture_weight + mp.damping
-        H = np.zeros((W, n, n))
-        g = np.zeros((W, n))
-        eye = np.eye(n)
-        for t in range(W):
-            if t < n_real:
-                r, J = solver.residuals(qbar[t], targets[t], contacts=False)
-                H[t] = J.T @ J + reg * eye
-                g[t] = J.T @ (r - J @ qbar[t]) - mp.posture_weight * solver.rest - mp.damping * qbar[t]
-            else:
-                H[t] = 1e-2 * eye
-                g[t] = -1e-2 * qbar[t]
+        H = np.empty((W, n, n))
+        g = np.empty((W, n))
+        q = qbar[:n_real]
+        r, J = self._residuals(q, targets[:n_real])
+        JT = J.transpose(0, 2, 1)
+        H[:n_real] = JT @ J
+        H[:n_real].reshape(n_real, -1)[:, ::n + 1] += reg
+        g[:n_real] = ((JT @ (r - (J @ q[:, :, None])[..., 0])[:, :, None])[..., 0]
+                      - mp.posture_weight * solver.rest - mp.damping * q)
+        H[n_real:] = 1e-2 * np.eye(n)
+        g[n_real:] = -1e-2 * qbar[n_real:]
         return H, g
 
     def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo):
         """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance."""
-        frames, grads, lo, worst = [], [], [], np.inf
-        for t in range(qbar.shape[0]):
-            p = self.collision.near(qbar[t], REACH)
-            if not len(p.pair):
-                continue
-            worst = min(worst, float((p.distance - p.margin).min()))
-            frames.append(np.full(len(p.pair), t))
-            grads.append(p.grad)
-            lo.append(p.margin - p.distance + p.grad @ qbar[t])
+        frames, p = self.collision.near_many(qbar, REACH)
+        worst = float((p.distance - p.margin).min()) if len(frames) else np.inf
         info.min_clearance_m = min(info.min_clearance_m, worst)
-        if not frames:
-            return (np.zeros(0, dtype=np.int64), np.zeros((0, self.n))), np.zeros(0), worst
-        return (np.concatenate(frames), np.concatenate(grads)), np.concatenate(lo), worst
+        lo = p.margin - p.distance + (p.grad * qbar[frames]).sum(1)
+        return (frames, p.grad), lo, worst
 
     def _clearance(self, qbar: np.ndarray, info: OptimiseInfo) -> float:
         """The worst (distance - margin) over the frames of ``qbar`` for the pairs within reach, without
         gradients (the check whether another iteration is needed)."""
-        worst = np.inf
-        for t in range(qbar.shape[0]):
-            p = self.collision.near(qbar[t], REACH, with_grad=False)
-            if len(p.pair):
-                worst = min(worst, float((p.distance - p.margin).min()))
+        frames, p = self.collision.near_many(qbar, REACH, with_grad=False)
+        worst = float((p.distance - p.margin).min()) if len(frames) else np.inf
         info.min_clearance_m = min(info.min_clearance_m, worst)
         return worst
 
+    def _layout(self, F: int, W: int) -> _Layout:
+        """The sparsity of a window's QP with ``F`` fixed and ``W`` free frames (built once per shape)."""
+        key = (F, W)
+        if key not in self._layouts:
+            self._layouts[key] = _Layout(F, W, self.n, self.prep.mapping.continuity_weight, self.vstep,
+                                         self.h, self.settings.velocity)
+        return self._layouts[key]
+
     def _qp(self, H, g, prev: np.ndarray | None, box_lo: np.ndarray, box_hi: np.ndarray, coll_rows, coll_lo,
             info: OptimiseInfo) -> np.ndarray:
-        """Solve one window's QP. Variables: the fixed frames ``prev`` (equality rows), then the W free
-        ones with bounds ``box_lo``/``box_hi`` (W, n); ``coll_rows`` = (frame (K,), gradient (K, n)) of the
-        clearance rows, ``coll_lo`` (K,) their lower bounds."""
-        import clarabel
+        """Solve one window's QP (PIQP, sparse). Variables: the fixed frames ``prev`` (equality rows),
+        the W free ones with bounds ``box_lo``/``box_hi`` (W, n), then one slack per clearance row;
+        ``coll_rows`` = (frame (K,), gradient (K, n)) of the clearance rows, ``coll_lo`` (K,) their lower
+        bounds: ``grad . x_t + s >= lo``, ``s >= 0`` costing SLACK_COST per metre."""
+        import piqp
 
         W, n = g.shape
         F = 0 if prev is None else len(prev)
+        lay = self._layout(F, W)
+        frames, grads = coll_rows
+        N, K = lay.N, len(frames)
+        info.collision_rows += K
+        # Cost: 1/2 x^T P x + c^T x (upper triangle), the fixed frames carrying none; slacks linear.
+        p_vals = np.concatenate([2.0 * H[:, lay.iu0, lay.iu1].reshape(-1), lay.cont_vals])
+        P = sp.csc_matrix((p_vals, (lay.p_rows, lay.p_cols)), shape=(N + K, N + K))
+        c = np.concatenate([np.zeros(F * n), 2.0 * g.reshape(-1), np.full(K, SLACK_COST)])
         if F:
             box_lo = np.concatenate([prev - 1.0, box_lo])
             box_hi = np.concatenate([prev + 1.0, box_hi])
-        N = (F + W) * n
-        wc = self.prep.mapping.continuity_weight
-        # Cost: 1/2 x^T P x + c^T x over all frames (fixed frames carry none).
-        P = _block_diagonal(2.0 * H, F * n)
-        c = np.concatenate([np.zeros(F * n), 2.0 * g.reshape(-1)])
-        if wc > 0 and F + W > 1:
-            D = sp.diags([-np.ones(N - n), np.ones(N - n)], [0, n], shape=(N - n, N), format="csr")
-            if F:
-                D = D[(F - 1) * n:]  # continuity only from the last fixed frame on
-            P = P + 2.0 * wc * (D.T @ D)
-        # Constraints as Clarabel cones: A x + s = b, s >= 0 (each two-sided row twice).
-        I = sp.identity(N, format="csr")
-        D1 = sp.diags([-np.ones(N - n), np.ones(N - n)], [0, n], shape=(N - n, N), format="csr")
-        D2 = sp.diags([np.ones(N - 2 * n), -2.0 * np.ones(N - 2 * n), np.ones(N - 2 * n)], [0, n, 2 * n],
-                      shape=(max(N - 2 * n, 0), N), format="csr")
-        v = np.tile(self.vstep, F + W - 1)
-        a = np.tile(self.h, max(F + W - 2, 0))
-        eq_rows, eq_b = [], []
-        ineq = [(I, box_hi.reshape(-1)), (-I, -box_lo.reshape(-1))]
-        if self.settings.velocity:
-            ineq += [(D1, v), (-D1, v), (D2, a), (-D2, a)]
-        if F <= 1 and F + W > 1 and self.settings.velocity:
-            # From rest: zero velocity before the first frame, so its first step obeys the acceleration.
-            ineq += [(D1[:n], self.h), (-D1[:n], self.h)]
-        if F:
-            fixed = sp.hstack([sp.identity(F * n), sp.csr_matrix((F * n, W * n))], format="csr")
-            eq_rows.append(fixed)
-            eq_b.append(prev.reshape(-1))
-        frames, grads = coll_rows
-        K = len(frames)
+        x_lo = np.concatenate([box_lo.reshape(-1), np.zeros(K)])
+        x_hi = np.concatenate([box_hi.reshape(-1), np.full(K, np.inf)])
+        rows, cols, vals = [lay.g_rows], [lay.g_cols], [lay.g_vals]
         if K:
-            # grad . x_t + s >= lo, s >= 0, with s (the slack) costing SLACK_COST per metre
-            data = np.concatenate([-grads.reshape(-1), -np.ones(K)])
-            ri = np.concatenate([np.repeat(np.arange(K), n), np.arange(K)])
-            cols = ((F + frames) * n)[:, None] + np.arange(n)[None, :]
-            ci = np.concatenate([cols.reshape(-1), N + np.arange(K)])
-            G = sp.csr_matrix((data, (ri, ci)), shape=(K, N + K))
-            ineq = [(sp.hstack([m, sp.csr_matrix((m.shape[0], K))], format="csr"), vec) for m, vec in ineq]
-            ineq += [(G, -coll_lo), (sp.hstack([sp.csr_matrix((K, N)), -sp.identity(K)], format="csr"),
-                                     np.zeros(K))]
-            eq_rows = [sp.hstack([m, sp.csr_matrix((m.shape[0], K))], format="csr") for m in eq_rows]
-            P = sp.block_diag([P, sp.csr_matrix((K, K))], format="csr")
-            c = np.concatenate([c, np.full(K, SLACK_COST)])
-            info.collision_rows += K
-        A = sp.vstack([*eq_rows, *[m for m, _ in ineq]], format="csc")
-        b = np.concatenate([*eq_b, *[vec for _, vec in ineq]])
-        cones = []
-        if eq_rows:
-            cones.append(clarabel.ZeroConeT(sum(m.shape[0] for m in eq_rows)))
-        cones.append(clarabel.NonnegativeConeT(sum(m.shape[0] for m, _ in ineq)))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_feas = 1e-9
-        settings.tol_gap_abs = 1e-9
-        settings.tol_gap_rel = 1e-9
-        solver = clarabel.DefaultSolver(sp.triu(P, format="csc"), c, A, b, cones, settings)
-        sol = solver.solve()
+            r = lay.m + np.arange(K)
+            rows += [np.repeat(r, n), r]
+            cols += [(((F + frames) * n)[:, None] + np.arange(n)).reshape(-1), N + np.arange(K)]
+            vals += [grads.reshape(-1), np.ones(K)]
+        m = lay.m + K
+        G = h_lo = h_hi = None
+        if m:
+            G = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                              shape=(m, N + K))
+            h_lo = np.concatenate([-lay.rate, coll_lo])
+            h_hi = np.concatenate([lay.rate, np.full(K, np.inf)])
+        A = b = None
+        if F:
+            A = lay.fixed if not K else sp.hstack([lay.fixed, sp.csc_matrix((F * n, K))], format="csc")
+            b = prev.reshape(-1)
+        solver = piqp.SparseSolver()
+        solver.settings.eps_abs = QP_TOL
+        solver.settings.eps_rel = 0.1 * QP_TOL
+        solver.setup(P, c, A, b, G, h_lo, h_hi, x_lo, x_hi)
+        status = solver.solve()
         info.qp_solves += 1
-        info.statuses.append(str(sol.status))
-        x = np.asarray(sol.x)[:N].reshape(F + W, n)
-        return x[F:]
+        info.statuses.append("Solved" if status == piqp.PIQP_SOLVED else status.name.removeprefix("PIQP_"))
+        return np.asarray(solver.result.x)[F * n:N].reshape(W, n)
 
     def _window(self, targets: np.ndarray, q_init: np.ndarray, prev: np.ndarray | None,
                 info: OptimiseInfo) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from retarget.optimise import QP_SOLVER
 from retarget.solver import Solver, log_so3
 
 
@@ -190,7 +191,7 @@ def optimisation_record(info) -> dict:
     if info is None:
         return {"method": "causal limiter"}
     return {
-        "method": "whole-trajectory sequential QP (clarabel)",
+        "method": f"whole-trajectory sequential QP ({QP_SOLVER})",
         "qp_solves": info.qp_solves,
         "collision_rows": info.collision_rows,
         "min_clearance_m": None if info.min_clearance_m == float("inf") else info.min_clearance_m,
