@@ -6,8 +6,8 @@ step with an active set on the bounds gives the same optimum for a fraction of t
 from the previous frame it needs 1-4 steps. Measured in ``bench/bench_retarget.py``.
 
 The MJCF is the single source of truth for the kinematics: it is compiled without geoms or meshes
-(only bodies, joints and sites matter here), positions and Jacobians come from ``mj_kinematics`` /
-``mj_comPos`` / ``mj_jac``, and nothing about any particular robot is written in this file.
+(only bodies, joints and sites matter here), positions and Jacobians come from ``mj_kinematics`` (body
+poses, joint axes and anchors), and nothing about any particular robot is written in this file.
 
 Objective per frame (all residuals expressed in the robot's frame body, see ``calibration``)::
 
@@ -92,9 +92,10 @@ def _spd_solve(H: np.ndarray, g: np.ndarray) -> np.ndarray:
 class RobotKinematics:
     """The robot's MJCF compiled for kinematics, with the mapping's points, frames and solved joints.
 
-    Point Jacobians are MuJoCo's (``mj_jac``); rotational ones are read off MuJoCo's joint axes
-    after ``mj_kinematics`` (``xaxis``: a hinge's column is its world axis, a slide's is zero), which is
-    what ``mj_jacBody`` returns without needing a second pass.
+    Point Jacobians come from MuJoCo's joint axes and anchors after ``mj_kinematics`` (a hinge's
+    column is ``axis x (p - anchor)``, a slide's its axis: what ``mj_jac`` returns); rotational ones
+    are the hinge axes themselves (``xaxis``; a slide's column is zero), what ``mj_jacBody`` returns,
+    without needing a second pass.
     """
 
     def __init__(self, mjcf: str | Path, mapping: RetargetMapping):
@@ -148,10 +149,14 @@ class RobotKinematics:
         self.frame_body = self.body_id(mapping.frame_body, f"{where}.frame")
         self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
         self.data.qpos[:] = m.qpos0
-        self._jacp = np.zeros((3, m.nv))
+        # views of MuJoCo's arrays (fixed buffers of ``data``), read on the hot path
+        self._xpos, self._xmat = self.data.xpos, self.data.xmat
+        self._xaxis, self._xanchor = self.data.xaxis, self.data.xanchor
+        self._hinge_moves = (self.anc & self.hinge).astype(np.float64)  # (nbody, n)
+        self._slide_moves = (self.anc & ~self.hinge).astype(np.float64)
+        self._any_slide = bool((~self.hinge).any())
         self._key: bytes | None = None  # the pose last set (its bytes)
         self.q = np.zeros(self.n)  # and the pose itself
-        self._com = False  # mj_comPos done for it
         self._points: np.ndarray | None = None
 
     def body_id(self, name: str, where: str) -> int:
@@ -194,7 +199,7 @@ class RobotKinematics:
         """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK.
 
         Setting the pose already set is free (the solver, the limiter's checks and the report often
-        evaluate one pose twice); ``mj_comPos``, which only the Jacobians need, runs on demand."""
+        evaluate one pose twice)."""
         key = np.asarray(q, dtype=np.float64).tobytes()
         if key == self._key:
             return
@@ -203,16 +208,14 @@ class RobotKinematics:
         self._mj.mj_kinematics(self.model, self.data)
         self._key = key
         self.q = np.array(q, dtype=np.float64)
-        self._com = False
         self._points = None
 
     def points(self) -> np.ndarray:
         """(k, 3) world positions of every mapping point at the current configuration (cached per pose:
         treat as read-only)."""
         if self._points is None:
-            d = self.data
-            R = d.xmat[self.point_body].reshape(-1, 3, 3)
-            self._points = d.xpos[self.point_body] + (R @ self._local_col)[:, :, 0]
+            R = self._xmat[self.point_body].reshape(-1, 3, 3)
+            self._points = self._xpos[self.point_body] + (R @ self._local_col)[:, :, 0]
         return self._points
 
     def rot(self, body: int) -> np.ndarray:
@@ -222,16 +225,20 @@ class RobotKinematics:
         return self.data.xmat[bodies].reshape(-1, 3, 3)
 
     def jac_points(self, P: np.ndarray, which: np.ndarray) -> np.ndarray:
-        """(len(which), 3, n) translational Jacobians (``mj_jac``) of the mapping points ``which``
-        at world positions ``P[which]``."""
-        mj, m, d = self._mj, self.model, self.data
-        if not self._com:
-            mj.mj_comPos(m, d)
-            self._com = True
-        buf = np.empty((len(which), 3, m.nv))
-        for k, i in enumerate(which):
-            mj.mj_jac(m, d, buf[k], None, P[i], int(self.point_body[i]))
-        return buf[:, :, self.dadr]
+        """(len(which), 3, n) translational Jacobians of the mapping points ``which`` at world positions
+        ``P[which]``: per solved joint that moves the point's body, ``axis x (p - anchor)`` for a hinge,
+        the axis for a slide, from MuJoCo's joint axes and anchors after ``mj_kinematics`` (what
+        ``mj_jac`` gives for those columns, without ``mj_comPos`` and a call per point)."""
+        ax, an = self._xaxis[self.jids], self._xanchor[self.jids]  # (n, 3) world
+        r = P[which][:, None, :] - an  # (k, n, 3)
+        hm = self._hinge_moves[self.point_body[which]]  # (k, n)
+        J = np.empty((len(which), 3, self.n))
+        J[:, 0] = (ax[:, 1] * r[..., 2] - ax[:, 2] * r[..., 1]) * hm
+        J[:, 1] = (ax[:, 2] * r[..., 0] - ax[:, 0] * r[..., 2]) * hm
+        J[:, 2] = (ax[:, 0] * r[..., 1] - ax[:, 1] * r[..., 0]) * hm
+        if self._any_slide:
+            J += ax.T[None] * self._slide_moves[self.point_body[which]][:, None, :]
+        return J
 
     def jac_rots(self, bodies: np.ndarray) -> np.ndarray:
         """(k, 3, n) rotational Jacobians (world angular velocity) of ``bodies``."""

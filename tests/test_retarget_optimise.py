@@ -212,3 +212,75 @@ def test_planner_causal_in_the_section_gives_the_limiter(tmp_path):
 
     with pytest.raises(RetargetError, match="retarget.planner: must be one of optimise, causal"):
         retarget_motion(motion, load_robot(write_robot(tmp_path, raw)))
+
+
+@pytest.fixture(scope="module", params=["op3", "poppy_torso", "toddlerbot"])
+def any_prep(request):
+    spec = load_robot(request.param)
+    return prepare(spec, random_motion(0, 2, 0.1, False).skeleton)
+
+
+def test_point_jacobians_are_mujocos(any_prep):
+    """``RobotKinematics.jac_points`` (joint axes x anchor offsets) gives ``mj_jac``'s columns."""
+    import mujoco
+
+    kin = any_prep.solver.kin
+    rng = np.random.default_rng(2)
+    which = np.arange(len(kin.point_names))
+    buf = np.zeros((3, kin.model.nv))
+    for _ in range(5):
+        kin.set(rng.uniform(any_prep.solver.lower, any_prep.solver.upper))
+        P = kin.points()
+        J = kin.jac_points(P, which)
+        mujoco.mj_comPos(kin.model, kin.data)
+        for i in which:
+            mujoco.mj_jac(kin.model, kin.data, buf, None, P[i], int(kin.point_body[i]))
+            np.testing.assert_allclose(J[i], buf[:, kin.dadr], atol=1e-12)
+
+
+def test_window_residuals_are_the_per_frame_ones(any_prep):
+    """The optimisation's batched linearisation computes exactly ``Solver.residuals`` per frame (Poppy:
+    a moving frame and two orientation terms; poses near the identity and near half a turn)."""
+    from retarget.batched import WindowResiduals
+
+    solver = any_prep.solver
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(solver.lower, solver.upper, (40, len(any_prep.solved)))
+    targets = achieved(solver, rng.uniform(solver.lower, solver.upper, Q.shape))
+    targets[:3] = achieved(solver, Q[:3])  # orientation residual ~0 (log near the identity)
+    r, J = WindowResiduals(solver)(Q, targets)
+    for t in range(len(Q)):
+        r1, J1 = solver.residuals(Q[t], targets[t], contacts=False)
+        np.testing.assert_allclose(r[t], r1, atol=1e-12)
+        np.testing.assert_allclose(J[t], J1, atol=1e-12)
+
+
+def test_log_so3_many_is_log_so3_also_near_zero_and_half_a_turn():
+    from scipy.spatial.transform import Rotation
+
+    from retarget.batched import log_so3_many
+    from retarget.solver import log_so3
+
+    rng = np.random.default_rng(4)
+    axes = rng.normal(size=(30, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = np.concatenate([rng.uniform(0, np.pi, 10), rng.uniform(0, 1e-7, 10),
+                             np.pi - rng.uniform(0, 1e-5, 10)])
+    R = Rotation.from_rotvec(axes * angles[:, None]).as_matrix()
+    got = log_so3_many(R)
+    for t in range(len(R)):
+        np.testing.assert_allclose(got[t], log_so3(R[t]), atol=1e-12)
+
+
+def test_near_many_is_near_per_frame(any_prep):
+    coll = any_prep.self_collision()
+    rng = np.random.default_rng(6)
+    Q = rng.uniform(any_prep.solver.lower, any_prep.solver.upper, (60, len(any_prep.solved)))
+    frames, p = coll.near_many(Q, 0.03)
+    assert len(frames) > 20
+    for t in range(len(Q)):
+        one = coll.near(Q[t], 0.03)
+        sel = frames == t
+        assert np.array_equal(one.pair, p.pair[sel])
+        np.testing.assert_array_equal(one.distance, p.distance[sel])
+        np.testing.assert_allclose(one.grad, p.grad[sel], atol=1e-15)
