@@ -152,6 +152,31 @@ def test_online_with_look_ahead_is_close_to_offline_and_states_its_latency(op3):
     assert e_on < _hand_error(prep, targets, causal.positions)
 
 
+GENEA_CLIPS = ("twh_sample1", "twh_sample2", "text2motion_happy", "text2motion_waiter", "welcome")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("clip", GENEA_CLIPS)
+def test_online_with_look_ahead_is_within_1_5_degrees_of_offline_on_the_genea_samples(op3, clip):
+    """Issue 16's online figure on every GENEA sample (OP3, 20 frames of look-ahead, the server's
+    chunks of 30): the hands within 1.5 degrees of the offline plan (report metric; measured: within
+    0.01 on all five), and the streamed path within the limits and through validation."""
+    from embody.trajectory import Trajectory
+    from sim.validate import format_table, validate
+
+    motion = read_bvh(shared_path("genea2023", f"{clip}.bvh")).resample(30.0)
+    online = OnlineRetargeter(op3, motion.skeleton, lookahead=20)
+    parts = [online.push(c) for c in _chunks(motion, (30,))]
+    out = np.concatenate([*parts, online.flush()])
+    prep = online.prep
+    _assert_within(prep, out, 30.0)
+    targets = motion_targets(prep, motion)
+    offline, _ = retarget_motion(motion, op3)
+    assert abs(_hand_error(prep, targets, out) - _hand_error(prep, targets, offline.positions)) <= 1.5
+    report = validate(op3, Trajectory(tuple(prep.names), out, 30.0), source=f"{clip} online")
+    assert report.passed, format_table(report)
+
+
 def test_online_without_look_ahead_is_the_causal_limiter(op3):
     online = OnlineRetargeter(op3, random_motion(0, 2, 0.1, False).skeleton)
     assert online.latency_s == 0.0 and "no added latency" in online.describe()
