@@ -150,7 +150,7 @@ class RobotKinematics:
         self.dadr = np.array([int(m.jnt_dofadr[j]) for j in jids], dtype=np.int64)
         self.data.qpos[:] = m.qpos0
         # views of MuJoCo's arrays (fixed buffers of ``data``), read on the hot path
-        self._xpos, self._xmat = self.data.xpos, self.data.xmat
+        self._qpos, self._xpos, self._xmat = self.data.qpos, self.data.xpos, self.data.xmat
         self._xaxis, self._xanchor = self.data.xaxis, self.data.xanchor
         self._hinge_moves = (self.anc & self.hinge).astype(np.float64)  # (nbody, n)
         self._slide_moves = (self.anc & ~self.hinge).astype(np.float64)
@@ -204,7 +204,7 @@ class RobotKinematics:
         if key == self._key:
             return
         # Only the solved joints' entries are ever written; every other stays at qpos0 from __init__.
-        self.data.qpos[self.qadr] = q
+        self._qpos[self.qadr] = q
         self._mj.mj_kinematics(self.model, self.data)
         self._key = key
         self.q = np.array(q, dtype=np.float64)
@@ -219,10 +219,10 @@ class RobotKinematics:
         return self._points
 
     def rot(self, body: int) -> np.ndarray:
-        return self.data.xmat[body].reshape(3, 3).copy()
+        return self._xmat[body].reshape(3, 3).copy()
 
     def rots(self, bodies: np.ndarray) -> np.ndarray:
-        return self.data.xmat[bodies].reshape(-1, 3, 3)
+        return self._xmat[bodies].reshape(-1, 3, 3)
 
     def jac_points(self, P: np.ndarray, which: np.ndarray) -> np.ndarray:
         """(len(which), 3, n) translational Jacobians of the mapping points ``which`` at world positions
@@ -242,7 +242,7 @@ class RobotKinematics:
 
     def jac_rots(self, bodies: np.ndarray) -> np.ndarray:
         """(k, 3, n) rotational Jacobians (world angular velocity) of ``bodies``."""
-        axis = self.data.xaxis[self.jids] * self.hinge[:, None]  # (n, 3)
+        axis = self._xaxis[self.jids] * self.hinge[:, None]  # (n, 3)
         return (axis[None, :, :] * self.anc[bodies][:, :, None]).transpose(0, 2, 1)
 
 
@@ -495,7 +495,7 @@ class Solver:
             P = kin.points()
             V = P[vec.b] - P[vec.a]  # (k, 3) world
             if vec.single_frame:
-                Rf = kin.data.xmat[vec.frame[0]].reshape(3, 3)
+                Rf = kin._xmat[vec.frame[0]].reshape(3, 3)
                 W = V @ Rf  # rows: Rf^T v, frame coordinates
             else:
                 RfT = kin.rots(vec.frame).transpose(0, 2, 1)  # (k, 3, 3)
@@ -518,12 +518,12 @@ class Solver:
                     dWd = dW[dirn]
                     dW[dirn] = dWd - u[:, :, None] * (u[:, None, :] @ dWd)
                 J[vec.sel] = (vec.sqrt_w * scale)[:, None, None] * dW
-        xmat = kin.data.xmat
+        xmat = kin._xmat
         for o in self.orient:
             Rf = xmat[o.frame].reshape(3, 3)
             r[o.row] = o.sqrt_w * log_so3(Rf.T @ xmat[o.body].reshape(3, 3) @ targets[o.row].T)
             if with_jac:
-                axis = kin.data.xaxis[kin.jids]  # (n, 3) world joint axes
+                axis = kin._xaxis[kin.jids]  # (n, 3) world joint axes
                 Jw = (axis * o.body_mask).T  # rows x, y, z; columns the solved joints
                 if o.frame_mask is not None:
                     Jw = Jw - (axis * o.frame_mask).T
