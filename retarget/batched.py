@@ -45,17 +45,14 @@ def point_jacobians(P: np.ndarray, axis: np.ndarray, anchor: np.ndarray, moves: 
     ``axis``/``anchor`` are (W, n, 3); ``moves`` (k, n) or (W, k, n): joint i moves point p's body;
     ``hinge`` (n,)."""
     d = P[:, :, None, :] - anchor[:, None, :, :]  # (W, k, n, 3)
-    a = np.broadcast_to(axis[:, None, :, :], d.shape)
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    hm = (moves & hinge).astype(np.float64)  # (k, n) or (W, k, n)
-    J = np.empty(d.shape[:3] + (3,))
-    J[..., 0] = (ay * dz - az * dy) * hm
-    J[..., 1] = (az * dx - ax * dz) * hm
-    J[..., 2] = (ax * dy - ay * dx) * hm
+    a = axis[:, None, :, :]
+    J = np.stack([a[..., 1] * d[..., 2] - a[..., 2] * d[..., 1],
+                  a[..., 2] * d[..., 0] - a[..., 0] * d[..., 2],
+                  a[..., 0] * d[..., 1] - a[..., 1] * d[..., 0]], axis=-2)  # (W, k, 3, n)
+    J *= (moves & hinge).astype(np.float64)[..., None, :]
     if not hinge.all():
-        J += a * (moves & ~hinge).astype(np.float64)[..., None]
-    return J.transpose(0, 1, 3, 2)
+        J += np.swapaxes(a, -1, -2) * (moves & ~hinge).astype(np.float64)[..., None, :]
+    return J
 
 
 def log_so3_many(R: np.ndarray) -> np.ndarray:

@@ -102,6 +102,8 @@ class SelfCollision:
         self.b1, self.b2 = m.geom_bodyid[self.g1], m.geom_bodyid[self.g2]
         self.rbound = m.geom_rbound[self.g1] + m.geom_rbound[self.g2]
         self._fromto = np.zeros(6)
+        self._g1, self._g2 = self.g1.tolist(), self.g2.tolist()
+        self._limits: dict[float, tuple[np.ndarray, list[float]]] = {}  # per reach: sphere test, limits
 
     @property
     def n_pairs(self) -> int:
@@ -135,21 +137,24 @@ class SelfCollision:
             qpos[self.qadr] = Q[t]
             mj.mj_kinematics(m, d)
             gpos[t] = d.geom_xpos
-        gap = np.linalg.norm(gpos[:, self.g1] - gpos[:, self.g2], axis=2) - self.rbound
-        limit = self.margin + reach
-        cand_t, cand_k = np.nonzero(gap < limit[None, :])
+        v = gpos[:, self.g1] - gpos[:, self.g2]
+        if reach not in self._limits:
+            self._limits[reach] = (self.margin + reach + self.rbound) ** 2, (self.margin + reach).tolist()
+        reach2, limits = self._limits[reach]
+        cand_t, cand_k = np.nonzero((v * v).sum(2) < reach2)  # centres closer than bounds + margin + reach
         frames, ks, ds, p12, axes, anchors = [], [], [], [], [], []
         fromto = self._fromto
-        limits = limit.tolist()
-        g1, g2 = self.g1.tolist(), self.g2.tolist()
-        last = -1
+        g1, g2 = self._g1, self._g2
+        last, held = -1, W - 1  # the frame of the pairs; the frame whose pose ``d`` holds
         for t, k in zip(cand_t.tolist(), cand_k.tolist(), strict=True):
             if t != last:
-                qpos[self.qadr] = Q[t]
-                mj.mj_kinematics(m, d)
+                if t != held:
+                    qpos[self.qadr] = Q[t]
+                    mj.mj_kinematics(m, d)
+                    held = t
                 last = t
                 if with_grad:
-                    ax, an = d.xaxis[self.jids].copy(), d.xanchor[self.jids].copy()
+                    ax, an = d.xaxis[self.jids], d.xanchor[self.jids]  # (fancy indexing: copies)
             dist = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto)
             if dist >= limits[k]:
                 continue
@@ -173,14 +178,13 @@ class SelfCollision:
                    axis: np.ndarray, anchor: np.ndarray) -> np.ndarray:
         """(k, n) d distance / d q from the closest points ``p12`` (k, 6), the signed distances, the
         geoms' centre offsets (the normal where the closest points coincide), the joints' axes/anchors."""
-        p1, p2 = p12[:, :3], p12[:, 3:]
-        v = p1 - p2
+        P = p12.reshape(-1, 2, 3)  # (k, 2, 3): the two closest points, one "frame" per pair
+        v = P[:, 0] - P[:, 1]
         nv = np.linalg.norm(v, axis=1)
         touching = nv < 1e-9  # the centres' direction stands in for the normal
         sign = np.where(touching | (dist >= 0), 1.0, -1.0)
         v = np.where(touching[:, None], centres, v)
         normal = sign[:, None] * v / np.maximum(np.linalg.norm(v, axis=1), 1e-12)[:, None]
-        P = np.stack([p1, p2], axis=1)  # (k, 2, 3): one "frame" per pair
         moves = np.stack([self.moved[self.b1[idx]], self.moved[self.b2[idx]]], axis=1)  # (k, 2, n)
         J = point_jacobians(P, axis, anchor, moves, self.hinge)  # (k, 2, 3, n)
         return np.einsum("ki,kin->kn", normal, J[:, 0] - J[:, 1])
