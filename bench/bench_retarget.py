@@ -4,7 +4,9 @@ Also the whole-trajectory optimisation (offline, ``retarget.pipeline.optimise_ta
 receding horizon (``OnlineRetargeter(lookahead=20)``, chunks of 30 frames) beside the causal limiter,
 with the targets >= 1,000 frames/s offline and >= 5x real-time headroom online.
 
-Run from the repository root: ``.venv/bin/python -m bench.bench_retarget``. Uses the GENEA 2023 sample
+Run from the repository root on one core: ``taskset -c 0 .venv/bin/python -m bench.bench_retarget`` (the
+optimisation's figures are process CPU time, so other processes' turns on a shared machine do not count,
+but their cache and memory traffic still does: rerun on a quiet machine). Uses the GENEA 2023 sample
 ``twh_sample1.bvh`` from ``../shared/data`` when present (else a synthetic motion of the same length).
 Measured in one process on one core: the per-frame core (human targets -> IK -> limits), the whole
 ``retarget_motion`` (also FK, resampling checks and the quality report), and, as baselines on the same
@@ -137,11 +139,21 @@ def _online(spec, motion, lookahead: int) -> None:
     online.flush()
 
 
+def _ideal(prep, targets, fps: float) -> None:
+    from retarget.pipeline import FrameStepper
+
+    stepper = FrameStepper(prep, fps)
+    for t in range(targets.shape[0]):
+        stepper.ideal(targets[t])
+
+
 def main() -> None:
     from embody.robot import load_robot
     from retarget import retarget_motion
+    from retarget.optimise import QP_SOLVER
     from retarget.pipeline import motion_targets, optimise_targets, prepare, retarget_targets
 
+    load0 = os.getloadavg()[0]
     spec = load_robot("op3")
     motion, label = _motion()
     T = motion.n_frames
@@ -159,9 +171,11 @@ def main() -> None:
                           clock=time.process_time)
     t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
     prep.self_collision()  # built once per robot (what prepare's users share), not per clip
-    t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), runs=3, clock=time.process_time)
-    t_online_causal = _median(lambda: _online(spec, motion, 0), runs=3, clock=time.process_time)
-    t_online = _median(lambda: _online(spec, motion, LOOKAHEAD), runs=3, clock=time.process_time)
+    t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), clock=time.process_time)
+    # the plan's linearisation point alone (the per-frame IK over the clip): the floor of the offline figure
+    t_ik = _median(lambda: _ideal(prep, targets, spec.rate_hz), clock=time.process_time)
+    t_online_causal = _median(lambda: _online(spec, motion, 0), clock=time.process_time)
+    t_online = _median(lambda: _online(spec, motion, LOOKAHEAD), clock=time.process_time)
     duration = T / float(spec.rate_hz)
     core_fps = T / t_core
     frames_with_targets = T / (t_core + t_targets)
@@ -198,8 +212,10 @@ def main() -> None:
         f"{1e6 * t_scipy:.0f} us ({t_scipy / (t_core / T):.1f}x slower) |",
     ]
     rows += [
-        f"| **offline whole-trajectory optimisation** (IK + SQP, clarabel), CPU time | {T / t_opt:,.0f} | "
-        f"{1e6 * t_opt / T:.0f} us ({t_opt / t_core_cpu:.1f}x the causal core) |",
+        f"| **offline whole-trajectory optimisation** (IK + SQP, {QP_SOLVER}), CPU time | {T / t_opt:,.0f} | "
+        f"{1e6 * t_opt / T:.0f} us ({t_opt / t_core_cpu:.2f}x the causal core's time) |",
+        f"| of which the per-frame IK (the plan's linearisation point), CPU time | {T / t_ik:,.0f} | "
+        f"{1e6 * t_ik / T:.0f} us ({100 * t_ik / t_opt:.0f} % of the plan) |",
         f"| online, causal limiter (no look-ahead), chunks of {CHUNK}, CPU time | "
         f"{T / t_online_causal:,.0f} | {1e6 * t_online_causal / T:.0f} us "
         f"({duration / t_online_causal:.0f}x real time) |",
@@ -216,10 +232,11 @@ def main() -> None:
     body = "\n".join([
         "## Retargeting (OP3)",
         "",
-        f"Machine: {machine()}; load average {os.getloadavg()[0]:.1f} when run. Command: "
-        f"`.venv/bin/python -m bench.bench_retarget` (one process, one "
-        f"thread). Motion: {label}, {T} frames at {motion.fps:g} fps; robot `op3`, "
-        f"{len(prep.solved)} solved joints, {len(prep.mapping.terms)} terms. Medians of 5 runs.",
+        f"Machine: {machine()}; load average {load0:.1f} before and {os.getloadavg()[0]:.1f} after the "
+        f"run. Command: `taskset -c 0 .venv/bin/python -m bench.bench_retarget` (one process, one thread, "
+        f"{len(os.sched_getaffinity(0))} CPU allowed). Motion: {label}, {T} frames at {motion.fps:g} fps; "
+        f"robot `op3`, {len(prep.solved)} solved joints, {len(prep.mapping.terms)} terms. Medians of 5 "
+        f"runs (3 for `retarget_motion`).",
         "",
         "| what | frames/s | per frame |",
         "|---|---:|---:|",
@@ -230,11 +247,12 @@ def main() -> None:
         f"{n_base} frames; mink's objective (frame positions) differs from ours, so it times the solver "
         f"machinery, not the result.",
         "",
-        f"Targets for the optimisation: offline >= {TARGET_OPT_FPS:,.0f} frames/s: "
-        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}); online >= "
+        f"Targets for the optimisation: offline >= {TARGET_OPT_FPS:,.0f} frames/s on one core: "
+        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}; the causal "
+        f"core {T / t_core_cpu:,.0f}, the IK pass alone {T / t_ik:,.0f}); online >= "
         f"{TARGET_ONLINE_HEADROOM:g}x real time: "
         f"{'meets' if duration / t_online >= TARGET_ONLINE_HEADROOM else 'DOES NOT meet'} "
-        f"it ({duration / t_online:.1f}x).",
+        f"it ({duration / t_online:.1f}x; the causal limiter online {duration / t_online_causal:.0f}x).",
     ])
     print(body)
     write_section("retarget", body)
