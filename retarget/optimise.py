@@ -14,17 +14,18 @@ per-frame IK (``solver``) gives the linearisation point; each SQP iteration mini
     lower <= q_t <= upper,  |q_t - q_{t-1}| <= v_max dt,  |q_{t+1} - 2 q_t + q_{t-1}| <= a_max dt^2,
     d_p(qbar_t) + grad d_p(qbar_t) (q_t - qbar_t) >= margin_p   (each geom pair p near contact)
 
-then, while the plan still cuts a collision margin, re-linearises at the result (one QP per window
-when the first plan keeps every margin, the common case). Position, velocity and acceleration rows are
-exact (linear), so every iterate keeps the limits; each limit is tightened by ``SLACK`` so the solver's
-tolerance never crosses one and the causal limiter, run on the result, changes nothing. Frames after
-the end of a window (``tail``: as many as it takes to stop from full speed) hold the last target and
-carry the same constraints, so the window always ends where the robot can still stop inside its limits
-and clear of itself. Windows overlap; each starts from the two frames the previous one fixed.
+then re-linearises at the result (twice, then again while the plan still cuts a collision margin; one
+iteration would do on the OP3 but costs Poppy 0.2 degrees of mean hand error, docs/retarget.md).
+Position, velocity and acceleration rows are exact (linear), so every iterate keeps the limits; each
+limit is tightened by ``SLACK`` so the solver's tolerance never crosses one and the causal limiter, run
+on the result, changes nothing. Frames after the end of a window (``tail``: as many as it takes to stop
+from full speed) hold the last target and carry the same constraints, so the window always ends where
+the robot can still stop inside its limits and clear of itself. Windows overlap; each starts from the
+two frames the previous one fixed.
 
 QP solver: PIQP (proximal interior point, sparse; pypi ``piqp``), chosen by measurement over Clarabel,
 OSQP and proxsuite on these problems (docs/retarget.md): it takes the joint bounds as bounds and the
-rate rows two-sided, so its KKT system is a third of Clarabel's cone form, and it solves the same
+rate rows two-sided, so its KKT system is half the size of Clarabel's cone form, and it solves the same
 windows to the same 1e-9 feasibility 2.7x faster; OSQP's first-order iterations stop at ~1e-4 (too loose
 for a hard limit).
 
@@ -70,7 +71,7 @@ class OptimiseSettings:
 
     window: int = 240  # frames per QP
     overlap: int = 40  # frames of a window that the next one solves again
-    iterations: int = 1  # SQP iterations (re-linearisations) per window
+    iterations: int = 2  # SQP iterations (re-linearisations) per window
     max_iterations: int = 5  # more while a plan still cuts a collision margin by over CLEAR_TOL
     velocity: bool = True  # constraint switches, for the report's "what each constraint cost"
     collision: bool = True
