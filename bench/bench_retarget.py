@@ -150,7 +150,7 @@ def _ideal(prep, targets, fps: float) -> None:
 def main() -> None:
     from embody.robot import load_robot
     from retarget import retarget_motion
-    from retarget.optimise import QP_SOLVER
+    from retarget.optimise import QP_SOLVER, OptimiseSettings
     from retarget.pipeline import motion_targets, optimise_targets, prepare, retarget_targets
 
     load0 = os.getloadavg()[0]
@@ -172,6 +172,10 @@ def main() -> None:
     t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
     prep.self_collision()  # built once per robot (what prepare's users share), not per clip
     t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), clock=time.process_time)
+    # one SQP iteration per window unless a margin is cut (the OP3's figures hold, Poppy's lose 0.2 deg)
+    one = OptimiseSettings(iterations=1)
+    t_opt1 = _median(lambda: optimise_targets(prep, targets, spec.rate_hz, None, one),
+                     clock=time.process_time)
     # the plan's linearisation point alone (the per-frame IK over the clip): the floor of the offline figure
     t_ik = _median(lambda: _ideal(prep, targets, spec.rate_hz), clock=time.process_time)
     t_online_causal = _median(lambda: _online(spec, motion, 0), clock=time.process_time)
@@ -214,6 +218,9 @@ def main() -> None:
     rows += [
         f"| **offline whole-trajectory optimisation** (IK + SQP, {QP_SOLVER}), CPU time | {T / t_opt:,.0f} | "
         f"{1e6 * t_opt / T:.0f} us ({t_opt / t_core_cpu:.2f}x the causal core's time) |",
+        f"| same with one SQP iteration per window (`OptimiseSettings(iterations=1)`), CPU time | "
+        f"{T / t_opt1:,.0f} | {1e6 * t_opt1 / T:.0f} us "
+        f"({t_opt1 / t_core_cpu:.2f}x the causal core's time) |",
         f"| of which the per-frame IK (the plan's linearisation point), CPU time | {T / t_ik:,.0f} | "
         f"{1e6 * t_ik / T:.0f} us ({100 * t_ik / t_opt:.0f} % of the plan) |",
         f"| online, causal limiter (no look-ahead), chunks of {CHUNK}, CPU time | "
@@ -248,8 +255,9 @@ def main() -> None:
         f"machinery, not the result.",
         "",
         f"Targets for the optimisation: offline >= {TARGET_OPT_FPS:,.0f} frames/s on one core: "
-        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}; the causal "
-        f"core {T / t_core_cpu:,.0f}, the IK pass alone {T / t_ik:,.0f}); online >= "
+        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}; with one SQP "
+        f"iteration {T / t_opt1:,.0f}; the causal core {T / t_core_cpu:,.0f}, the IK pass alone "
+        f"{T / t_ik:,.0f}); online >= "
         f"{TARGET_ONLINE_HEADROOM:g}x real time: "
         f"{'meets' if duration / t_online >= TARGET_ONLINE_HEADROOM else 'DOES NOT meet'} "
         f"it ({duration / t_online:.1f}x; the causal limiter online {duration / t_online_causal:.0f}x).",
