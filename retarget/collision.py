@@ -101,9 +101,8 @@ class SelfCollision:
         self.margin = np.array(marg, dtype=np.float64)
         self.b1, self.b2 = m.geom_bodyid[self.g1], m.geom_bodyid[self.g2]
         self.rbound = m.geom_rbound[self.g1] + m.geom_rbound[self.g2]
-        self._fromto = np.zeros(6)
         self._g1, self._g2 = self.g1.tolist(), self.g2.tolist()
-        self._limits: dict[float, tuple[np.ndarray, list[float]]] = {}  # per reach: sphere test, limits
+        self._limits: dict[float, tuple] = {}  # per reach: sphere test, limits as a list and an array
 
     @property
     def n_pairs(self) -> int:
@@ -139,14 +138,17 @@ class SelfCollision:
             gpos[t] = d.geom_xpos
         v = gpos[:, self.g1] - gpos[:, self.g2]
         if reach not in self._limits:
-            self._limits[reach] = (self.margin + reach + self.rbound) ** 2, (self.margin + reach).tolist()
-        reach2, limits = self._limits[reach]
+            limit = self.margin + reach
+            self._limits[reach] = (limit + self.rbound) ** 2, limit.tolist(), limit
+        reach2, limits, limit = self._limits[reach]
         cand_t, cand_k = np.nonzero((v * v).sum(2) < reach2)  # centres closer than bounds + margin + reach
-        frames, ks, ds, p12, axes, anchors = [], [], [], [], [], []
-        fromto = self._fromto
         g1, g2 = self._g1, self._g2
+        fromto = np.empty((len(cand_t), 6))  # closest points per candidate (rows written by MuJoCo)
+        dist = np.empty(len(cand_t))
+        axes = np.empty((W, n, 3)) if with_grad else None  # per frame with candidates
+        anchors = np.empty((W, n, 3)) if with_grad else None
         last, held = -1, W - 1  # the frame of the pairs; the frame whose pose ``d`` holds
-        for t, k in zip(cand_t.tolist(), cand_k.tolist(), strict=True):
+        for i, (t, k) in enumerate(zip(cand_t.tolist(), cand_k.tolist(), strict=True)):
             if t != last:
                 if t != held:
                     qpos[self.qadr] = Q[t]
@@ -154,24 +156,14 @@ class SelfCollision:
                     held = t
                 last = t
                 if with_grad:
-                    ax, an = d.xaxis[self.jids], d.xanchor[self.jids]  # (fancy indexing: copies)
-            dist = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto)
-            if dist >= limits[k]:
-                continue
-            frames.append(t)
-            ks.append(k)
-            ds.append(dist)
-            if with_grad:
-                p12.append(fromto.copy())
-                axes.append(ax)
-                anchors.append(an)
-        frame = np.array(frames, dtype=np.int64)
-        idx = np.array(ks, dtype=np.int64)
-        dist = np.array(ds, dtype=np.float64)
-        grad = np.zeros((len(ks), n))
-        if with_grad and len(ks):
-            grad = self._gradients(np.array(p12), dist, gpos[frame, self.g1[idx]] - gpos[frame, self.g2[idx]],
-                                   idx, np.array(axes), np.array(anchors))
+                    axes[t], anchors[t] = d.xaxis[self.jids], d.xanchor[self.jids]
+            dist[i] = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto[i])
+        hit = dist < limit[cand_k]
+        frame, idx, dist = cand_t[hit], cand_k[hit], dist[hit]
+        grad = np.zeros((len(idx), n))
+        if with_grad and len(idx):
+            grad = self._gradients(fromto[hit], dist, gpos[frame, self.g1[idx]] - gpos[frame, self.g2[idx]],
+                                   idx, axes[frame], anchors[frame])
         return frame, Proximity(idx, dist, self.margin[idx], grad)
 
     def _gradients(self, p12: np.ndarray, dist: np.ndarray, centres: np.ndarray, idx: np.ndarray,
