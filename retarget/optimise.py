@@ -47,7 +47,7 @@ from retarget.batched import WindowResiduals
 from retarget.collision import SelfCollision
 
 #: Relative tightening of the velocity and acceleration limits (and absolute, rad, of the position
-#: limits): far above the QP's 1e-8 tolerance, far below anything a servo notices.
+#: limits): far above the QP's 1e-9 tolerance, far below anything a servo notices.
 SLACK = 1e-5
 #: Collision pairs closer than margin + REACH (m) at the linearisation point get a constraint row.
 REACH = 0.03
