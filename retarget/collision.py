@@ -5,7 +5,8 @@ Why the MJCF: the geoms are what validation collides (``sim/checks/collision.py`
 keeps to the same shapes and the same filter (``contype``/``conaffinity``, parent/child welds, the
 MJCF's ``<exclude>`` pairs) instead of hand-placed points and boxes. Distances come from MuJoCo's
 ``mj_geomDistance`` (negative inside), the gradient of distance ``d`` between the closest points
-``p1`` (on geom 1) and ``p2`` is ``n^T (J(p1) - J(p2))`` with ``n = (p1 - p2) / d``, from ``mj_jac``.
+``p1`` (on geom 1) and ``p2`` is ``n^T (J(p1) - J(p2))`` with ``n = (p1 - p2) / d``, the point
+Jacobians from MuJoCo's joint axes and anchors (``retarget.batched.point_jacobians``).
 Joints the mapping does not solve stay at the hold pose (the legs at the standing pose).
 
 A clearance (``margin``, metres) applies to every pair, overridden per body pair in the robot YAML's
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
+from retarget.batched import point_jacobians
 from retarget.errors import RetargetError
 
 _HINGE, _SLIDE = 3, 2
@@ -53,6 +55,8 @@ class SelfCollision:
             if jid >= 0 and int(m.jnt_type[jid]) in (_HINGE, _SLIDE):
                 self.data.qpos[m.jnt_qposadr[jid]] = value
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
+        self.jids = np.array(jids, dtype=np.int64)
+        self.hinge = m.jnt_type[self.jids] == _HINGE
         self.qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
         self.dadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
         moved = np.zeros((m.nbody, len(jids)), dtype=bool)  # solved joint i moves body b
@@ -91,13 +95,14 @@ class SelfCollision:
                 g1s.append(g1)
                 g2s.append(g2)
                 marg.append(want.get((lo, hi), default_margin))
+        self.moved = moved
         self.g1 = np.array(g1s, dtype=np.int64)
         self.g2 = np.array(g2s, dtype=np.int64)
         self.margin = np.array(marg, dtype=np.float64)
         self.b1, self.b2 = m.geom_bodyid[self.g1], m.geom_bodyid[self.g2]
         self.rbound = m.geom_rbound[self.g1] + m.geom_rbound[self.g2]
-        self._jac = np.zeros((3, m.nv))
-        self._fromto = np.zeros(6)
+        self._g1, self._g2 = self.g1.tolist(), self.g2.tolist()
+        self._limits: dict[float, tuple] = {}  # per reach: sphere test, limits as a list and an array
 
     @property
     def n_pairs(self) -> int:
@@ -114,39 +119,67 @@ class SelfCollision:
     def near(self, q: np.ndarray, reach: float, with_grad: bool = True) -> Proximity:
         """Pairs whose distance at solved-joint pose ``q`` is below margin + ``reach`` (bounding spheres
         first, then ``mj_geomDistance`` on the rest), with gradients when ``with_grad``."""
+        return self.near_many(np.asarray(q, dtype=np.float64)[None], reach, with_grad)[1]
+
+    def near_many(self, Q: np.ndarray, reach: float, with_grad: bool = True) -> tuple[np.ndarray, Proximity]:
+        """``near`` for every row of ``Q`` (W, n_solved) at once: (frame index (k,), the pairs of all
+        frames stacked in one ``Proximity``). MuJoCo runs per frame (kinematics, then
+        ``mj_geomDistance`` on the pairs whose bounding spheres come within reach); the sphere test and
+        the gradients run over all frames together, the gradient columns from the joint axes and
+        anchors (a hinge's point Jacobian is ``axis x (p - anchor)``, a slide's its axis)."""
         mj, m, d = self._mj, self.model, self.data
-        self.set(q)
-        gap = np.linalg.norm(d.geom_xpos[self.g1] - d.geom_xpos[self.g2], axis=1) - self.rbound
-        cand = np.nonzero(gap < self.margin + reach)[0]
-        n = len(self.qadr)
-        ks, ds, gs = [], [], []
-        if len(cand) and with_grad:
-            mj.mj_comPos(m, d)
-        for k in cand.tolist():
-            limit = float(self.margin[k] + reach)
-            dist = mj.mj_geomDistance(m, d, int(self.g1[k]), int(self.g2[k]), limit, self._fromto)
-            if dist >= limit:
-                continue
-            ks.append(k)
-            ds.append(dist)
-            if not with_grad:
-                continue
-            p1, p2 = self._fromto[:3].copy(), self._fromto[3:].copy()
-            v = p1 - p2
-            nv = float(np.linalg.norm(v))
-            if nv < 1e-9:  # touching: the centres' direction stands in for the normal
-                v = d.geom_xpos[self.g1[k]] - d.geom_xpos[self.g2[k]]
-                nv, sign = float(np.linalg.norm(v)), 1.0
-            else:
-                sign = 1.0 if dist >= 0 else -1.0
-            normal = sign * v / max(nv, 1e-12)
-            mj.mj_jac(m, d, self._jac, None, p1, int(self.b1[k]))
-            j1 = self._jac[:, self.dadr].copy()
-            mj.mj_jac(m, d, self._jac, None, p2, int(self.b2[k]))
-            gs.append(normal @ (j1 - self._jac[:, self.dadr]))
-        idx = np.array(ks, dtype=np.int64)
-        grad = np.array(gs, dtype=np.float64).reshape(-1, n) if with_grad else np.zeros((len(ks), n))
-        return Proximity(idx, np.array(ds, dtype=np.float64), self.margin[idx], grad)
+        Q = np.asarray(Q, dtype=np.float64)
+        W, n = Q.shape[0], len(self.qadr)
+        gpos = np.empty((W, m.ngeom, 3))
+        qpos = d.qpos
+        for t in range(W):
+            qpos[self.qadr] = Q[t]
+            mj.mj_kinematics(m, d)
+            gpos[t] = d.geom_xpos
+        v = gpos[:, self.g1] - gpos[:, self.g2]
+        if reach not in self._limits:
+            limit = self.margin + reach
+            self._limits[reach] = (limit + self.rbound) ** 2, limit.tolist(), limit
+        reach2, limits, limit = self._limits[reach]
+        cand_t, cand_k = np.nonzero((v * v).sum(2) < reach2)  # centres closer than bounds + margin + reach
+        g1, g2 = self._g1, self._g2
+        fromto = np.empty((len(cand_t), 6))  # closest points per candidate (rows written by MuJoCo)
+        dist = np.empty(len(cand_t))
+        axes = np.empty((W, n, 3)) if with_grad else None  # per frame with candidates
+        anchors = np.empty((W, n, 3)) if with_grad else None
+        last, held = -1, W - 1  # the frame of the pairs; the frame whose pose ``d`` holds
+        for i, (t, k) in enumerate(zip(cand_t.tolist(), cand_k.tolist(), strict=True)):
+            if t != last:
+                if t != held:
+                    qpos[self.qadr] = Q[t]
+                    mj.mj_kinematics(m, d)
+                    held = t
+                last = t
+                if with_grad:
+                    axes[t], anchors[t] = d.xaxis[self.jids], d.xanchor[self.jids]
+            dist[i] = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto[i])
+        hit = dist < limit[cand_k]
+        frame, idx, dist = cand_t[hit], cand_k[hit], dist[hit]
+        grad = np.zeros((len(idx), n))
+        if with_grad and len(idx):
+            grad = self._gradients(fromto[hit], dist, gpos[frame, self.g1[idx]] - gpos[frame, self.g2[idx]],
+                                   idx, axes[frame], anchors[frame])
+        return frame, Proximity(idx, dist, self.margin[idx], grad)
+
+    def _gradients(self, p12: np.ndarray, dist: np.ndarray, centres: np.ndarray, idx: np.ndarray,
+                   axis: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """(k, n) d distance / d q from the closest points ``p12`` (k, 6), the signed distances, the
+        geoms' centre offsets (the normal where the closest points coincide), the joints' axes/anchors."""
+        P = p12.reshape(-1, 2, 3)  # (k, 2, 3): the two closest points, one "frame" per pair
+        v = P[:, 0] - P[:, 1]
+        nv = np.linalg.norm(v, axis=1)
+        touching = nv < 1e-9  # the centres' direction stands in for the normal
+        sign = np.where(touching | (dist >= 0), 1.0, -1.0)
+        v = np.where(touching[:, None], centres, v)
+        normal = sign[:, None] * v / np.maximum(np.linalg.norm(v, axis=1), 1e-12)[:, None]
+        moves = np.stack([self.moved[self.b1[idx]], self.moved[self.b2[idx]]], axis=1)  # (k, 2, n)
+        J = point_jacobians(P, axis, anchor, moves, self.hinge)  # (k, 2, 3, n)
+        return np.einsum("ki,kin->kn", normal, J[:, 0] - J[:, 1])
 
     def clearance(self, q: np.ndarray) -> float:
         """Smallest (distance - margin) over every pair at ``q`` (positive: clear), 0.05 m at most."""

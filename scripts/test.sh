@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Set up (idempotent) and run the whole test suite plus the linter. Extra arguments go to pytest.
 #
-# Two pytest passes: every test not marked `realtime` on all cores (pytest-xdist, one worker per core,
-# a test file per worker so module fixtures are built once), then the `realtime` tests (reply timeouts,
+# Two pytest passes: every test not marked `realtime` on all cores (pytest-xdist, one worker per core;
+# --dist loadgroup with tests/conftest.py grouping each file, so module fixtures are built once, and the
+# files that share a session artifact by their xdist_group), then the `realtime` tests (reply timeouts,
 # deadlines, SCHED_FIFO, a signal mid-stream) alone, so no CPU-heavy test on the other core can make
 # them late. The exit code is the first failing pass's; a pass that selects no test (exit 5) is not a
 # failure unless both select none.
@@ -12,7 +13,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 .venv/bin/ruff check .
 set +e
-.venv/bin/python -m pytest -n auto --dist loadfile --split parallel "$@"
+.venv/bin/python -m pytest -n auto --dist loadgroup --split parallel "$@"
 parallel=$?
 .venv/bin/python -m pytest --split serial "$@"
 serial=$?

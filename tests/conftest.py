@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytest_plugins = ["_shared_artifacts"]  # session fixtures: retargeted GENEA clips, one headless Chromium
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("EMBODY_SHARED_DATA", REPO.parent / "shared" / "data"))
 
@@ -39,6 +41,12 @@ def pytest_addoption(parser):
 
 
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        # Under pytest-xdist's --dist loadgroup (scripts/test.sh) a test file stays on one worker, so its
+        # module fixtures are built once; a group named across files (_shared_artifacts.GENEA_WORKER)
+        # keeps those files together instead.
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
     split = config.getoption("--split")
     if split is not None:
         # A test marked realtime measures real time (reply timeouts, deadlines, SCHED_FIFO, a signal
@@ -85,9 +93,9 @@ def free_udp_port():
 @pytest.fixture(scope="session")
 def tiny_models(tmp_path_factory):
     """(audio, text): tiny random-weight data2vec models saved in the Hugging Face layout, made once."""
-    from embody.gesture.toy import make_tiny_data2vec
+    from _shared_artifacts import tiny_data2vec
 
-    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
+    return tiny_data2vec(tmp_path_factory)
 
 
 class Loopback:

@@ -90,7 +90,7 @@ def test_a_fault_on_one_bus_aborts_both(tmp_path, loopback):
     loopback.start(spec, bus="upper")
     loopback.start(spec, bus="legs", faults="silent:all@4-60")
     sink = sink_for(spec, ports={bus: loopback.port_of(bus) for bus in ("upper", "legs")})
-    with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 \(r_hip_yaw\)"):
+    with pytest.raises(SafeAbort, match=r"no valid reply from servo 1 on bus legs \(r_hip_yaw\)"):
         _stream(spec, sink, frames)
     sent = len(loopback.sims[loopback.port_of("upper")].goal_history(spec.joint("head_pan").servo_id))
     assert 4 * 30 - 5 <= sent < 300  # it streamed until the silence, then the healthy bus stopped too
