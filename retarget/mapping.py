@@ -39,6 +39,11 @@ Robot ``retarget:`` section::
     profiles:                           # named overlays of the playback settings (``--profile NAME``)
       generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, keep_out: {margin: 0.04}}
 
+Each part of the section has one parser (``_frame``, ``_joints``, ``_bounds``, ``_points``, ``_terms``,
+``_keep_out``, ``_apart``, ``_collision``, ``_playback``, ``_profiles``) reading through
+``embody.yamlconf.Section``: a key nobody reads is an unknown key (the closest known one named), a value
+out of range names its key path, and every problem of the section is reported at once, one line.
+
 The playback settings (``PLAYBACK_KEYS``) say how the robot plays a motion rather than what it matches:
 a profile replaces any of them and nothing else, so one robot file serves human mocap (the section as
 written) and generated motion (a profile) without copying the mapping.
@@ -46,13 +51,13 @@ written) and generated motion (a profile) without copying the mapping.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from embody.yamlconf import Problems, Section, read_yaml_mapping
+from embody.yamlconf import Problems, Section, check_number, read_yaml_mapping
 from retarget.errors import RetargetError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -65,72 +70,46 @@ NO_PROFILE = "none"
 #: The profile ``embody perform`` and ``embody demo`` play model-generated motion with, where the robot's
 #: file defines it (else the section as written).
 GENERATED_PROFILE = "generated"
-_AXES = {"x": 0, "y": 1, "z": 2}
-#: The keys each part of the files may hold (anything else is refused, naming the closest of these).
-SKELETON_KEYS = ("name", "up", "frame", "bones")
-SECTION_KEYS = ("skeleton", "frame", "joints", "bounds", "points", "terms", "posture_weight",
-                "continuity_weight", "damping", "iterations", "smoothing_hz", "keep_out", "apart",
-                "collision", "planner", "amplitude", "joint_margin_deg", "profiles")
 #: ``retarget.planner``: how a whole motion is planned offline (``optimise``: the whole-trajectory
 #: optimisation; ``causal``: the per-frame limiter, for a robot whose balance the plan cannot keep yet).
 PLANNERS = ("optimise", "causal")
-FRAME_KEYS = ("body", "forward", "up", "human")
-POINT_KEYS = ("body", "site", "pos")
-TERM_KEYS = ("kind", "weight", "from", "to", "via", "human", "robot", "frame")
-TERM_FRAME_KEYS = ("human", "robot")
-KEEP_OUT_KEYS = ("bodies", "points", "margin", "weight")
-APART_KEYS = ("pairs", "distance", "weight")
-COLLISION_KEYS = ("margin", "pairs")
-COLLISION_PAIR_KEYS = ("bodies", "margin")
+_AXES = {"x": 0, "y": 1, "z": 2}
+#: The human skeleton file a section without ``skeleton`` uses.
+DEFAULT_SKELETON = "twh"
 
 
-def refuse_unknown(data: Any, known: tuple[str, ...], source: str, path: str) -> None:
-    """A mapping's keys outside ``known`` are an error naming the key path and the closest known key
-    (``embody.yamlconf``'s check, shared by every configuration file)."""
-    if not isinstance(data, dict):
-        return
-    problems = Problems(source, RetargetError)
-    Section(problems, data, path).finish(also_known=known)
-    problems.raise_if_any()
-
-
-def _refuse_unknown_in_section(raw: dict, source: str) -> None:
-    refuse_unknown(raw, SECTION_KEYS, source, "retarget")
-    refuse_unknown(raw.get("frame"), FRAME_KEYS, source, "retarget.frame")
-    for group, keys in (("points", POINT_KEYS), ("terms", TERM_KEYS)):
-        items = raw.get(group)
-        for name, item in (items.items() if isinstance(items, dict) else ()):
-            refuse_unknown(item, keys, source, f"retarget.{group}.{name}")
-            if group == "terms" and isinstance(item, dict):
-                refuse_unknown(item.get("frame"), TERM_FRAME_KEYS, source, f"retarget.terms.{name}.frame")
-    refuse_unknown(raw.get("keep_out"), KEEP_OUT_KEYS, source, "retarget.keep_out")
-    refuse_unknown(raw.get("apart"), APART_KEYS, source, "retarget.apart")
-    coll = raw.get("collision")
-    refuse_unknown(coll, COLLISION_KEYS, source, "retarget.collision")
-    if isinstance(coll, dict) and isinstance(coll.get("pairs"), list):
-        for i, pair in enumerate(coll["pairs"]):
-            refuse_unknown(pair, COLLISION_PAIR_KEYS, source, f"retarget.collision.pairs[{i}]")
-
-
-def parse_axis(value: Any, where: str) -> np.ndarray:
-    """``"+x"``, ``"-z"`` or three numbers -> a unit vector (3,)."""
+def _axis(value: Any) -> np.ndarray:
+    """``"+x"``, ``"-z"`` or three numbers -> a unit vector (3,); ``ValueError`` saying what is wrong."""
     if isinstance(value, str):
         text = value.strip().lower()
         sign = -1.0 if text.startswith("-") else 1.0
         name = text.lstrip("+-")
         if name not in _AXES:
-            raise RetargetError(f"{where}: axis {value!r} is not one of +x, -x, +y, -y, +z, -z")
+            raise ValueError(f"axis {value!r} is not one of +x, -x, +y, -y, +z, -z")
         axis = np.zeros(3)
         axis[_AXES[name]] = sign
         return axis
     try:
         axis = np.asarray(value, dtype=np.float64).reshape(3)
     except (TypeError, ValueError):
-        raise RetargetError(f"{where}: axis {value!r} must be like '+x' or three numbers") from None
+        raise ValueError(f"axis {value!r} must be like '+x' or three numbers") from None
     norm = float(np.linalg.norm(axis))
     if not np.isfinite(norm) or norm < 1e-9:
-        raise RetargetError(f"{where}: axis {value!r} has no direction")
+        raise ValueError(f"axis {value!r} has no direction")
     return axis / norm
+
+
+def parse_axis(value: Any, where: str) -> np.ndarray:
+    """``"+x"``, ``"-z"`` or three numbers -> a unit vector (3,); a ``RetargetError`` naming ``where``."""
+    try:
+        return _axis(value)
+    except ValueError as exc:
+        raise RetargetError(f"{where}: {exc}") from None
+
+
+def _default(cls: type, name: str) -> Any:
+    """The default of dataclass field ``name``: each default is written once, on its dataclass."""
+    return next(f.default for f in fields(cls) if f.name == name)
 
 
 @dataclass(frozen=True)
@@ -150,23 +129,23 @@ class SkeletonMap:
         if not path.suffix:
             path = SKELETON_DIR / f"{name_or_path}.yaml"
         data = read_yaml_mapping(path, RetargetError, "skeleton mapping file")
-        refuse_unknown(data, SKELETON_KEYS, str(path), "")
-        bones = data.get("bones")
+        problems = Problems(str(path), RetargetError)
+        sec = Section(problems, data)
+        name = sec.string("name", path.stem)
+        up = sec.custom("up", _axis, np.array([0.0, 1.0, 0.0]))
+        frame = sec.string("frame", "chest")
+        bones = sec.raw("bones")
+        sec.finish()
+        problems.raise_if_any()
         if not isinstance(bones, dict) or not bones:
             raise RetargetError(f"{path}: 'bones' must map semantic names to BVH joint names")
-        frame = str(data.get("frame", "chest"))
         if frame not in bones:
             raise RetargetError(f"{path}: frame bone {frame!r} is not one of its bones {sorted(bones)}")
         for need in ("l_shoulder", "r_shoulder"):
             if need not in bones:
                 raise RetargetError(f"{path}: bones must name {need!r} (it tells the body's left)")
-        return cls(
-            name=str(data.get("name", path.stem)),
-            path=path,
-            up=parse_axis(data.get("up", "+y"), f"{path}: up"),
-            frame=frame,
-            bones={str(k): str(v) for k, v in bones.items()},
-        )
+        return cls(name=str(name), path=path, up=up, frame=frame,
+                   bones={str(k): str(v) for k, v in bones.items()})
 
     def bone(self, semantic: str, where: str) -> str:
         try:
@@ -211,7 +190,7 @@ class Term:
 
     name: str
     kind: str
-    weight: float
+    weight: float = 1.0
     a: str = ""
     b: str = ""
     via: tuple[str, ...] = ()
@@ -226,15 +205,36 @@ class Term:
 
 
 @dataclass(frozen=True)
+class KeepOut:
+    """``retarget.keep_out``: the ``points`` stay ``margin`` (m) outside boxes around the collision geoms of
+    ``bodies`` (one-sided penalty of ``weight`` per square metre in the IK)."""
+
+    bodies: tuple[str, ...]
+    points: tuple[str, ...]
+    margin: float = 0.02
+    weight: float = 100.0
+
+
+@dataclass(frozen=True)
+class Apart:
+    """``retarget.apart``: point pairs kept at least ``distance`` (m) apart (penalty ``weight``)."""
+
+    pairs: tuple[tuple[str, str], ...]
+    distance: float = 0.05
+    weight: float = 100.0
+
+
+@dataclass(frozen=True)
 class CollisionSettings:
     """The clearance the whole-trajectory optimisation keeps between any two collision geoms of the
-    MJCF that the solved joints move relative to each other (``retarget.optimise``), per body pair."""
+    MJCF that the solved joints move relative to each other (``retarget.optimise``), per body pair (a
+    pair without its own margin takes ``margin``)."""
 
     margin: float = 0.005
-    pairs: tuple[tuple[str, str, float], ...] = ()
+    pairs: tuple[tuple[str, str, float | None], ...] = ()
 
     def by_pair(self) -> dict[tuple[str, str], float]:
-        return {(a, b): m for a, b, m in self.pairs}
+        return {(a, b): self.margin if m is None else m for a, b, m in self.pairs}
 
 
 @dataclass(frozen=True)
@@ -253,8 +253,8 @@ class RetargetMapping:
     damping: float = 1e-4
     iterations: int = 4
     smoothing_hz: float | None = None
-    keep_out: dict | None = None  # {bodies, points, margin, weight}: stay out of those bodies' geoms
-    apart: dict | None = None  # {pairs, distance, weight}: keep point pairs apart
+    keep_out: KeepOut | None = None
+    apart: Apart | None = None
     amplitude: float = 1.0  # non-root rotations (exp-maps) scaled by this toward the rest pose
     joint_margin: float = 0.0  # rad: solved joints stay this far inside their servo limits
     profile: str | None = None  # the profile overlaid on the section, if any
@@ -271,7 +271,7 @@ class RetargetMapping:
             "amplitude": self.amplitude,
             "smoothing_hz": self.smoothing_hz,
             "joint_margin_deg": round(float(np.degrees(self.joint_margin)), 9),
-            "keep_out_margin_m": None if self.keep_out is None else self.keep_out["margin"],
+            "keep_out_margin_m": None if self.keep_out is None else self.keep_out.margin,
         }
 
     def with_overrides(self, amplitude: float | None = None) -> RetargetMapping:
@@ -289,270 +289,275 @@ class RetargetMapping:
         return list(dict.fromkeys(n for n in names if n))
 
 
-def _number(raw: dict, key: str, default: float, where: str, minimum: float = 0.0) -> float:
-    value = raw.get(key, default)
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise RetargetError(f"{where}: {key} must be a number, got {value!r}") from None
-    if not np.isfinite(value) or value < minimum:
-        raise RetargetError(f"{where}: {key} must be a finite number >= {minimum}, got {value}")
-    return value
+# ---------------------------------------------------------------------------- playback settings
+def _amplitude(sec: Section, default: float | None) -> float | None:
+    """A share of the motion's size: in (0, 1]."""
+    return sec.number("amplitude", default, lo=0, hi=1, lo_open=True)
 
 
-def _setting(raw: dict, key: str, default: float, path: str) -> float:
-    """A playback value, its error naming the full key path (``op3.yaml: retarget.amplitude: ...``)."""
-    value = raw.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise RetargetError(f"{path}: expected a number, got {value!r}")
-    return float(value)
+def _smoothing(sec: Section, default: float | None) -> float | None:
+    """A low-pass cut-off > 0 Hz, or null (no smoothing)."""
+    return sec.number("smoothing_hz", default, lo=0, lo_open=True, unit="Hz")
+
+
+def _joint_margin(sec: Section, default: float | None) -> float | None:
+    return sec.number("joint_margin_deg", default, lo=0, hi=90, hi_open=True, unit="deg")
+
+
+#: The playback settings a section and each of its profiles read, with the same checks.
+_PLAYBACK = {"amplitude": _amplitude, "smoothing_hz": _smoothing, "joint_margin_deg": _joint_margin}
+#: The mapping's field of each playback setting (its default is that field's).
+_PLAYBACK_FIELD = {"amplitude": "amplitude", "smoothing_hz": "smoothing_hz",
+                   "joint_margin_deg": "joint_margin"}
 
 
 def check_amplitude(value: Any, path: str) -> float:
-    """A share of the motion's size: in (0, 1]."""
-    value = _setting({"v": value}, "v", 1.0, path)
-    if not 0.0 < value <= 1.0:
-        raise RetargetError(f"{path}: must be in (0, 1] (the share of the motion's size played), "
-                            f"got {value:g}")
-    return value
+    """A share of the motion's size given outside a file (``--amplitude``): in (0, 1]."""
+    problems = Problems(path, RetargetError)
+    out = check_number(problems, "", value, lo=0, hi=1, lo_open=True)
+    problems.raise_if_any()
+    return float(out)
 
 
-def _joint_margin(raw: dict, path: str) -> float:
-    value = _setting(raw, "joint_margin_deg", 0.0, path)
-    if not 0.0 <= value < 90.0:
-        raise RetargetError(f"{path}: must be >= 0 and below 90 degrees, got {value:g}")
-    return value
+def _playback(sec: Section) -> dict[str, tuple[Any, str]]:
+    """The section's own playback settings: key -> (value, key path)."""
+    out = {}
+    for key, read in _PLAYBACK.items():
+        default = _default(RetargetMapping, _PLAYBACK_FIELD[key])
+        if key == "joint_margin_deg":
+            default = float(np.degrees(default))
+        out[key] = (read(sec, default), sec.key(key))
+    return out
 
 
-def _smoothing(raw: dict, path: str) -> float | None:
-    if raw.get("smoothing_hz") is None:
-        return None
-    value = _setting(raw, "smoothing_hz", 0.0, path)
-    if value <= 0.0:
-        raise RetargetError(f"{path}: must be a cut-off frequency > 0 Hz (or null: no smoothing), "
-                            f"got {value:g}")
-    return value
-
-
-def _keep_out_margin(raw: dict, default: float, path: str) -> float:
-    value = _setting(raw, "margin", default, path)
-    if value < 0.0:
-        raise RetargetError(f"{path}: must be >= 0 metres, got {value:g}")
-    return value
-
-
-def _profiles(raw: dict, where: str) -> dict[str, dict]:
-    """Every profile checked (a typo in one not used today still fails): name -> the keys it sets,
-    each with its key path. Values are checked as the section's own; ``keep_out`` may set ``margin``."""
-    profiles = raw.get("profiles")
-    if profiles is None:
-        return {}
-    pw = f"{where}.profiles"
-    if not isinstance(profiles, dict):
-        raise RetargetError(f"{pw}: expected name -> {{{', '.join(PLAYBACK_KEYS)}}}")
-    out: dict[str, dict] = {}
-    for name, prof in profiles.items():
-        kw = f"{pw}.{name}"
-        if not isinstance(name, str) or not name or name == NO_PROFILE:
-            raise RetargetError(f"{pw}: {name!r} cannot name a profile ({NO_PROFILE!r} means no profile)")
-        if not isinstance(prof, dict) or not prof:
-            raise RetargetError(f"{kw}: expected a mapping that sets some of {', '.join(PLAYBACK_KEYS)}")
-        for key in prof:
-            if key not in PLAYBACK_KEYS:
-                raise RetargetError(f"{kw}.{key}: a profile sets only {', '.join(PLAYBACK_KEYS)} "
-                                    f"(the mapping itself is the section's)")
-        vals: dict[str, tuple[Any, str]] = {}
-        if "amplitude" in prof:
-            vals["amplitude"] = (check_amplitude(prof["amplitude"], f"{kw}.amplitude"), f"{kw}.amplitude")
-        if "smoothing_hz" in prof:
-            vals["smoothing_hz"] = (_smoothing(prof, f"{kw}.smoothing_hz"), f"{kw}.smoothing_hz")
-        if "joint_margin_deg" in prof:
-            path = f"{kw}.joint_margin_deg"
-            vals["joint_margin_deg"] = (_joint_margin(prof, path), path)
-        if "keep_out" in prof:
-            ko = prof["keep_out"]
-            if not isinstance(ko, dict) or set(ko) != {"margin"}:
-                raise RetargetError(f"{kw}.keep_out: a profile sets only {{margin: m}} of keep_out")
-            if not isinstance(raw.get("keep_out"), dict):
-                raise RetargetError(f"{kw}.keep_out: {where} has no keep_out for the profile to change")
-            path = f"{kw}.keep_out.margin"
-            vals["keep_out_margin"] = (_keep_out_margin(ko, 0.0, path), path)
+def _profiles(sec: Section, keep_out: KeepOut | None) -> dict[str, dict[str, tuple[Any, str]]]:
+    """Every profile checked (a typo in one not used today still fails): name -> the playback keys it
+    sets, each (value, key path). Values are checked as the section's own; ``keep_out`` may set ``margin``."""
+    out: dict[str, dict[str, tuple[Any, str]]] = {}
+    for name, prof in sec.items("profiles"):
+        if not name or name == NO_PROFILE:
+            sec.bad("profiles", f"{name!r} cannot name a profile ({NO_PROFILE!r} means no profile)")
+            continue
+        if not prof.data:
+            prof.problems.add(prof.path, f"expected a mapping that sets some of {', '.join(PLAYBACK_KEYS)}")
+            continue
+        vals = {key: (read(prof, None), prof.key(key)) for key, read in _PLAYBACK.items() if prof.has(key)}
+        if prof.has("keep_out"):
+            ko = prof.section("keep_out")
+            if keep_out is None:
+                ko.problems.add(ko.path, "the section has no keep_out for the profile to change")
+            margin = ko.number("margin", None, lo=0, unit="m", required=True)
+            ko.finish()
+            vals["keep_out_margin"] = (margin, ko.key("margin"))
+        prof.finish(also_known=PLAYBACK_KEYS)
         out[name] = vals
     return out
+
+
+# ---------------------------------------------------------------------------- what is matched
+def _frame(sec: Section) -> tuple[str, np.ndarray, np.ndarray, str]:
+    """``frame: {body, forward, up, human}``: the robot's body frame and the human frame it stands for."""
+    body = sec.string("body", "", required=True)
+    forward = sec.custom("forward", _axis, _axis("+x"))
+    up = sec.custom("up", _axis, _axis("+z"))
+    human = sec.string("human", "")
+    sec.finish()
+    if abs(float(forward @ up)) > 1e-6:
+        sec.problems.add(sec.path, "forward and up must be perpendicular")
+    return body, forward, up, human
+
+
+def _joints(sec: Section, robot_joints: list[str]) -> tuple[str, ...]:
+    joints = sec.sequence("joints", [], required=True)
+    if sec.has("joints") and not joints:
+        sec.bad("joints", "expected the list of robot joints the solver moves")
+    known = set(robot_joints)
+    for j in joints:
+        if j not in known:
+            sec.bad("joints", f"{j!r} is not a joint of this robot (joints: {', '.join(robot_joints)})")
+    twice = sorted({str(j) for j in joints if joints.count(j) > 1})
+    if twice:
+        sec.bad("joints", f"listed twice: {twice}")
+    return tuple(str(j) for j in joints)
+
+
+def _bounds(sec: Section, joints: tuple[str, ...]) -> dict[str, tuple[float, float]]:
+    """``bounds: {JOINT: [lower, upper]}`` in degrees -> radians."""
+    out = {}
+    for j in list(sec.data):
+        pair = sec.numbers(j, None, length=2)
+        if j not in joints:
+            sec.bad(j, "not one of retarget.joints")
+        elif pair is not None and not pair[0] <= pair[1]:
+            sec.bad(j, f"lower {pair[0]:g} > upper {pair[1]:g}")
+        elif pair is not None:
+            out[str(j)] = (float(np.radians(pair[0])), float(np.radians(pair[1])))
+    return out
+
+
+def _points(sec: Section) -> dict[str, RobotPoint]:
+    """``points: {NAME: {body, pos} | {site}}``."""
+    out = {}
+    for name, p in sec.items("points"):
+        if p.has("body") == p.has("site"):
+            p.problems.add(p.path, "give exactly one of body (with optional pos) or site")
+        body, site = p.string("body"), p.string("site")
+        pos = p.numbers("pos", [0.0, 0.0, 0.0], length=3)
+        p.finish()
+        out[name] = RobotPoint(name, body, site, np.asarray(pos, dtype=np.float64))
+    return out
+
+
+def _terms(sec: Section, points: dict[str, RobotPoint]) -> tuple[Term, ...]:
+    """``terms: {NAME: {kind, weight, ...}}``: what to match, with weights."""
+    if not sec.has("terms") or not sec.data["terms"]:
+        sec.bad("terms", "expected name -> {kind: reach|direction|orientation, ...}")
+    terms = []
+    for name, t in sec.items("terms"):
+        kind = t.choice("kind", TERM_KINDS, required=True)
+        weight = t.number("weight", _default(Term, "weight"), lo=0)
+        fr = t.section("frame")
+        frames = {"human_frame": fr.string("human", ""), "robot_frame": fr.string("robot", "")}
+        fr.finish()
+        if kind == "orientation":
+            terms.append(Term(name, kind, weight, human=t.string("human", "", required=True),
+                              robot_body=t.string("robot", "", required=True), **frames))
+            t.finish()
+        elif kind is not None:
+            a, b = t.string("from", "", required=True), t.string("to", "", required=True)
+            via = tuple(str(v) for v in t.sequence("via", []))
+            for pt in (a, b, *via):
+                if pt and pt not in points:
+                    t.problems.add(t.path, f"point {pt!r} is not in retarget.points ({sorted(points)})")
+            terms.append(Term(name, kind, weight, a=a, b=b, via=via, **frames))
+            t.finish()
+    return tuple(terms)
+
+
+def _nonempty_list(sec: Section, key: str) -> list:
+    values = sec.sequence(key, [], required=True)
+    if sec.has(key) and not values:
+        sec.bad(key, "expected a non-empty list")
+    return values
+
+
+def _keep_out(sec: Section, points: dict[str, RobotPoint]) -> KeepOut | None:
+    """``keep_out: {bodies, points, margin, weight}``, or None when absent."""
+    if not sec.has("keep_out"):
+        return None
+    ko = sec.section("keep_out")
+    bodies = _nonempty_list(ko, "bodies")
+    pts = _nonempty_list(ko, "points")
+    for pt in pts:
+        if pt not in points:
+            ko.bad("points", f"{pt!r} is not in retarget.points")
+    out = KeepOut(tuple(map(str, bodies)), tuple(map(str, pts)),
+                  ko.number("margin", _default(KeepOut, "margin"), lo=0, unit="m"),
+                  ko.number("weight", _default(KeepOut, "weight"), lo=0))
+    ko.finish()
+    return out
+
+
+def _apart(sec: Section, points: dict[str, RobotPoint]) -> Apart | None:
+    """``apart: {pairs: [[POINT, POINT], ...], distance, weight}``, or None when absent."""
+    if not sec.has("apart"):
+        return None
+    ap = sec.section("apart")
+    pairs = _nonempty_list(ap, "pairs")
+    good = []
+    for i, pr in enumerate(pairs):
+        if not isinstance(pr, list) or len(pr) != 2:
+            ap.problems.add(f"{ap.key('pairs')}[{i}]", f"expected [POINT, POINT], got {pr!r}")
+            continue
+        for pt in pr:
+            if pt not in points:
+                ap.bad("pairs", f"{pt!r} is not in retarget.points")
+        good.append((str(pr[0]), str(pr[1])))
+    out = Apart(tuple(good), ap.number("distance", _default(Apart, "distance"), lo=0, unit="m"),
+                ap.number("weight", _default(Apart, "weight"), lo=0))
+    ap.finish()
+    return out
+
+
+def _collision(sec: Section) -> CollisionSettings:
+    """``collision: {margin, pairs: [{bodies: [A, B], margin}, ...]}`` (the bodies are checked against the
+    MJCF where the geoms are read, ``retarget.collision``)."""
+    margin = sec.number("margin", _default(CollisionSettings, "margin"), lo=0, unit="m")
+    pairs = []
+    for p in sec.each("pairs"):
+        bodies = p.sequence("bodies", [], length=2, required=True)
+        if bodies and not all(isinstance(b, str) for b in bodies):
+            p.bad("bodies", f"expected [BODY, BODY], got {bodies!r}")
+        pair_margin = p.number("margin", None, lo=0, unit="m")
+        p.finish()
+        if len(bodies) == 2:
+            pairs.append((str(bodies[0]), str(bodies[1]), pair_margin))
+    sec.finish()
+    return CollisionSettings(margin, tuple(pairs))
 
 
 def parse_mapping(raw: Any, source: str, robot_joints: list[str],
                   profile: str | None = None) -> RetargetMapping:
     """Check a robot's ``retarget:`` section against its joint list and turn it into a mapping, with the
-    playback settings of ``profile`` (one of ``retarget.profiles``; None or ``"none"``: the section's)."""
-    where = f"{source}: retarget"
+    playback settings of ``profile`` (one of ``retarget.profiles``; None or ``"none"``: the section's).
+    Every problem of the section is reported at once (one ``RetargetError``, one line)."""
     if not isinstance(raw, dict) or not raw:
-        raise RetargetError(f"{where}: section missing or empty; the robot cannot be retargeted to")
-    _refuse_unknown_in_section(raw, source)
-    frame = raw.get("frame")
-    if not isinstance(frame, dict) or "body" not in frame:
-        raise RetargetError(f"{where}.frame: expected {{body: NAME, forward: '+x', up: '+z'}}")
-    forward = parse_axis(frame.get("forward", "+x"), f"{where}.frame.forward")
-    up = parse_axis(frame.get("up", "+z"), f"{where}.frame.up")
-    if abs(float(forward @ up)) > 1e-6:
-        raise RetargetError(f"{where}.frame: forward and up must be perpendicular")
+        raise RetargetError(f"{source}: retarget: section missing or empty; the robot cannot be "
+                            f"retargeted to")
+    problems = Problems(source, RetargetError)
+    sec = Section(problems, raw, "retarget")
+    frame_body, forward, up, human_frame = _frame(sec.section("frame", required=True))
+    joints = _joints(sec, robot_joints)
+    bounds = _bounds(sec.section("bounds"), joints)
+    points = _points(sec)
+    terms = _terms(sec, points)
+    keep_out = _keep_out(sec, points)
+    apart = _apart(sec, points)
+    collision = _collision(sec.section("collision"))
+    playback = _playback(sec)
+    profiles = _profiles(sec, keep_out)
+    solve = {name: sec.number(name, _default(RetargetMapping, name), lo=0)
+             for name in ("posture_weight", "continuity_weight", "damping")}
+    iterations = sec.integer("iterations", _default(RetargetMapping, "iterations"), lo=1)
+    planner = sec.choice("planner", PLANNERS, _default(RetargetMapping, "planner"))
+    skeleton = sec.string("skeleton", DEFAULT_SKELETON)
+    sec.finish(also_known=("keep_out", "apart"))
+    problems.raise_if_any()
 
-    joints = raw.get("joints")
-    if not isinstance(joints, list) or not joints:
-        raise RetargetError(f"{where}.joints: expected the list of robot joints the solver moves")
-    known = set(robot_joints)
-    for j in joints:
-        if j not in known:
-            raise RetargetError(
-                f"{where}.joints: {j!r} is not a joint of this robot (joints: {', '.join(robot_joints)})"
-            )
-    bounds = {}
-    for j, b in (raw.get("bounds") or {}).items():
-        if j not in joints:
-            raise RetargetError(f"{where}.bounds: {j!r} is not one of retarget.joints")
-        try:
-            lo_deg, hi_deg = (float(x) for x in b)
-        except (TypeError, ValueError):
-            raise RetargetError(f"{where}.bounds.{j}: expected [lower, upper] in degrees") from None
-        if not lo_deg <= hi_deg:
-            raise RetargetError(f"{where}.bounds.{j}: lower {lo_deg} > upper {hi_deg}")
-        bounds[str(j)] = (np.radians(lo_deg), np.radians(hi_deg))
-    if len(set(joints)) != len(joints):
-        twice = sorted({j for j in joints if joints.count(j) > 1})
-        raise RetargetError(f"{where}.joints: listed twice: {twice}")
-
-    points_raw = raw.get("points") or {}
-    if not isinstance(points_raw, dict):
-        raise RetargetError(
-            f"{where}.points: expected name -> {{body: NAME, pos: [x, y, z]}} or {{site: NAME}}"
-        )
-    points = {}
-    for name, p in points_raw.items():
-        if not isinstance(p, dict) or ("body" in p) == ("site" in p):
-            raise RetargetError(
-                f"{where}.points.{name}: give exactly one of body (with optional pos) or site"
-            )
-        pos = np.asarray(p.get("pos", [0.0, 0.0, 0.0]), dtype=np.float64)
-        if pos.shape != (3,) or not np.isfinite(pos).all():
-            raise RetargetError(f"{where}.points.{name}: pos must be three finite numbers (metres)")
-        points[str(name)] = RobotPoint(str(name), p.get("body"), p.get("site"), pos)
-
-    terms_raw = raw.get("terms")
-    if not isinstance(terms_raw, dict) or not terms_raw:
-        raise RetargetError(f"{where}.terms: expected name -> {{kind: reach|direction|orientation, ...}}")
-    terms = []
-    for name, t in terms_raw.items():
-        tw = f"{where}.terms.{name}"
-        if not isinstance(t, dict) or t.get("kind") not in TERM_KINDS:
-            raise RetargetError(f"{tw}: kind must be one of {', '.join(TERM_KINDS)}")
-        weight = _number(t, "weight", 1.0, tw)
-        fr = t.get("frame") or {}
-        if t["kind"] == "orientation":
-            if not t.get("human") or not t.get("robot"):
-                raise RetargetError(f"{tw}: an orientation term needs human: BONE and robot: BODY")
-            term = Term(str(name), "orientation", weight, human=str(t["human"]), robot_body=str(t["robot"]),
-                        human_frame=str(fr.get("human", "")), robot_frame=str(fr.get("robot", "")))
-        else:
-            a, b = t.get("from"), t.get("to")
-            via = tuple(str(v) for v in (t.get("via") or ()))
-            for pt in (a, b, *via):
-                if pt not in points:
-                    raise RetargetError(f"{tw}: point {pt!r} is not in {where}.points ({sorted(points)})")
-            term = Term(str(name), t["kind"], weight, a=str(a), b=str(b), via=via,
-                        human_frame=str(fr.get("human", "")), robot_frame=str(fr.get("robot", "")))
-        terms.append(term)
-
-    smoothing = _smoothing(raw, f"{where}.smoothing_hz")
-    amplitude = check_amplitude(raw.get("amplitude", 1.0), f"{where}.amplitude")
-    margin_deg = _joint_margin(raw, f"{where}.joint_margin_deg")
-    keys = {k: f"{where}.{k}" for k in ("amplitude", "smoothing_hz", "joint_margin_deg")}
-    keys["keep_out_margin"] = f"{where}.keep_out.margin"
-    profiles = _profiles(raw, where)
     chosen: dict[str, tuple[Any, str]] = {}
     if profile is not None and profile != NO_PROFILE:
         if profile not in profiles:
             have = ", ".join(profiles) or "none defined"
-            raise RetargetError(f"{where}.profiles: no profile {profile!r} (profiles: {have})")
+            raise RetargetError(f"{source}: retarget.profiles: no profile {profile!r} (profiles: {have})")
         chosen = profiles[profile]
     else:
         profile = None
-    amplitude = chosen.get("amplitude", (amplitude,))[0]
-    smoothing = chosen.get("smoothing_hz", (smoothing,))[0]
-    margin_deg = chosen.get("joint_margin_deg", (margin_deg,))[0]
-    keys.update({k: path for k, (_, path) in chosen.items()})
-    iterations = int(_number(raw, "iterations", 4, where, minimum=1))
-    keep_out = raw.get("keep_out")
-    if keep_out is not None:
-        kw = f"{where}.keep_out"
-        if not isinstance(keep_out, dict) or not keep_out.get("bodies") or not keep_out.get("points"):
-            raise RetargetError(f"{kw}: expected {{bodies: [BODY, ...], points: [POINT, ...], margin: m}}")
-        for pt in keep_out["points"]:
-            if pt not in points:
-                raise RetargetError(f"{kw}.points: {pt!r} is not in {where}.points")
-        keep_out = {"bodies": [str(b) for b in keep_out["bodies"]],
-                    "points": [str(x) for x in keep_out["points"]],
-                    "margin": _keep_out_margin(keep_out, 0.02, f"{kw}.margin"),
-                    "weight": _number(keep_out, "weight", 100.0, kw)}
-        if "keep_out_margin" in chosen:
-            keep_out["margin"] = chosen["keep_out_margin"][0]
-    apart = raw.get("apart")
-    if apart is not None:
-        aw = f"{where}.apart"
-        pairs = apart.get("pairs") if isinstance(apart, dict) else None
-        if not pairs or not all(isinstance(pr, list) and len(pr) == 2 for pr in pairs):
-            raise RetargetError(f"{aw}: expected {{pairs: [[POINT, POINT], ...], distance: m}}")
-        for pt in (x for pr in pairs for x in pr):
-            if pt not in points:
-                raise RetargetError(f"{aw}.pairs: {pt!r} is not in {where}.points")
-        apart = {"pairs": [(str(a), str(b)) for a, b in pairs],
-                 "distance": _number(apart, "distance", 0.05, aw),
-                 "weight": _number(apart, "weight", 100.0, aw)}
+    played = {**playback, **chosen}
+    if keep_out is not None and "keep_out_margin" in chosen:
+        keep_out = replace(keep_out, margin=chosen["keep_out_margin"][0])
+    keys = {k: path for k, (_, path) in played.items()}
+    keys.setdefault("keep_out_margin", "retarget.keep_out.margin")
     return RetargetMapping(
-        skeleton=str(raw.get("skeleton", "twh")),
-        frame_body=str(frame["body"]),
+        skeleton=skeleton,
+        frame_body=frame_body,
         frame_forward=forward,
         frame_up=up,
-        human_frame=str(frame.get("human", "")),
-        joints=tuple(str(j) for j in joints),
+        human_frame=human_frame,
+        joints=joints,
         bounds=bounds,
         points=points,
-        terms=tuple(terms),
-        posture_weight=_number(raw, "posture_weight", 0.02, where),
-        continuity_weight=_number(raw, "continuity_weight", 0.05, where),
-        damping=_number(raw, "damping", 1e-4, where),
+        terms=terms,
         iterations=iterations,
-        smoothing_hz=smoothing,
+        smoothing_hz=played["smoothing_hz"][0],
         keep_out=keep_out,
         apart=apart,
-        amplitude=amplitude,
-        joint_margin=float(np.radians(margin_deg)),
+        amplitude=played["amplitude"][0],
+        joint_margin=float(np.radians(played["joint_margin_deg"][0])),
         profile=profile,
         profiles=tuple(profiles),
         keys=keys,
         source=source,
-        collision=_collision(raw.get("collision"), f"{where}.collision"),
-        planner=_planner(raw.get("planner", PLANNERS[0]), f"{where}.planner"),
+        collision=collision,
+        planner=planner,
+        **solve,
     )
-
-
-def _planner(value: Any, where: str) -> str:
-    if value not in PLANNERS:
-        raise RetargetError(f"{where}: must be one of {', '.join(PLANNERS)}, got {value!r}")
-    return str(value)
-
-
-def _collision(raw: Any, where: str) -> CollisionSettings:
-    if raw is None:
-        return CollisionSettings()
-    if not isinstance(raw, dict):
-        raise RetargetError(f"{where}: expected {{margin: m, pairs: [{{bodies: [A, B], margin: m}}, ...]}}")
-    default = CollisionSettings.margin
-    margin = _keep_out_margin(raw, default, f"{where}.margin")
-    pairs = []
-    for i, p in enumerate(raw.get("pairs") or ()):
-        pw = f"{where}.pairs[{i}]"
-        bodies = p.get("bodies") if isinstance(p, dict) else None
-        if not isinstance(bodies, list) or len(bodies) != 2 or not all(isinstance(b, str) for b in bodies):
-            raise RetargetError(f"{pw}: expected {{bodies: [BODY, BODY], margin: m}}")
-        pairs.append((bodies[0], bodies[1], _keep_out_margin(p, margin, f"{pw}.margin")))
-    return CollisionSettings(margin, tuple(pairs))

@@ -114,7 +114,7 @@ def retarget_limits(spec, mapping: RetargetMapping) -> tuple[np.ndarray, np.ndar
         if m > 0.0:
             if lower[i] + m >= upper[i] - m:
                 raise RetargetError(
-                    f"{where}: {mapping.keys.get('joint_margin_deg', 'retarget.joint_margin_deg')}: "
+                    f"{where}: {mapping.keys['joint_margin_deg']}: "
                     f"{np.degrees(m):g} deg leaves {j} no range (limits [{np.degrees(lower[i]):g}, "
                     f"{np.degrees(upper[i]):g}] deg)")
             lower[i], upper[i] = lower[i] + m, upper[i] - m
@@ -176,7 +176,7 @@ def keep_out_boxes(mjcf, mapping: RetargetMapping, kin: RobotKinematics, pose: d
     Rf, pf = data.xmat[fb].reshape(3, 3), data.xpos[fb]
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
     boxes = []
-    for body in mapping.keep_out["bodies"]:
+    for body in mapping.keep_out.bodies:
         bid = kin.body_id(body, f"{where}: retarget.keep_out.bodies")
         if (kin.anc[bid] != frame_moves).any():
             raise RetargetError(f"{where}: retarget.keep_out.bodies: {body!r} moves with the solved joints "

@@ -367,13 +367,13 @@ class Solver:
         if ko is None and ap is None:
             return
         empty = np.zeros(0, dtype=np.int64)
-        pts = np.array([kin.point_index[p] for p in ko["points"]], dtype=np.int64) if ko else empty
+        pts = np.array([kin.point_index[p] for p in ko.points], dtype=np.int64) if ko else empty
         b = np.zeros((0, 2, 3)) if boxes is None else np.asarray(boxes, dtype=np.float64)
-        pa = np.array([kin.point_index[a] for a, _ in ap["pairs"]], dtype=np.int64) if ap else empty
-        pb = np.array([kin.point_index[c] for _, c in ap["pairs"]], dtype=np.int64) if ap else empty
-        self.contacts = _Contacts(pts, b[:, 0], b[:, 1], ko["margin"] if ko else 0.0,
-                                  float(np.sqrt(ko["weight"])) if ko else 0.0, pa, pb,
-                                  ap["distance"] if ap else 0.0, float(np.sqrt(ap["weight"])) if ap else 0.0,
+        pa = np.array([kin.point_index[a] for a, _ in ap.pairs], dtype=np.int64) if ap else empty
+        pb = np.array([kin.point_index[c] for _, c in ap.pairs], dtype=np.int64) if ap else empty
+        self.contacts = _Contacts(pts, b[:, 0], b[:, 1], ko.margin if ko else 0.0,
+                                  float(np.sqrt(ko.weight)) if ko else 0.0, pa, pb,
+                                  ap.distance if ap else 0.0, float(np.sqrt(ap.weight)) if ap else 0.0,
                                   None)
         rho = kin.lever_bounds(pts)
         # A point's frame coordinates move only through joints that do not also carry the frame

@@ -357,7 +357,7 @@ def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, cap
     with np.load(traj) as z:
         y = z["positions"]
     _inside_and_binding(y, spec)
-    assert len(pushed) > 1 and all(m.amplitude == 0.5 and m.keep_out["margin"] == 0.04 for m, _, _ in pushed)
+    assert len(pushed) > 1 and all(m.amplitude == 0.5 and m.keep_out.margin == 0.04 for m, _, _ in pushed)
     # each chunk's rotations went in halved: a retargeter at amplitude 1 (with the same look-ahead, the
     # server's overlap) fed halved chunks agrees, and its flush() is the rest of what was streamed
     ref = online.OnlineRetargeter(spec, pushed[0][1].skeleton, profile="generated", amplitude=1.0,

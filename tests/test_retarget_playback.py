@@ -82,25 +82,27 @@ def _set(raw: dict, path: str, value) -> None:
 
 
 @pytest.mark.parametrize(("key", "value", "message"), [
-    ("retarget.amplitude", 1.5, "op3.yaml: retarget.amplitude: must be in (0, 1]"),
+    ("retarget.amplitude", 1.5, "op3.yaml: retarget.amplitude: 1.5 is out of range (0, 1]"),
     ("retarget.amplitude", "big", "op3.yaml: retarget.amplitude: expected a number, got 'big'"),
-    ("retarget.joint_margin_deg", -2, "op3.yaml: retarget.joint_margin_deg: must be >= 0 and below 90"),
-    ("retarget.smoothing_hz", 0, "op3.yaml: retarget.smoothing_hz: must be a cut-off frequency > 0 Hz"),
-    ("retarget.profiles.generated.amplitude", 0, "op3.yaml: retarget.profiles.generated.amplitude: must "
-                                                 "be in (0, 1]"),
-    ("retarget.profiles.generated.smoothing_hz", -4, "retarget.profiles.generated.smoothing_hz: must be a "
-                                                     "cut-off frequency"),
+    ("retarget.joint_margin_deg", -2, "op3.yaml: retarget.joint_margin_deg: -2 deg is out of range [0, 90)"),
+    ("retarget.smoothing_hz", 0, "op3.yaml: retarget.smoothing_hz: 0 Hz is out of range (0, inf)"),
+    ("retarget.profiles.generated.amplitude", 0, "op3.yaml: retarget.profiles.generated.amplitude: 0 "
+                                                 "is out of range (0, 1]"),
+    ("retarget.profiles.generated.smoothing_hz", -4, "retarget.profiles.generated.smoothing_hz: -4 Hz is "
+                                                     "out of range (0, inf)"),
     ("retarget.profiles.generated.joint_margin_deg", True, "retarget.profiles.generated.joint_margin_deg: "
                                                            "expected a number, got True"),
     ("retarget.profiles.generated.keep_out", {"margin": -0.01}, "retarget.profiles.generated.keep_out.margin:"
-                                                                " must be >= 0 metres"),
-    ("retarget.profiles.generated.keep_out", {"weight": 1}, "retarget.profiles.generated.keep_out: a profile "
-                                                            "sets only {margin: m}"),
-    ("retarget.profiles.generated.iterations", 3, "retarget.profiles.generated.iterations: a profile sets "
-                                                  "only amplitude, smoothing_hz, joint_margin_deg, keep_out"),
+                                                                " -0.01 m is out of range [0, inf)"),
+    ("retarget.profiles.generated.keep_out", {"weight": 1}, "retarget.profiles.generated.keep_out.weight: "
+                                                            "unknown key (expected one of: margin)"),
+    ("retarget.profiles.generated.iterations", 3, "retarget.profiles.generated.iterations: unknown key "
+                                                  "(expected one of: amplitude, joint_margin_deg, keep_out, "
+                                                  "smoothing_hz)"),
     ("retarget.profiles.generated", None, "retarget.profiles.generated: expected a mapping"),
     ("retarget.profiles.none", {"amplitude": 0.5}, "retarget.profiles: 'none' cannot name a profile"),
-    ("retarget.profiles", ["generated"], "op3.yaml: retarget.profiles: expected name -> "),
+    ("retarget.profiles", ["generated"], "op3.yaml: retarget.profiles: expected a mapping, got "
+                                         "['generated']"),
 ])
 def test_bad_playback_values_name_the_key_path(tmp_path, key, value, message):
     raw = op3_raw()
@@ -134,8 +136,8 @@ def test_a_profile_cannot_widen_a_keep_out_that_is_not_there(tmp_path):
     raw = op3_raw()
     del raw["retarget"]["keep_out"]
     spec = load_robot(write_op3(tmp_path, raw))
-    with pytest.raises(RetargetError, match=r"retarget.profiles.generated.keep_out: op3.yaml: retarget has "
-                                            r"no keep_out"):
+    with pytest.raises(RetargetError, match=r"retarget.profiles.generated.keep_out: the section has no "
+                                            r"keep_out for the profile to change"):
         playback_settings(spec)
 
 
@@ -143,7 +145,7 @@ def test_unknown_profile_and_bad_amplitude_override(op3):
     with pytest.raises(RetargetError, match=r"op3.yaml: retarget.profiles: no profile 'gen' "
                                             r"\(profiles: generated\)"):
         playback_settings(op3, "gen")
-    with pytest.raises(RetargetError, match=r"--amplitude: must be in \(0, 1\]"):
+    with pytest.raises(RetargetError, match=r"--amplitude: 1.2 is out of range \(0, 1\]"):
         playback_settings(op3, "generated", amplitude=1.2)
 
 
@@ -166,8 +168,7 @@ def test_cli_retarget_profile_errors_exit_2_writing_nothing(tmp_path, capsys):
     raw["retarget"]["profiles"]["generated"]["amplitude"] = 2
     bad = write_op3(tmp_path, raw)
     err = _run_bad(["retarget", str(src), "--robot", str(bad), "-o", str(out)], capsys)
-    assert ("op3.yaml: retarget.profiles.generated.amplitude: must be in (0, 1] (the share of the motion's "
-            "size played), got 2") in err
+    assert "op3.yaml: retarget.profiles.generated.amplitude: 2 is out of range (0, 1]" in err
     assert not out.exists()
 
 

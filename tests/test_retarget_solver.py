@@ -122,7 +122,7 @@ def test_bad_mappings_name_the_entry():
         terms = dict(good["terms"])
         terms["l_hand"] = {**terms["l_hand"], "to": "l_palm"}
         parse_mapping({**good, "terms": terms}, "op3.yaml", joints)
-    with pytest.raises(RetargetError, match="kind must be one of"):
+    with pytest.raises(RetargetError, match=r"terms.x.kind: 'wiggle' is not one of 'reach', 'direction'"):
         parse_mapping({**good, "terms": {"x": {"kind": "wiggle"}}}, "op3.yaml", joints)
     with pytest.raises(RetargetError, match="section missing or empty"):
         parse_mapping({}, "op3.yaml", joints)
