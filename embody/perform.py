@@ -14,7 +14,7 @@
   (never a held stale pose); the latency from the first audio byte sent to the first servo command
   is measured and reported.
 
-Both paths retarget with the same playback settings (amplitude, smoothing, joint and keep-out margins):
+Both paths retarget with the same playback settings (amplitude, smoothing, joint and collision margins):
 the robot file's ``retarget.profiles.generated`` where it has one, else its ``retarget:`` section as
 written; ``options.profile`` / ``options.amplitude`` override (``--profile``, ``--amplitude``).
 Validation always checks the real, un-narrowed robot.

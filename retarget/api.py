@@ -26,11 +26,9 @@ def generated_profile(spec) -> str | None:
 def describe_playback(playback: dict) -> str:
     """One line for a terminal: what a ``playback`` record (report or ``playback_settings``) plays."""
     sm = playback.get("smoothing_hz")
-    ko = playback.get("keep_out_margin_m")
     parts = [f"amplitude {playback['amplitude']:g}", f"smoothing {sm:g} Hz" if sm else "no smoothing",
-             f"joints {playback['joint_margin_deg']:g} deg inside their limits"]
-    if ko is not None:
-        parts.append(f"keep-out {ko * 100:g} cm")
+             f"joints {playback['joint_margin_deg']:g} deg inside their limits",
+             f"collision margin {playback['collision_margin_m'] * 100:g} cm"]
     name = playback.get("profile")
     return f"{'profile ' + name if name else 'retarget section'}: " + ", ".join(parts)
 
@@ -53,7 +51,7 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
     """Retarget ``motion`` (an ``embody.motion.Motion``) to the robot ``spec`` (a ``RobotSpec``).
 
     A motion at another frame rate than the robot's stream rate is resampled first (the report's
-    ``notes`` say so). The playback settings (amplitude, smoothing, joint margin, keep-out margin) are
+    ``notes`` say so). The playback settings (amplitude, smoothing, joint margin, collision margin) are
     the ``retarget:`` section's, or those of its ``profiles.<profile>``; ``amplitude`` and
     ``smoothing_hz`` given here override both (the report's ``playback`` records what was used).
     Smoothing low-passes the joint trajectories before the limits: zero-phase, or causal with

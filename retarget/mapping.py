@@ -28,19 +28,16 @@ Robot ``retarget:`` section::
     smoothing_hz: null                  # optional low-pass cut-off for the joint trajectories
     amplitude: 1.0                      # share of the motion's rotations (from rest) the robot plays
     joint_margin_deg: 0                 # stay this far inside each solved joint's servo limits
-    keep_out: {bodies: [body_link, ...], points: [l_elbow, ...], margin: 0.03, weight: 1000}
-        # self-collision: the points stay ``margin`` outside the boxes around those bodies' collision
-        # geoms (taken at the hold pose, in the frame body; the bodies must not move with solved joints)
-    apart: {pairs: [[l_wrist, r_wrist]], distance: 0.05, weight: 1000}   # keep point pairs apart
     planner: optimise                   # offline: whole-trajectory optimisation, or causal (the limiter)
-    collision:                          # offline/look-ahead optimisation: hard clearance between the
-      margin: 0.005                     # MJCF's collision geoms (m), per body pair where given
-      pairs: [{bodies: [l_el_link, r_el_link], margin: 0.003}]
+    collision:                          # self-collision from the MJCF's collision geoms: clearance (m)
+      margin: 0.005                     # between any two the solved joints move relative to each other,
+      pairs: [{bodies: [l_el_link, r_el_link], margin: 0.003}]   # per body pair where given; a hard
+      weight: 100000                    # constraint of the plan, a penalty (per m^2) of the per-frame IK
     profiles:                           # named overlays of the playback settings (``--profile NAME``)
-      generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, keep_out: {margin: 0.04}}
+      generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, collision: {margin: 0.02}}
 
 Each part of the section has one parser (``_frame``, ``_joints``, ``_bounds``, ``_points``, ``_terms``,
-``_keep_out``, ``_apart``, ``_collision``, ``_playback``, ``_profiles``) reading through
+``_collision``, ``_playback``, ``_profiles``) reading through
 ``embody.yamlconf.Section``: a key nobody reads is an unknown key (the closest known one named), a value
 out of range names its key path, and every problem of the section is reported at once, one line.
 
@@ -64,7 +61,14 @@ REPO = Path(__file__).resolve().parents[1]
 SKELETON_DIR = REPO / "configs" / "skeletons"
 TERM_KINDS = ("reach", "direction", "orientation")
 #: What a profile may set: the settings of how a motion is played, not of what is matched.
-PLAYBACK_KEYS = ("amplitude", "smoothing_hz", "joint_margin_deg", "keep_out")
+PLAYBACK_KEYS = ("amplitude", "smoothing_hz", "joint_margin_deg", "collision")
+#: Keys of earlier versions of the section, and what replaced each (an old file gets this, not a guess).
+REPLACED = {
+    "keep_out": "replaced by the MJCF's own collision geoms: delete it (and the points only it used) and "
+                "set the clearance in retarget.collision (margin, per-pair margins, weight)",
+    "apart": "replaced by the MJCF's own collision geoms (forearm against forearm is a geom pair): delete "
+             "it and set that pair's clearance in retarget.collision.pairs",
+}
 #: ``--profile none``: the section as written, even where a command would pick a profile by default.
 NO_PROFILE = "none"
 #: The profile ``embody perform`` and ``embody demo`` play model-generated motion with, where the robot's
@@ -205,33 +209,15 @@ class Term:
 
 
 @dataclass(frozen=True)
-class KeepOut:
-    """``retarget.keep_out``: the ``points`` stay ``margin`` (m) outside boxes around the collision geoms of
-    ``bodies`` (one-sided penalty of ``weight`` per square metre in the IK)."""
-
-    bodies: tuple[str, ...]
-    points: tuple[str, ...]
-    margin: float = 0.02
-    weight: float = 100.0
-
-
-@dataclass(frozen=True)
-class Apart:
-    """``retarget.apart``: point pairs kept at least ``distance`` (m) apart (penalty ``weight``)."""
-
-    pairs: tuple[tuple[str, str], ...]
-    distance: float = 0.05
-    weight: float = 100.0
-
-
-@dataclass(frozen=True)
 class CollisionSettings:
-    """The clearance the whole-trajectory optimisation keeps between any two collision geoms of the
-    MJCF that the solved joints move relative to each other (``retarget.optimise``), per body pair (a
-    pair without its own margin takes ``margin``)."""
+    """The clearance (m) kept between any two collision geoms of the MJCF that the solved joints move
+    relative to each other, per body pair (a pair without its own margin takes ``margin``): a hard
+    constraint of the whole-trajectory plan (``retarget.optimise``) and a one-sided penalty of
+    ``weight`` per square metre in the per-frame IK (``retarget.solver``; 0: the plan alone keeps it)."""
 
     margin: float = 0.005
     pairs: tuple[tuple[str, str, float | None], ...] = ()
+    weight: float = 1e5
 
     def by_pair(self) -> dict[tuple[str, str], float]:
         return {(a, b): self.margin if m is None else m for a, b, m in self.pairs}
@@ -253,8 +239,6 @@ class RetargetMapping:
     damping: float = 1e-4
     iterations: int = 4
     smoothing_hz: float | None = None
-    keep_out: KeepOut | None = None
-    apart: Apart | None = None
     amplitude: float = 1.0  # non-root rotations (exp-maps) scaled by this toward the rest pose
     joint_margin: float = 0.0  # rad: solved joints stay this far inside their servo limits
     profile: str | None = None  # the profile overlaid on the section, if any
@@ -271,7 +255,7 @@ class RetargetMapping:
             "amplitude": self.amplitude,
             "smoothing_hz": self.smoothing_hz,
             "joint_margin_deg": round(float(np.degrees(self.joint_margin)), 9),
-            "keep_out_margin_m": None if self.keep_out is None else self.keep_out.margin,
+            "collision_margin_m": self.collision.margin,
         }
 
     def with_overrides(self, amplitude: float | None = None) -> RetargetMapping:
@@ -330,9 +314,10 @@ def _playback(sec: Section) -> dict[str, tuple[Any, str]]:
     return out
 
 
-def _profiles(sec: Section, keep_out: KeepOut | None) -> dict[str, dict[str, tuple[Any, str]]]:
+def _profiles(sec: Section) -> dict[str, dict[str, tuple[Any, str]]]:
     """Every profile checked (a typo in one not used today still fails): name -> the playback keys it
-    sets, each (value, key path). Values are checked as the section's own; ``keep_out`` may set ``margin``."""
+    sets, each (value, key path). Values are checked as the section's own; ``collision`` may set its
+    ``margin`` (the pairs with their own margin keep theirs)."""
     out: dict[str, dict[str, tuple[Any, str]]] = {}
     for name, prof in sec.items("profiles"):
         if not name or name == NO_PROFILE:
@@ -342,13 +327,12 @@ def _profiles(sec: Section, keep_out: KeepOut | None) -> dict[str, dict[str, tup
             prof.problems.add(prof.path, f"expected a mapping that sets some of {', '.join(PLAYBACK_KEYS)}")
             continue
         vals = {key: (read(prof, None), prof.key(key)) for key, read in _PLAYBACK.items() if prof.has(key)}
-        if prof.has("keep_out"):
-            ko = prof.section("keep_out")
-            if keep_out is None:
-                ko.problems.add(ko.path, "the section has no keep_out for the profile to change")
-            margin = ko.number("margin", None, lo=0, unit="m", required=True)
-            ko.finish()
-            vals["keep_out_margin"] = (margin, ko.key("margin"))
+        if prof.has("collision"):
+            co = prof.section("collision")
+            margin = co.number("margin", None, lo=0, unit="m", required=True)
+            co.finish()
+            vals["collision_margin"] = (margin, co.key("margin"))
+        _refuse_replaced(prof)
         prof.finish(also_known=PLAYBACK_KEYS)
         out[name] = vals
     return out
@@ -434,55 +418,19 @@ def _terms(sec: Section, points: dict[str, RobotPoint]) -> tuple[Term, ...]:
     return tuple(terms)
 
 
-def _nonempty_list(sec: Section, key: str) -> list:
-    values = sec.sequence(key, [], required=True)
-    if sec.has(key) and not values:
-        sec.bad(key, "expected a non-empty list")
-    return values
-
-
-def _keep_out(sec: Section, points: dict[str, RobotPoint]) -> KeepOut | None:
-    """``keep_out: {bodies, points, margin, weight}``, or None when absent."""
-    if not sec.has("keep_out"):
-        return None
-    ko = sec.section("keep_out")
-    bodies = _nonempty_list(ko, "bodies")
-    pts = _nonempty_list(ko, "points")
-    for pt in pts:
-        if pt not in points:
-            ko.bad("points", f"{pt!r} is not in retarget.points")
-    out = KeepOut(tuple(map(str, bodies)), tuple(map(str, pts)),
-                  ko.number("margin", _default(KeepOut, "margin"), lo=0, unit="m"),
-                  ko.number("weight", _default(KeepOut, "weight"), lo=0))
-    ko.finish()
-    return out
-
-
-def _apart(sec: Section, points: dict[str, RobotPoint]) -> Apart | None:
-    """``apart: {pairs: [[POINT, POINT], ...], distance, weight}``, or None when absent."""
-    if not sec.has("apart"):
-        return None
-    ap = sec.section("apart")
-    pairs = _nonempty_list(ap, "pairs")
-    good = []
-    for i, pr in enumerate(pairs):
-        if not isinstance(pr, list) or len(pr) != 2:
-            ap.problems.add(f"{ap.key('pairs')}[{i}]", f"expected [POINT, POINT], got {pr!r}")
-            continue
-        for pt in pr:
-            if pt not in points:
-                ap.bad("pairs", f"{pt!r} is not in retarget.points")
-        good.append((str(pr[0]), str(pr[1])))
-    out = Apart(tuple(good), ap.number("distance", _default(Apart, "distance"), lo=0, unit="m"),
-                ap.number("weight", _default(Apart, "weight"), lo=0))
-    ap.finish()
-    return out
+def _refuse_replaced(sec: Section) -> None:
+    """A key an earlier version of the section had is one line saying what replaced it."""
+    for key, why in REPLACED.items():
+        if sec.has(key):
+            sec.raw(key)
+            sec.bad(key, why)
 
 
 def _collision(sec: Section) -> CollisionSettings:
-    """``collision: {margin, pairs: [{bodies: [A, B], margin}, ...]}`` (the bodies are checked against the
-    MJCF where the geoms are read, ``retarget.collision``)."""
+    """``collision: {margin, pairs: [{bodies: [A, B], margin}, ...], weight}`` (the bodies are checked
+    against the MJCF where the geoms are read, ``retarget.collision``)."""
     margin = sec.number("margin", _default(CollisionSettings, "margin"), lo=0, unit="m")
+    weight = sec.number("weight", _default(CollisionSettings, "weight"), lo=0)
     pairs = []
     for p in sec.each("pairs"):
         bodies = p.sequence("bodies", [], length=2, required=True)
@@ -493,7 +441,7 @@ def _collision(sec: Section) -> CollisionSettings:
         if len(bodies) == 2:
             pairs.append((str(bodies[0]), str(bodies[1]), pair_margin))
     sec.finish()
-    return CollisionSettings(margin, tuple(pairs))
+    return CollisionSettings(margin, tuple(pairs), weight)
 
 
 def parse_mapping(raw: Any, source: str, robot_joints: list[str],
@@ -511,17 +459,16 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
     bounds = _bounds(sec.section("bounds"), joints)
     points = _points(sec)
     terms = _terms(sec, points)
-    keep_out = _keep_out(sec, points)
-    apart = _apart(sec, points)
     collision = _collision(sec.section("collision"))
     playback = _playback(sec)
-    profiles = _profiles(sec, keep_out)
+    profiles = _profiles(sec)
     solve = {name: sec.number(name, _default(RetargetMapping, name), lo=0)
              for name in ("posture_weight", "continuity_weight", "damping")}
     iterations = sec.integer("iterations", _default(RetargetMapping, "iterations"), lo=1)
     planner = sec.choice("planner", PLANNERS, _default(RetargetMapping, "planner"))
     skeleton = sec.string("skeleton", DEFAULT_SKELETON)
-    sec.finish(also_known=("keep_out", "apart"))
+    _refuse_replaced(sec)
+    sec.finish()
     problems.raise_if_any()
 
     chosen: dict[str, tuple[Any, str]] = {}
@@ -533,10 +480,10 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
     else:
         profile = None
     played = {**playback, **chosen}
-    if keep_out is not None and "keep_out_margin" in chosen:
-        keep_out = replace(keep_out, margin=chosen["keep_out_margin"][0])
+    if "collision_margin" in chosen:
+        collision = replace(collision, margin=chosen["collision_margin"][0])
     keys = {k: path for k, (_, path) in played.items()}
-    keys.setdefault("keep_out_margin", "retarget.keep_out.margin")
+    keys.setdefault("collision_margin", "retarget.collision.margin")
     return RetargetMapping(
         skeleton=skeleton,
         frame_body=frame_body,
@@ -549,8 +496,6 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         terms=terms,
         iterations=iterations,
         smoothing_hz=played["smoothing_hz"][0],
-        keep_out=keep_out,
-        apart=apart,
         amplitude=played["amplitude"][0],
         joint_margin=float(np.radians(played["joint_margin_deg"][0])),
         profile=profile,

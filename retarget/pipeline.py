@@ -30,13 +30,14 @@ FIRST_FRAME_ITERATIONS = 300
 FIRST_FRAME_TOL = 1e-12
 #: LM steps inside the limiter's box for a frame whose limited step would collide.
 CONTACT_ITERATIONS = 4
-#: A stopping path may enter the keep-out margin by this share of it (the IK's own soft penalty lets
-#: poses sit a little inside the margin; the capsules touch only beyond ~70 % of it on the OP3).
-BRAKE_TOLERANCE = 0.25
+#: A stopping path may enter each geom pair's clearance margin by this share of it (the IK's own soft
+#: penalty lets poses sit a little inside the margin; the geoms touch only beyond all of it).
+BRAKE_TOLERANCE = 0.5
+#: Geom pairs within this distance (m) of their margin are measured exactly for the stopping-path check;
+#: the rest are known to be at least this far outside it (lever bounds take it from there).
+BRAKE_REACH = 0.05
 #: A joint the optimisation moved this far (rad) off its per-frame IK path counts as "limits active".
 ACTIVE_TOL = 1e-4
-#: Poses whose points lie this far (m) outside the margin of every box skip the stopping-path check.
-BRAKE_GATE = 0.05
 
 
 def check_motion(motion, source: str) -> None:
@@ -82,7 +83,7 @@ class Prepared:
 
     def self_collision(self) -> SelfCollision:
         """The MJCF's collision geoms with the mapping's margins, held joints at the hold pose (built
-        on first use: only the optimisation needs it)."""
+        once, on first use: the IK's clearance penalty, the stopping-path check and the plan share it)."""
         if self._collision is None:
             where = self.spec.path.name if getattr(self.spec, "path", None) else self.spec.name
             c = self.mapping.collision
@@ -131,7 +132,6 @@ def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "moti
             profile: str | None = None, amplitude: float | None = None) -> Prepared:
     """Interpret ``spec.retarget`` (with ``profile`` and ``amplitude``, see ``robot_mapping``) against the
     robot's joints and MJCF and the motion's skeleton."""
-    where = spec.path.name if getattr(spec, "path", None) else spec.name
     mapping = robot_mapping(spec, profile, amplitude)
     notes: list[str] = []
     skmap = SkeletonMap.load(skeleton_map or mapping.skeleton)
@@ -146,52 +146,11 @@ def prepare(spec, skeleton, skeleton_map: str | None = None, source: str = "moti
     rest = np.clip(spec.rest[solved], lower[solved], upper[solved])
     solver = Solver(kin, mapping, lower[solved], upper[solved], rest)
     human = prepare_human(mapping, skmap, list(skeleton.names), skeleton.rest_positions(), solver, source)
-    if mapping.keep_out is not None or mapping.apart is not None:
-        boxes = None
-        if mapping.keep_out is not None:
-            boxes = keep_out_boxes(spec.mjcf, mapping, kin, dict(zip(names, hold, strict=True)), where)
-        solver.set_contacts(boxes)
-    return Prepared(spec, mapping, skmap, solver, human, solved, hold, lower, upper,
+    prep = Prepared(spec, mapping, skmap, solver, human, solved, hold, lower, upper,
                     spec.max_velocity.copy(), spec.max_acceleration.copy(), notes)
-
-
-def keep_out_boxes(mjcf, mapping: RetargetMapping, kin: RobotKinematics, pose: dict[str, float],
-                   where: str) -> np.ndarray:
-    """(B, 2, 3) corners (frame-body coordinates) of boxes around the collision geoms of the
-    ``keep_out`` bodies, with every joint at ``pose``. Those bodies must not move with solved joints."""
-    import mujoco
-
-    frame_moves = kin.anc[kin.frame_body]
-    try:
-        model = mujoco.MjModel.from_xml_path(str(mjcf))
-    except ValueError as exc:
-        raise RetargetError(f"{mjcf}: cannot load the robot model ({str(exc).splitlines()[0]})") from None
-    data = mujoco.MjData(model)
-    for name, value in pose.items():
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        if jid >= 0:
-            data.qpos[model.jnt_qposadr[jid]] = value
-    mujoco.mj_kinematics(model, data)
-    fb = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, mapping.frame_body)
-    Rf, pf = data.xmat[fb].reshape(3, 3), data.xpos[fb]
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
-    boxes = []
-    for body in mapping.keep_out.bodies:
-        bid = kin.body_id(body, f"{where}: retarget.keep_out.bodies")
-        if (kin.anc[bid] != frame_moves).any():
-            raise RetargetError(f"{where}: retarget.keep_out.bodies: {body!r} moves with the solved joints "
-                                f"relative to the frame body; only fixed obstacles are supported")
-        for g in np.nonzero(model.geom_bodyid == bid)[0]:
-            if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
-                continue  # visual only
-            centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
-            corners = centre + signs * half  # geom frame
-            world = data.geom_xpos[g] + corners @ data.geom_xmat[g].reshape(3, 3).T
-            local = (world - pf) @ Rf
-            boxes.append([local.min(0), local.max(0)])
-    if not boxes:
-        raise RetargetError(f"{where}: retarget.keep_out.bodies have no collision geoms")
-    return np.array(boxes)
+    if mapping.collision.weight > 0.0:
+        solver.set_collision(prep.self_collision(), mapping.collision.weight)
+    return prep
 
 
 def _pick_skeleton(default: SkeletonMap, mapping: RetargetMapping, joint_names: list[str], source: str,
@@ -235,8 +194,12 @@ class FrameStepper:
         self.limiter = Limiter(prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, self.fps)
         self.smoother = CausalSmoother(smoothing_hz, self.fps, len(prep.solved)) if smoothing_hz else None
         self.q: np.ndarray | None = None  # last IK solution (solved joints)
-        self._sdf_key: bytes | None = None  # pose of the cached ``_point_sdf``
-        self._sdf = np.zeros(0)
+        self._dist_key: bytes | None = None  # pose of the cached ``_distances``
+        self._dist = np.zeros(0)
+        c = prep.solver.contacts
+        if c is not None:
+            margin = c.collision.margin
+            self._allowed = (1.0 - BRAKE_TOLERANCE) * margin  # (n_pairs,) what a stopping path must keep
 
     def ideal(self, targets: np.ndarray) -> np.ndarray:
         """IK for one frame's targets (n_terms, 3, 3), warm-started from the previous frame."""
@@ -269,88 +232,73 @@ class FrameStepper:
                 want = want.copy()
                 want[s] = solver.solve(targets, want[s], lo[s], hi[s], q_ref=want[s],
                                        iterations=CONTACT_ITERATIONS)
-        if solver.contacts is not None and lim.y is not None and len(solver.contacts.lo):
+        if solver.contacts is not None and lim.y is not None:
             want = self._brake_clear(want)
         return lim.commit(want)
 
-    def _intrusion(self, q_full: np.ndarray, tol: float = -np.inf) -> float:
-        """Deepest keep-out intrusion (m into the margin) of the pose and of its stopping path: a step
-        whose stopping path enters the body commits the arm to a contact the limits cannot undo.
+    def _intrusion(self, q_full: np.ndarray) -> float:
+        """Deepest intrusion (m) of the pose and of its stopping path past what a stopping path must keep
+        of each geom pair's clearance (``BRAKE_TOLERANCE``): a step whose stopping path runs an arm into
+        the body commits it to a contact the limits cannot undo. <= 0: clear.
 
-        Exact, except that a value <= ``tol`` may be an upper bound instead: once the pose's per-point
-        distances minus the farthest each point can move along the stopping path (lever bounds times
-        the joints' braking travel) prove the whole path within ``tol``, its poses are not evaluated."""
+        Exact where it is > 0; a value <= 0 may be an upper bound instead: once the distances of the last
+        evaluated pose minus the most the joints' travel can change them (lever bounds) prove a pose of
+        the path clear, that pose is not evaluated."""
         c, s = self.prep.solver.contacts, self.prep.solved
-        sdf0 = self._point_sdf(q_full[s])
-        worst = c.margin - float(sdf0.min())
-        if worst < -BRAKE_GATE:
-            return worst  # far from every box: no stopping path reaches one (so it is not computed)
-        if c.rho is not None:
-            # the whole stopping path at once, from its closed-form travel (see below)
-            bound = c.margin - float((sdf0 - c.rho @ self.limiter.braking_travel(q_full)[s]).min()) + 1e-9
-            if bound <= tol:
+        rho = c.rho
+        slack0 = self._distances(q_full[s]) - self._allowed
+        worst = -float(slack0.min())
+        if rho is not None:
+            # the whole stopping path at once, from its closed-form travel
+            bound = -float((slack0 - rho @ self.limiter.braking_travel(q_full)[s]).min()) + 1e-9
+            if bound <= 0.0:
                 return max(worst, bound)
         path = self.limiter.stopping_path(q_full)
         if not len(path):
             return worst
-        if c.rho is None:
-            for q in path:
-                worst = max(worst, c.margin - float(self._point_sdf(q[s]).min()))
-            return worst
-        # sdf is 1-Lipschitz in the point and the boxes are fixed in the frame: a pose whose points
-        # cannot have come nearer than ``tol`` from the last evaluated pose's distances (lever bounds
-        # x joint travel; 1e-9 covers rounding) is not evaluated. Skipped poses are within ``tol``, so
-        # a result above ``tol`` is the exact maximum; one within it stays within it.
         path = path[:, s]
-        ref_q, ref_sdf = q_full[s], sdf0
+        if rho is None:
+            for q in path:
+                worst = max(worst, -float((self._distances(q) - self._allowed).min()))
+            return worst
+        ref_q, ref = q_full[s], slack0
         for q in path:
-            bound = c.margin - float((ref_sdf - c.rho @ np.abs(q - ref_q)).min()) + 1e-9
-            if bound <= tol:
+            bound = -float((ref - rho @ np.abs(q - ref_q)).min()) + 1e-9
+            if bound <= 0.0:
                 worst = max(worst, bound)
                 continue
-            ref_q, ref_sdf = q, self._point_sdf(q)
-            worst = max(worst, c.margin - float(ref_sdf.min()))
+            ref_q, ref = q, self._distances(q) - self._allowed
+            worst = max(worst, -float(ref.min()))
         return worst
 
     def _collides(self, q: np.ndarray) -> bool:
-        """``solver.contact_penalty(q) > 0`` (a keep-out point inside a box's margin, or an ``apart``
-        pair too close), sharing the box distances with ``_intrusion`` of the same pose."""
-        solver = self.prep.solver
-        c = solver.contacts
-        if c.sqrt_w > 0 and len(c.points) and len(c.lo) and float(self._point_sdf(q).min()) < c.margin:
-            return True
-        if c.pair_sqrt_w > 0:
-            solver.kin.set(q)
-            return not solver.pairs_clear(solver.kin.points())
-        return False
+        """``solver.contact_penalty(q) > 0`` (a geom pair inside its margin), sharing the distances with
+        ``_intrusion`` of the same pose."""
+        return bool((self._distances(q) < self.prep.solver.contacts.collision.margin).any())
 
-    def _point_sdf(self, q: np.ndarray) -> np.ndarray:
-        """(k,) signed distance (m) of each keep-out point to the nearest keep-out box at solved-joint
-        pose ``q`` (the last pose's is kept: the collision test and the stopping-path check of a frame
-        ask for the same pose). The frame body does not move with the solved joints (checked at load)."""
+    def _distances(self, q: np.ndarray) -> np.ndarray:
+        """(n_pairs,) distance (m) of each geom pair at solved-joint pose ``q``, exact for the pairs
+        within ``BRAKE_REACH`` of their margin, margin + ``BRAKE_REACH`` (a lower bound) for the rest. The
+        last pose's is kept: the collision test and the stopping-path check of a frame ask for the same."""
         key = q.tobytes()
-        if key == self._sdf_key:
-            return self._sdf
-        c, kin = self.prep.solver.contacts, self.prep.solver.kin
-        kin.set(q)
-        Rf = kin.data.xmat[kin.frame_body].reshape(3, 3)
-        P = (kin.points()[c.points] - kin.data.xpos[kin.frame_body]) @ Rf
-        qd = np.abs(P[:, None, :] - c.centre[None]) - c.half
-        sdf = np.sqrt((np.maximum(qd, 0.0) ** 2).sum(-1)) + np.minimum(qd.max(-1), 0.0)
-        self._sdf_key, self._sdf = key, sdf.min(1)
-        return self._sdf
+        if key == self._dist_key:
+            return self._dist
+        sc = self.prep.solver.contacts.collision
+        near = sc.near(q, BRAKE_REACH, with_grad=False)
+        dist = sc.margin + BRAKE_REACH
+        dist[near.pair] = near.distance
+        self._dist_key, self._dist = key, dist
+        return dist
 
     def _brake_clear(self, want: np.ndarray) -> np.ndarray:
-        """``want`` unless its stopping path intrudes into the keep-out boxes by more than
-        ``BRAKE_TOLERANCE`` x margin; then the clear candidate closest to it: ``want`` with one solved
+        """``want`` unless its stopping path intrudes into a geom pair's clearance by more than
+        ``BRAKE_TOLERANCE`` x its margin; then the clear candidate closest to it: ``want`` with one solved
         joint braking hard (the arm keeps moving around the body, e.g. the elbow opens while the
         shoulder waits), half-way to hard braking, or hard braking of every joint; else the one that
         intrudes least. Every candidate takes each joint's value from ``want`` or from the braking
         step, both inside the limiter's per-joint box, so this never breaks a limit."""
-        c = self.prep.solver.contacts
-        tol = BRAKE_TOLERANCE * c.margin
-        depth = self._intrusion(want, tol)
-        if depth <= tol:
+        depth = self._intrusion(want)
+        if depth <= 0.0:
             return want
         brake = self.limiter.braking_position()
         cands = []
@@ -365,8 +313,8 @@ class FrameStepper:
         dists = [float(np.abs(cand - want).sum()) for cand in cands]
         depths = [np.inf] * len(cands)
         for i in sorted(range(len(cands)), key=dists.__getitem__):  # stable: listing order among equals
-            depths[i] = self._intrusion(cands[i], tol)  # a value <= tol is only compared with tol
-            if depths[i] <= tol:
+            depths[i] = self._intrusion(cands[i])  # a value <= 0 is only compared with 0
+            if depths[i] <= 0.0:
                 return cands[i]
         best, best_depth = want, depth
         for cand, d in zip(cands, depths, strict=True):

@@ -12,8 +12,11 @@ The MJCF is the single source of truth for the kinematics: it is compiled withou
 Objective per frame (all residuals expressed in the robot's frame body, see ``calibration``)::
 
     sum_terms w_k |r_k(q)|^2 + w_posture |q - q_rest|^2 + w_continuity |q - q_prev|^2
-        + w_keep_out sum max(0, margin - sdf_box(p))^2 + w_apart sum max(0, d_min - |p_a - p_b|)^2,
+        + w_collision sum_pairs max(0, margin_p - d_p(q))^2,
     lower <= q <= upper
+
+``d_p``: the distance between the two collision geoms of pair ``p`` of the MJCF (``retarget.collision``,
+the same geoms and margins the whole-trajectory plan keeps as hard constraints and validation collides).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
+from retarget.collision import SelfCollision
 from retarget.errors import RetargetError
 from retarget.mapping import RetargetMapping
 
@@ -56,9 +60,9 @@ def load_kinematic_model(mjcf: str | Path):
 _MOVING_JOINTS = (3, 2)  # mjJNT_HINGE, mjJNT_SLIDE
 #: Step halvings allowed when self-collision penalties are active.
 BACKTRACKS = 4
-#: After a step smaller than this (rad) from a pose clear of the body, later steps in the same frame
-#: skip the self-collision rows (a point moves < 3 mm per 0.01 rad on the OP3's 26 cm arm).
-SMALL_STEP = 0.01
+#: Geom pairs within this distance (m) of their margin are measured exactly at a pose clear of contact;
+#: the rest are known to be at least this far outside it (the broad phase's lever bounds start there).
+BROAD = 0.05
 
 
 def log_so3(R: np.ndarray) -> np.ndarray:
@@ -160,22 +164,22 @@ class RobotKinematics:
             raise RetargetError(f"{where}: {name!r} is not a body of {self.mjcf.name}")
         return int(bid)
 
-    def lever_bounds(self, points: np.ndarray) -> np.ndarray | None:
-        """(len(points), n) ``rho[p, i]``: an upper bound, valid in every configuration, on how far
-        mapping point ``p`` moves per radian of solved hinge ``i`` (its distance to the joint's anchor
-        bounded by the chain: the point's offset, the body offsets and twice every joint anchor offset
-        between them). So ``|dp| <= rho @ |dq|`` for any change of the solved joints. None where a
-        joint other than a hinge sits on the way (a slide's travel is not bounded by an offset)."""
+    def lever_bounds(self, bodies: np.ndarray, offsets: np.ndarray) -> np.ndarray | None:
+        """(len(bodies), n) ``rho[p, i]``: an upper bound, valid in every configuration, on how far any
+        point within ``offsets[p]`` (m) of body ``bodies[p]``'s origin moves per radian of solved hinge
+        ``i`` (its distance to the joint's anchor bounded by the chain: the offset, the body offsets and
+        twice every joint anchor offset between them). So ``|dp| <= rho @ |dq|`` for any change of the
+        solved joints. None where a joint other than a hinge sits on the way (a slide's travel is not
+        bounded by an offset)."""
         m = self.model
-        rho = np.zeros((len(points), self.n))
+        rho = np.zeros((len(bodies), self.n))
         jbody = m.jnt_bodyid[self.jids]
-        for r, p in enumerate(points):
-            b = int(self.point_body[p])
+        for r, (b, offset) in enumerate(zip(np.asarray(bodies).tolist(), offsets, strict=True)):
             for i in range(self.n):
                 if not self.anc[b, i]:
                     continue
                 a = int(jbody[i])
-                total = float(np.linalg.norm(self.point_local[p]))
+                total = float(offset)
                 total += float(np.linalg.norm(m.jnt_pos[self.jids[i]]))
                 c = b
                 while True:
@@ -189,6 +193,21 @@ class RobotKinematics:
                     c = int(m.body_parentid[c])
                 rho[r, i] = total
         return rho
+
+    def pair_lever_bounds(self, collision: SelfCollision) -> np.ndarray | None:
+        """(n_pairs, n): how fast, per radian of each solved hinge, the distance between the two geoms
+        of each pair of ``collision`` can change at most (both geoms' points bounded by their centre's
+        offset plus their bounding radius; distances are 1-Lipschitz in each point). None as for
+        ``lever_bounds``. The kinematics model has the same bodies as ``collision``'s (only geoms
+        removed)."""
+        m = collision.model
+        per_geom = []
+        for g in (collision.g1, collision.g2):
+            offset = np.linalg.norm(m.geom_pos[g], axis=1) + m.geom_rbound[g]
+            per_geom.append(self.lever_bounds(m.geom_bodyid[g], offset))
+        if per_geom[0] is None or per_geom[1] is None:
+            return None
+        return per_geom[0] + per_geom[1]
 
     def set(self, q: np.ndarray) -> None:
         """Put the solved joints at ``q`` (rad), everything else at the model's qpos0, and run FK.
@@ -284,24 +303,11 @@ class _Orientation:
 
 @dataclass
 class _Contacts:
-    """One-sided penalties against self-collision: points outside boxes, point pairs apart."""
+    """The self-collision penalty: every geom pair of ``collision`` closer than its margin."""
 
-    points: np.ndarray  # (k,) point indices kept out of the boxes
-    lo: np.ndarray  # (B, 3) box corners in frame-body coordinates
-    hi: np.ndarray
-    margin: float
+    collision: SelfCollision
     sqrt_w: float
-    pair_a: np.ndarray  # (p,) point indices
-    pair_b: np.ndarray
-    distance: float
-    pair_sqrt_w: float
-
-    rho: np.ndarray | None = None  # (k, n) lever bounds of ``points`` (``RobotKinematics.lever_bounds``)
-    rho_all: np.ndarray | None = None  # (k + p, n): ``rho`` rows, then the pairs' (rho_a + rho_b) rows
-
-    def __post_init__(self) -> None:
-        self.centre = (self.lo + self.hi) * 0.5
-        self.half = (self.hi - self.lo) * 0.5
+    rho: np.ndarray | None  # (n_pairs, n) lever bounds of the pair distances (``pair_lever_bounds``)
 
 
 class Solver:
@@ -359,114 +365,46 @@ class Solver:
         self._clear_at = None
         self._clear_slack = np.zeros(0)
 
-    def set_contacts(self, boxes: np.ndarray | None) -> None:
-        """Switch on the mapping's ``keep_out`` (``boxes`` (B, 2, 3): corners in frame coordinates) and
-        ``apart`` penalties."""
-        mp, kin = self.mapping, self.kin
-        ko, ap = mp.keep_out, mp.apart
-        if ko is None and ap is None:
+    def set_collision(self, collision: SelfCollision | None, weight: float) -> None:
+        """Switch on the clearance penalty (``weight`` per square metre) between ``collision``'s geom
+        pairs; None or weight 0 switch it off."""
+        if collision is None or weight <= 0.0 or not collision.n_pairs:
+            self.contacts = None
             return
-        empty = np.zeros(0, dtype=np.int64)
-        pts = np.array([kin.point_index[p] for p in ko.points], dtype=np.int64) if ko else empty
-        b = np.zeros((0, 2, 3)) if boxes is None else np.asarray(boxes, dtype=np.float64)
-        pa = np.array([kin.point_index[a] for a, _ in ap.pairs], dtype=np.int64) if ap else empty
-        pb = np.array([kin.point_index[c] for _, c in ap.pairs], dtype=np.int64) if ap else empty
-        self.contacts = _Contacts(pts, b[:, 0], b[:, 1], ko.margin if ko else 0.0,
-                                  float(np.sqrt(ko.weight)) if ko else 0.0, pa, pb,
-                                  ap.distance if ap else 0.0, float(np.sqrt(ap.weight)) if ap else 0.0,
-                                  None)
-        rho = kin.lever_bounds(pts)
-        # A point's frame coordinates move only through joints that do not also carry the frame
-        # (those move both rigidly), so its lever bounds hold in the frame only if every joint that
-        # moves the frame body moves the point too.
-        frame_moves = kin.anc[kin.frame_body]
-        if rho is not None and (frame_moves & ~kin.anc[kin.point_body[pts]]).any():
-            rho = None
-        rho_a, rho_b = kin.lever_bounds(pa), kin.lever_bounds(pb)
-        self.contacts.rho = rho
-        if rho is not None and rho_a is not None and rho_b is not None:
-            self.contacts.rho_all = np.vstack([rho, rho_a + rho_b])
+        self.contacts = _Contacts(collision, float(np.sqrt(weight)), self.kin.pair_lever_bounds(collision))
         self._clear_at: np.ndarray | None = None  # pose of the last evaluation that found no rows
-        self._clear_slack = np.zeros(0)  # per point and pair: how far it was clear of its threshold
+        self._clear_slack = np.zeros(0)  # per pair: how far it was clear of its margin there
 
-    def _contact_rows(self, P: np.ndarray, with_jac: bool):
-        """Residuals and Jacobian rows of the self-collision penalties that are active (penetrating
-        the margin); none at all when the arms are clear, which is most frames."""
-        c, kin = self.contacts, self.kin
+    def _contact_rows(self, with_jac: bool):
+        """Residuals and Jacobian rows of the clearance penalty for the pairs inside their margin at the
+        pose set last (``kin.q``); none at all when the arms are clear, which is most frames."""
+        c, q = self.contacts, self.kin.q
         if self._clear_at is not None:
-            # Broad phase from the last clear evaluation: no point can have moved more than its lever
-            # bounds times the joint change, so one clear of every threshold by more than that (and a
-            # rounding slack) still is: no rows, exactly as the full test would find.
-            if (self._clear_slack - c.rho_all @ np.abs(kin.q - self._clear_at)).min() > 1e-9:
+            # Broad phase from the last clear evaluation: no pair's distance can have changed by more
+            # than its lever bounds times the joint change, so one clear of its margin by more than that
+            # (and a rounding slack) still is: no rows, exactly as the full test would find.
+            if (self._clear_slack - c.rho @ np.abs(q - self._clear_at)).min() > 1e-9:
                 return None, None
             self._clear_at = None
-        res, jac = [], []
-        slack_box = slack_pair = None
-        if len(c.points) and len(c.lo):
-            Rf = kin.data.xmat[kin.frame_body].reshape(3, 3)
-            Pf = (P[c.points] - kin.data.xpos[kin.frame_body]) @ Rf  # (k, 3) frame coordinates
-            d = Pf[:, None, :] - c.centre[None]  # (k, B, 3)
-            qd = np.abs(d) - c.half
-            qmax = qd.max(-1)
-            # Broad phase: the distance to a box is at least the largest per-axis excess, so a point
-            # clear of every box on some axis by the margin (+ rounding slack) cannot be a hit.
-            hit_k = ()
-            if qmax.min() < c.margin + 1e-9:
-                outside = np.maximum(qd, 0.0)
-                out_norm = np.sqrt((outside * outside).sum(-1))
-                sdf = out_norm + np.minimum(qmax, 0.0)  # signed distance to each box
-                hit_k, hit_b = np.nonzero(sdf < c.margin)
-                slack_box = sdf.min(1) - c.margin
-            else:
-                slack_box = qmax.min(1) - c.margin  # qmax <= sdf
-            if len(hit_k):
-                res.append(c.sqrt_w * (c.margin - sdf[hit_k, hit_b]))
-                if with_jac:
-                    dh, qh, on = d[hit_k, hit_b], qd[hit_k, hit_b], out_norm[hit_k, hit_b]
-                    sign = np.where(dh >= 0, 1.0, -1.0)
-                    grad_out = sign * np.maximum(qh, 0.0) / np.maximum(on, 1e-12)[:, None]
-                    grad_in = sign * (qh == qh.max(-1, keepdims=True))
-                    normal = np.where((on > 0)[:, None], grad_out, grad_in)  # outward, frame coords
-                    Jf = Rf.T @ kin.jac_points(P, c.points[hit_k])  # (h, 3, n)
-                    jac.append(-c.sqrt_w * (normal[:, None, :] @ Jf)[:, 0, :])
-        if len(c.pair_a):
-            v = P[c.pair_a] - P[c.pair_b]
-            d2 = (v * v).sum(1)
-            dist = np.sqrt(d2)
-            slack_pair = dist - c.distance
-            hit = ()
-            if math.sqrt(d2.min()) < c.distance:  # sqrt is monotone: the closest pair decides
-                hit = np.nonzero(dist < c.distance)[0]
-            if len(hit):
-                res.append(c.pair_sqrt_w * (c.distance - dist[hit]))
-                if with_jac:
-                    u = v[hit] / np.maximum(dist[hit], 1e-12)[:, None]
-                    dJ = kin.jac_points(P, c.pair_a[hit]) - kin.jac_points(P, c.pair_b[hit])
-                    jac.append(-c.pair_sqrt_w * (u[:, None, :] @ dJ)[:, 0, :])
-        if not res:
-            if c.rho_all is not None:
-                self._clear_at = kin.q.copy()
-                self._clear_slack = np.concatenate([
-                    slack_box if slack_box is not None else np.full(len(c.points), np.inf),
-                    slack_pair if slack_pair is not None else np.zeros(0)])
+        near = c.collision.near(q, BROAD, with_grad=False)
+        inside = near.distance < near.margin
+        if not inside.any():
+            if c.rho is not None:
+                slack = np.full(c.collision.n_pairs, BROAD)
+                slack[near.pair] = near.distance - near.margin
+                self._clear_at, self._clear_slack = q.copy(), slack
             return None, None
-        return np.concatenate(res), (np.concatenate(jac) if with_jac else None)
-
-    def pairs_clear(self, P: np.ndarray) -> bool:
-        """Whether every ``apart`` pair is at least its distance apart at points ``P`` (the pair test
-        of ``_contact_rows``)."""
-        c = self.contacts
-        if not len(c.pair_a):
-            return True
-        v = P[c.pair_a] - P[c.pair_b]
-        return not math.sqrt((v * v).sum(1).min()) < c.distance
+        if not with_jac:
+            return c.sqrt_w * (near.margin - near.distance)[inside], None
+        hit = c.collision.near(q, 0.0)  # the same pairs, with gradients
+        return c.sqrt_w * (hit.margin - hit.distance), -c.sqrt_w * hit.grad
 
     def contact_penalty(self, q: np.ndarray) -> float:
         """Largest self-collision penalty residual at ``q`` (0: clear), without the matching terms."""
         if self.contacts is None:
             return 0.0
         self.kin.set(q)
-        rc, _ = self._contact_rows(self.kin.points(), False)
+        rc, _ = self._contact_rows(False)
         return 0.0 if rc is None else float(rc.max())
 
     # ------------------------------------------------------------------ residuals
@@ -522,9 +460,7 @@ class Solver:
                     Jw = Jw - (axis * o.frame_mask).T
                 J[o.row] = o.sqrt_w * (Rf.T @ Jw)
         if contacts and self.contacts is not None:
-            if P is None:
-                P = kin.points()
-            rc, Jc = self._contact_rows(P, with_jac)
+            rc, Jc = self._contact_rows(with_jac)
             if rc is not None:
                 r_all = np.concatenate([r.reshape(-1), rc])
                 return r_all, (np.concatenate([J.reshape(3 * self.n_terms, n), Jc]) if with_jac else None)
@@ -552,9 +488,8 @@ class Solver:
         reg = wp + wc + mp.damping
         diag = self._diag
         lo_in, hi_in = lo + 1e-12, hi - 1e-12
-        check_contacts = True
         for _ in range(iters):
-            r, J = self.residuals(q, targets, contacts=check_contacts)
+            r, J = self.residuals(q, targets)
             g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
             H = J.T @ J
             H.flat[diag] += reg
@@ -589,7 +524,4 @@ class Solver:
             q = q_new
             if moved < tol:
                 break
-            # Clear of the body and only a small step taken: the next steps need not look again.
-            if len(r) == 3 * self.n_terms and moved < SMALL_STEP:
-                check_contacts = False
         return q

@@ -105,8 +105,8 @@ def test_demo_end_to_end_writes_every_file(tmp_path, capsys):
     assert summary["amplitude"] == played["amplitude"] == 0.75
     assert summary["smoothing_hz"] == played["smoothing_hz"] == 4.0
     assert summary["retarget_margins"] == {"joint_limit_deg": played["joint_margin_deg"],
-                                           "keep_out_m": played["keep_out_margin_m"]} == {
-        "joint_limit_deg": 6.0, "keep_out_m": 0.04}
+                                           "collision_m": played["collision_margin_m"]} == {
+        "joint_limit_deg": 6.0, "collision_m": 0.02}
     assert summary["retarget_profile"] == "generated"
     traj = np.load(out / "trajectory.npz")
     assert traj["positions"].shape[0] == 90 and len(traj["names"]) == traj["positions"].shape[1]
@@ -161,7 +161,7 @@ def test_demo_plays_the_robot_files_generated_profile(tmp_path, monkeypatch):
     raw = yaml.safe_load((ROBOTS_DIR / "op3.yaml").read_text())
     raw["mjcf"] = str((ROBOTS_DIR / raw["mjcf"]).resolve())
     raw["retarget"]["profiles"]["generated"] = {"amplitude": 0.6, "smoothing_hz": 3.0, "joint_margin_deg": 9,
-                                                "keep_out": {"margin": 0.05}}
+                                                "collision": {"margin": 0.05}}
     robots = tmp_path / "robots"
     robots.mkdir()
     (robots / "op3.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
@@ -179,7 +179,7 @@ def test_demo_plays_the_robot_files_generated_profile(tmp_path, monkeypatch):
     with pytest.raises(ValidationRejected):
         run_demo(tmp_path / "out", seconds=1.5, say=lambda _: None)
     assert seen["report"]["playback"] == {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 3.0,
-                                          "joint_margin_deg": 9.0, "keep_out_margin_m": 0.05}
+                                          "joint_margin_deg": 9.0, "collision_margin_m": 0.05}
     spec = seen["spec"]
     assert spec.path == (robots / "op3.yaml").resolve()
     assert np.array_equal(spec.lower, load_robot("op3").lower)  # the robot itself is not narrowed
@@ -194,13 +194,13 @@ def test_summary_records_the_playback_used(tmp_path):
 
     files = {"summary": tmp_path / "summary.json"}
     playback = {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 3.0, "joint_margin_deg": 9.0,
-                "keep_out_margin_m": 0.05}
+                "collision_margin_m": 0.05}
     motion = type("M", (), {"n_frames": 3, "fps": 30.0})()
     _write_summary(DemoResult(tmp_path, files, True, amplitude=0.6, playback=playback), motion)
     data = json.loads(files["summary"].read_text())
     assert data["amplitude"] == 0.6 and data["smoothing_hz"] == 3.0
     assert data["retarget_profile"] == "generated"
-    assert data["retarget_margins"] == {"joint_limit_deg": 9.0, "keep_out_m": 0.05}
+    assert data["retarget_margins"] == {"joint_limit_deg": 9.0, "collision_m": 0.05}
 
 
 @pytest.mark.parametrize("seconds", ["0.5", "nan"])

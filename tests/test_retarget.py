@@ -45,8 +45,10 @@ def _within_limits(traj, spec):
 def test_left_is_left(op3):
     # Raise only the human's left arm (from hanging to 70 degrees above horizontal, sideways): only the
     # robot's left arm may move, carried by its shoulder joints; the right arm, the head and the legs
-    # stay exactly where they were. (Above horizontal the left elbow bends a few degrees: the OP3's
-    # shoulder keypoint sits 3.5 cm off the roll axis, so the hand direction needs that small help.)
+    # stay where they were (to the plan's QP tolerance: the interior-point solution moves joints whose
+    # collision rows are active by up to ~5e-9 rad). (Above horizontal the left elbow bends a few
+    # degrees: the OP3's shoulder keypoint sits 3.5 cm off the roll axis, so the hand direction needs that
+    # small help.)
     T = 60
     rot = arms_down(T)
     sk = twh_like_skeleton()
@@ -55,7 +57,7 @@ def test_left_is_left(op3):
     rot[:, sk.index("b_l_forearm")] = 0.0
     traj, _ = retarget_motion(motion_from(rot), op3)
     ptp = dict(zip(traj.names, np.ptp(traj.positions, axis=0), strict=True))
-    moved = {n for n, d in ptp.items() if d > 1e-9}
+    moved = {n for n, d in ptp.items() if d > 1e-7}
     assert moved <= {"l_sho_pitch", "l_sho_roll", "l_el"}, f"unexpected joints moved: {sorted(moved)}"
     assert ptp["l_sho_roll"] > np.radians(100)
     assert ptp["l_el"] < np.radians(10)
@@ -69,7 +71,7 @@ def test_left_is_left(op3):
     rot_r[:, sk.index("b_r_arm")] = np.stack([np.zeros(T), np.zeros(T), -angle], axis=1)
     rot_r[:, sk.index("b_r_forearm")] = 0.0
     traj_r, _ = retarget_motion(motion_from(rot_r), op3)
-    moved_r = {n for n, d in zip(traj_r.names, np.ptp(traj_r.positions, axis=0), strict=True) if d > 1e-9}
+    moved_r = {n for n, d in zip(traj_r.names, np.ptp(traj_r.positions, axis=0), strict=True) if d > 1e-7}
     assert moved_r <= {"r_sho_pitch", "r_sho_roll", "r_el"} and "r_sho_roll" in moved_r, sorted(moved_r)
 
 
@@ -259,7 +261,7 @@ def test_head_turning_left_turns_the_robot_head_left(op3):
     (("frame",), "forwrd", "forward"),
     (("terms", "l_hand"), "wieght", "weight"),
     (("points", "l_wrist"), "poss", "pos"),
-    (("keep_out",), "margn", "margin"),
+    (("collision",), "wieght", "weight"),
     (("collision",), "margins", "margin"),
 ])
 def test_a_typo_in_the_retarget_section_is_exit_2_naming_the_key(tmp_path, capsys, where, key, hint):

@@ -100,16 +100,15 @@ def test_collision_distance_gradients_match_finite_differences(op3):
 
 
 def test_collision_is_a_constraint_from_the_mjcf_geoms():
-    """twh_sample2's clasped hands with the hand-placed keep-out and apart penalties removed: the
-    per-frame IK puts the forearms into each other and into the torso; the plan keeps every geom pair
-    at its margin (to within 1 mm of linearisation), and validation passes. One second of the clasp (every
-    frame of it is 2-3 cm past the margin under the IK alone) shows it; more frames only cost test time."""
+    """twh_sample2's clasped hands with the per-frame IK's clearance penalty switched off
+    (``collision.weight: 0``): the IK puts the forearms into each other and into the torso; the plan
+    keeps every geom pair at its margin (to within 1 mm of linearisation), and validation passes. One
+    second of the clasp (every frame of it is 2-3 cm past the margin under the IK alone) shows it; more
+    frames only cost test time."""
     from sim.validate import format_table, validate
 
     spec = load_robot("op3")
-    for key in ("keep_out", "apart"):
-        spec.retarget.pop(key)
-    spec.retarget["profiles"]["generated"].pop("keep_out")
+    spec.retarget["collision"]["weight"] = 0.0
     motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(30.0).slice(370, 400)
     prep = prepare(spec, motion.skeleton)
     coll = prep.self_collision()

@@ -1,5 +1,5 @@
 """Playback settings of the robot's ``retarget:`` section and its profiles (amplitude, smoothing, joint
-margin, keep-out margin): parsed with errors naming the YAML key path (exit 2 through the CLI), and
+margin, collision margin): parsed with errors naming the YAML key path (exit 2 through the CLI), and
 applied in one place, so offline and online retargeting play the same and keep inside the narrowed
 ranges on every frame while validation keeps the real robot."""
 
@@ -54,15 +54,16 @@ def within(y: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
 # ------------------------------------------------------------------------------ the shipped files
 def test_op3_defaults_are_neutral_and_its_generated_profile_has_the_demo_margins(op3):
     assert playback_settings(op3) == {"profile": None, "amplitude": 1.0, "smoothing_hz": None,
-                                      "joint_margin_deg": 0.0, "keep_out_margin_m": 0.025}
+                                      "joint_margin_deg": 0.0, "collision_margin_m": 0.005}
     assert generated_profile(op3) == "generated"
     assert playback_settings(op3, "generated") == {"profile": "generated", "amplitude": 0.75,
                                                    "smoothing_hz": 4.0, "joint_margin_deg": 6.0,
-                                                   "keep_out_margin_m": 0.04}
+                                                   "collision_margin_m": 0.02}
     assert playback_settings(op3, "none") == playback_settings(op3)
     assert playback_settings(op3, "generated", amplitude=0.5)["amplitude"] == 0.5
     assert describe_playback(playback_settings(op3, "generated")) == (
-        "profile generated: amplitude 0.75, smoothing 4 Hz, joints 6 deg inside their limits, keep-out 4 cm")
+        "profile generated: amplitude 0.75, smoothing 4 Hz, joints 6 deg inside their limits, collision "
+        "margin 2 cm")
 
 
 def test_poppy_has_no_generated_profile_and_plays_its_section():
@@ -92,12 +93,18 @@ def _set(raw: dict, path: str, value) -> None:
                                                      "out of range (0, inf)"),
     ("retarget.profiles.generated.joint_margin_deg", True, "retarget.profiles.generated.joint_margin_deg: "
                                                            "expected a number, got True"),
-    ("retarget.profiles.generated.keep_out", {"margin": -0.01}, "retarget.profiles.generated.keep_out.margin:"
-                                                                " -0.01 m is out of range [0, inf)"),
-    ("retarget.profiles.generated.keep_out", {"weight": 1}, "retarget.profiles.generated.keep_out.weight: "
-                                                            "unknown key (expected one of: margin)"),
+    ("retarget.profiles.generated.collision", {"margin": -0.01}, "retarget.profiles.generated.collision."
+                                                                 "margin: -0.01 m is out of range [0, inf)"),
+    ("retarget.profiles.generated.collision", {"margin": 0.01, "weight": 1}, "retarget.profiles.generated."
+                                                 "collision.weight: unknown key (expected one of: margin)"),
+    ("retarget.profiles.generated.keep_out", {"margin": 0.04}, "retarget.profiles.generated.keep_out: "
+                                                               "replaced by the MJCF's own collision geoms"),
+    ("retarget.keep_out", {"bodies": ["body_link"]}, "op3.yaml: retarget.keep_out: replaced by the MJCF's "
+                                                     "own collision geoms: delete it"),
+    ("retarget.apart", {"distance": 0.04}, "op3.yaml: retarget.apart: replaced by the MJCF's own collision "
+                                           "geoms (forearm against forearm is a geom pair)"),
     ("retarget.profiles.generated.iterations", 3, "retarget.profiles.generated.iterations: unknown key "
-                                                  "(expected one of: amplitude, joint_margin_deg, keep_out, "
+                                                  "(expected one of: amplitude, collision, joint_margin_deg, "
                                                   "smoothing_hz)"),
     ("retarget.profiles.generated", None, "retarget.profiles.generated: expected a mapping"),
     ("retarget.profiles.none", {"amplitude": 0.5}, "retarget.profiles: 'none' cannot name a profile"),
@@ -132,13 +139,16 @@ def test_a_margin_that_leaves_a_joint_no_range_is_refused_where_played(tmp_path,
     assert message in str(exc.value) and "\n" not in str(exc.value)
 
 
-def test_a_profile_cannot_widen_a_keep_out_that_is_not_there(tmp_path):
+def test_a_profile_margin_replaces_the_default_and_keeps_a_pairs_own(tmp_path):
     raw = op3_raw()
-    del raw["retarget"]["keep_out"]
+    raw["retarget"]["collision"]["pairs"] = [{"bodies": ["l_el_link", "r_el_link"], "margin": 0.003}]
     spec = load_robot(write_op3(tmp_path, raw))
-    with pytest.raises(RetargetError, match=r"retarget.profiles.generated.keep_out: the section has no "
-                                            r"keep_out for the profile to change"):
-        playback_settings(spec)
+    skeleton = random_motion(0, 3, 0.1, False).skeleton
+    for profile, default in ((None, 0.005), ("generated", 0.02)):
+        coll = prepare(spec, skeleton, profile=profile).self_collision()
+        own = [k for k in range(coll.n_pairs) if set(coll.pair_bodies(k)) == {"l_el_link", "r_el_link"}]
+        assert own and np.all(coll.margin[own] == 0.003)
+        assert np.all(np.delete(coll.margin, own) == default)
 
 
 def test_unknown_profile_and_bad_amplitude_override(op3):
@@ -205,11 +215,15 @@ def test_amplitude_half_feeds_half_the_rotations_offline_and_online(op3):
     assert not np.allclose(full.positions, ref.positions)  # the motion was large enough to tell
 
 
-def test_profile_margins_reach_the_limits_and_the_keep_out(op3):
+def test_profile_margins_reach_the_limits_and_the_collision_geoms(op3):
     motion = random_motion(0, 3, 0.1, False)
     plain = prepare(op3, motion.skeleton)
     gen = prepare(op3, motion.skeleton, profile="generated")
-    assert plain.solver.contacts.margin == 0.025 and gen.solver.contacts.margin == 0.04
+    pc, gc = plain.solver.contacts.collision, gen.solver.contacts.collision
+    hips = [k for k in range(pc.n_pairs) if {*pc.pair_bodies(k)} in ({"l_el_link", "l_hip_pitch_link"},
+                                                                   {"r_el_link", "r_hip_pitch_link"})]
+    assert len(hips) >= 2 and np.all(pc.margin[hips] == 0.008) and np.all(gc.margin[hips] == 0.008)
+    assert np.all(np.delete(pc.margin, hips) == 0.005) and np.all(np.delete(gc.margin, hips) == 0.02)
     lo, hi = narrowed(op3, 6.0)
     assert np.allclose(gen.lower, lo) and np.allclose(gen.upper, hi)
     assert np.allclose(plain.lower, narrowed(op3, 0.0)[0]) and np.allclose(plain.upper, narrowed(op3, 0.0)[1])
@@ -277,7 +291,7 @@ def test_cli_smooth_and_amplitude_override_the_profile_and_the_report_says_so(tm
                  "--profile", "generated", "--amplitude", "0.6", "--smooth", "5"]) == 0
     report = json.loads(rep.read_text())
     assert report["playback"] == {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 5.0,
-                                  "joint_margin_deg": 6.0, "keep_out_margin_m": 0.04}
+                                  "joint_margin_deg": 6.0, "collision_margin_m": 0.02}
     assert report["smoothing"]["cutoff_hz"] == 5.0
     text = capsys.readouterr().out
     assert "played with profile generated: amplitude 0.6, smoothing 5 Hz, joints 6 deg inside" in text

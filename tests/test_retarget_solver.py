@@ -71,7 +71,8 @@ def test_solve_respects_bounds_and_reaches_a_reachable_pose(prep):
     solver = prep.solver
     rng = np.random.default_rng(1)
     q_true = rng.uniform(solver.lower, solver.upper)
-    while solver.contact_penalty(q_true) > 0:  # a pose clear of the body (keep_out)
+    coll = prep.self_collision()
+    while coll.clearance(q_true) < 0.005:  # a pose clear of the body's geoms by a margin's worth more
         q_true = rng.uniform(solver.lower, solver.upper)
     # targets that the robot itself produces at q_true: reachable exactly
     from retarget.report import achieved
@@ -145,10 +146,13 @@ def test_skeleton_files_resolve_and_name_missing_bones():
         SkeletonMap.load("nonexistent")
 
 
-def test_keep_out_penalties_have_exact_jacobians_and_push_points_out():
+def test_clearance_penalties_have_exact_jacobians_and_descend():
+    """The IK's self-collision rows are the MJCF geom pairs inside their margin (``SelfCollision``), with
+    Jacobians that match finite differences, and a step taken while they are active never raises the
+    objective."""
     spec = load_robot("op3")
-    assert spec.retarget.get("keep_out"), "op3.yaml lost its keep_out (this test would check nothing)"
     solver = prepare(spec, twh_like_skeleton()).solver
+    assert solver.contacts is not None and solver.contacts.collision.n_pairs > 50
     rng = np.random.default_rng(3)
     targets = np.zeros((solver.n_terms, 3, 3))
     targets[:] = np.eye(3)
@@ -158,6 +162,9 @@ def test_keep_out_penalties_have_exact_jacobians_and_push_points_out():
         r, J = solver.residuals(q, targets)
         if len(r) == 3 * solver.n_terms:
             continue  # clear of the body: no penalty rows
+        near = solver.contacts.collision.near(q, 0.0)
+        rows = r[3 * solver.n_terms:]
+        assert np.allclose(rows, solver.contacts.sqrt_w * (near.margin - near.distance))
         eps = 1e-7
         for i in range(len(q)):
             dq = np.zeros_like(q)

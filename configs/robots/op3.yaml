@@ -106,41 +106,28 @@ retarget:
     r_shoulder: {body: r_sho_pitch_link}
     r_elbow: {body: r_el_link, pos: [-0.019, 0.0, 0.0]}
     r_wrist: {body: r_el_link, pos: [-0.019, -0.145, 0.0]}
-    l_upper_arm: {body: l_sho_roll_link, pos: [-0.0168, 0.045, 0.0]}   # on the capsule axes, for keep_out
-    l_forearm: {body: l_el_link, pos: [-0.019, 0.0725, 0.0]}
-    r_upper_arm: {body: r_sho_roll_link, pos: [-0.0167, -0.045, 0.0]}
-    r_forearm: {body: r_el_link, pos: [-0.019, -0.0725, 0.0]}
-    # Outer quarter points: with apart on, the capsule between the midpoint and the wrist reached the
-    # torso's box corner when the clasped hands part fast (twh_sample2, frames 899-905).
-    l_forearm_b: {body: l_el_link, pos: [-0.019, 0.109, 0.0]}
-    r_forearm_b: {body: r_el_link, pos: [-0.019, -0.109, 0.0]}
   # 3 joints per arm cannot match hand and elbow at once: the hand (direction + reach as a fraction of
   # arm length) wins, the upper-arm direction takes what is left (see docs/retarget.md for the trade-off).
+  # Upper arm 1.5 (was 1): with the geoms' collision the plan's upper arm came to 43.4 degrees (mean of the
+  # GENEA clips); 1.5 gives 43.1 for 0.1 degree of hand direction, 2 gives 42.8 for 0.2 (docs/retarget.md).
   terms:
     l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 300.0}
     r_hand: {kind: reach, from: r_shoulder, to: r_wrist, via: [r_elbow], weight: 300.0}
-    l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 1.0}
-    r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 1.0}
+    l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 1.5}
+    r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 1.5}
     head: {kind: orientation, human: head, robot: head_tilt_link, weight: 0.5}
-  # Self-collision: arm points stay 2.5 cm (capsule radius 1.8 cm + 0.7 cm) outside boxes around the
-  # torso's and the legs' collision geoms (legs at the standing pose). Weights are per square metre:
-  # 1e5 makes 1 cm of penetration cost as much as 0.1 arm length of hand error.
-  # Clasped hands: `apart` keeps the wrists and the forearms' outer quarter points 3.7 cm apart (two
-  # capsule radii of 1.8 cm + 1 mm), weight 1e3: 1 cm inside it costs as much as 0.018 arm length of hand
-  # error, so the hands come together until the forearms would touch and no further. Measured on
-  # twh_sample2 (docs/retarget.md): hand 8.9 -> 9.6 deg, forearm contact 6.6 mm -> none; the stronger
-  # setting tried first (4.5 cm, 1e5, wrists + midpoints) cost 5.6 deg and still touched the torso.
-  keep_out:
-    bodies: [body_link, l_hip_yaw_link, l_hip_roll_link, l_hip_pitch_link, l_knee_link,
-             r_hip_yaw_link, r_hip_roll_link, r_hip_pitch_link, r_knee_link]
-    points: [l_upper_arm, l_elbow, l_forearm, l_forearm_b, l_wrist,
-             r_upper_arm, r_elbow, r_forearm, r_forearm_b, r_wrist]
-    margin: 0.025
+  # Self-collision from the MJCF's own collision geoms (retarget/collision.py): every pair the solved
+  # joints move relative to each other keeps `margin` (m) of clearance, a hard constraint of the
+  # whole-trajectory plan and a penalty of `weight` per square metre in the per-frame IK (1e5: 1 cm inside
+  # the margin costs as much as 0.1 arm length of hand error). Validation collides the same geoms, on
+  # the commanded path and on the simulated servos' achieved one: at 5 mm the causal path (online without
+  # look-ahead) let the lagging right forearm touch the hip by 1.5 mm on twh_sample1 (frame 194), so the
+  # forearms keep 8 mm from the hips (8 mm for every pair cost the plan 0.4 deg of hand direction).
+  collision:
+    margin: 0.005
+    pairs: [{bodies: [l_el_link, l_hip_pitch_link], margin: 0.008},
+            {bodies: [r_el_link, r_hip_pitch_link], margin: 0.008}]
     weight: 100000.0
-  apart:
-    pairs: [[l_wrist, r_wrist], [l_forearm_b, r_forearm_b]]
-    distance: 0.037
-    weight: 1000.0
   posture_weight: 0.01         # pulls joints no term observes (none here) towards rest
   continuity_weight: 0.1       # pulls each frame towards the previous one: no jumps between IK branches
   iterations: 2                # LM steps per frame, warm-started (1-3 give the same figures after the limits)
@@ -152,11 +139,11 @@ retarget:
   # Model-generated motion (`embody perform`, `embody demo`; `embody retarget --profile generated`),
   # measured on the demo model's output (docs/demo.md): its strokes are full human size and hug the
   # limits, where the physics-driven servos overshoot by ~4 deg (validation allows 2), and its forearms
-  # pass within 1-3 mm of the torso with the 2.5 cm keep-out. Without this profile every tried seed of
-  # the demo speech failed validation; with it seeds 0, 1 and 2 pass.
+  # passed within 1-3 mm of the torso with the keep-out boxes that preceded the geoms. Without this
+  # profile every tried seed of the demo speech failed validation; with it seeds 0, 1 and 2 pass.
   profiles:
     generated:
       amplitude: 0.75          # a quarter smaller: the OP3's short arms stay off their limits
       smoothing_hz: 4.0        # the demo model's residual fast motion (~2 kinematic beats/s; corpus 0.9)
       joint_margin_deg: 6      # commanded >= 6 deg inside each limit: a 4 deg overshoot stays inside
-      keep_out: {margin: 0.04} # arms 4 cm (capsule 1.8 cm + 2.2 cm) outside the torso and legs
+      collision: {margin: 0.02} # 2 cm between the geoms (was 4 cm from the capsule axes to the torso box)

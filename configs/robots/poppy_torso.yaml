@@ -81,12 +81,8 @@ retarget:
     r_shoulder: {body: r_shoulder_motor}
     r_elbow: {body: r_forearm}
     r_wrist: {body: r_forearm, pos: [0.0, 0.187, 0.0]}
-    l_upper_arm: {body: l_upper_arm, pos: [0.0017, 0.06, -0.011]}    # on the capsule axes, for keep_out
-    l_forearm: {body: l_forearm, pos: [0.0, 0.0935, 0.0]}
-    r_upper_arm: {body: r_upper_arm, pos: [-0.0017, 0.06, -0.011]}
-    r_forearm: {body: r_forearm, pos: [0.0, 0.0935, 0.0]}
   # With an upper-arm twist joint (arm_z) hand and elbow can be matched together. Hand 100 : upper arm 10
-  # (was 30 : 10 before the seam cut l_elbow_y to 87 deg of flexion and keep_out came in): the hand
+  # (was 30 : 10 before the seam cut l_elbow_y to 87 deg of flexion and self-collision came in): the hand
   # gets back 3 deg on twh_sample2 for 4.5 deg of upper-arm direction (docs/retarget.md).
   terms:
     l_hand: {kind: reach, from: l_shoulder, to: l_wrist, via: [l_elbow], weight: 100.0}
@@ -96,14 +92,11 @@ retarget:
     head: {kind: orientation, human: head, robot: head, weight: 0.5}
     torso: {kind: orientation, human: chest, robot: chest, weight: 1.0,
             frame: {human: "heading:pelvis", robot: base}}
-  # Self-collision: arm points stay 3 cm (capsule radius 2.7 cm + 3 mm) outside a box around the chest's
-  # collision geom. Only bodies that do not move relative to the frame body (chest) can be keep-out
-  # boxes; keeping the forearms off the chest also keeps them off the neck and head above it (measured,
-  # docs/retarget.md).
-  keep_out:
-    bodies: [chest]
-    points: [l_upper_arm, l_elbow, l_forearm, l_wrist, r_upper_arm, r_elbow, r_forearm, r_wrist]
-    margin: 0.03
+  # Self-collision from the MJCF's own collision geoms (retarget/collision.py): every pair the solved
+  # joints move relative to each other (arms against chest, bust motors, neck, head and each other) keeps
+  # `margin` (m), a hard constraint of the plan and a penalty of `weight` per square metre in the IK.
+  collision:
+    margin: 0.005
     weight: 100000.0
   posture_weight: 0.01
   continuity_weight: 0.1

@@ -161,21 +161,6 @@ retarget:
     l_upper_arm: {kind: direction, from: l_shoulder, to: l_elbow, weight: 10.0}
     r_upper_arm: {kind: direction, from: r_shoulder, to: r_elbow, weight: 10.0}
     head: {kind: orientation, human: head, robot: head, weight: 0.5}
-  # Self-collision: arm points stay 4.5 cm outside boxes around the torso's, hips', thighs' and shins'
-  # collision geoms (legs at the standing pose): the 2XL430 spheres' radius 3.1 cm, plus what the limiter's
-  # lag behind the solved path needed on twh_sample1. `apart` keeps hands, wrists and forearms 9 cm from
-  # each other and from the head's centre (hand box and head box half-diagonals are 5.6 and 5.9 cm).
-  keep_out:
-    bodies: [torso, waist_link, left_hip_yaw_link, right_hip_yaw_link, left_ank_pitch_link, right_ank_pitch_link]
-    points: [l_shoulder_case, l_upper_arm, l_elbow, l_forearm, l_wrist, l_palm, l_hand,
-             r_shoulder_case, r_upper_arm, r_elbow, r_forearm, r_wrist, r_palm, r_hand]
-    margin: 0.045
-    weight: 100000.0
-  apart:
-    pairs: [[l_wrist, r_wrist], [l_palm, r_palm], [l_hand, r_hand], [l_forearm, r_forearm],
-            [l_palm, head], [r_palm, head], [l_hand, head], [r_hand, head], [l_wrist, head], [r_wrist, head]]
-    distance: 0.09
-    weight: 3000.0
   # The whole-trajectory plan keeps the full arm strokes that the causal limiter shaves off, and with them
   # the robot tips over in validation (twh_sample1: tilt 92 deg from frame ~295, feet sliding). Balance is
   # not a constraint of the plan yet (docs/retarget.md: a ZMP-in-the-feet model of those frames stays

@@ -126,7 +126,7 @@ def tracking_error(telemetry: Path, window: int = 4) -> dict[str, Any] | None:
     }
 
 
-#: The robot file's profile for model-generated motion (amplitude, smoothing, joint and keep-out margins),
+#: The robot file's profile for model-generated motion (amplitude, smoothing, joint and collision margins),
 #: the same one ``embody perform`` plays; validation still uses the real, un-narrowed robot.
 PROFILE = "generated"
 
@@ -274,7 +274,7 @@ def _write_summary(result: DemoResult, motion) -> None:
         "amplitude": result.amplitude,
         "smoothing_hz": result.playback.get("smoothing_hz"),
         "retarget_margins": {"joint_limit_deg": result.playback.get("joint_margin_deg"),
-                             "keep_out_m": result.playback.get("keep_out_margin_m")},
+                             "collision_m": result.playback.get("collision_margin_m")},
         "retarget_profile": result.playback.get("profile"),
         "validation_passed": result.passed,
         "stream": result.stream,
