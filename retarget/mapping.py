@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from embody.yamlconf import Problems, Section, check_number, read_yaml_mapping
+from retarget.balance import BalanceSettings, parse_balance
 from retarget.errors import RetargetError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -247,6 +248,7 @@ class RetargetMapping:
     source: str = "retarget"
     collision: CollisionSettings = CollisionSettings()
     planner: str = PLANNERS[0]
+    balance: BalanceSettings | None = None  # retarget.balance (retarget/balance.py parses it)
 
     def playback(self) -> dict:
         """The playback settings as the reports record them (``retarget_motion``'s ``playback``)."""
@@ -467,6 +469,7 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
     iterations = sec.integer("iterations", _default(RetargetMapping, "iterations"), lo=1)
     planner = sec.choice("planner", PLANNERS, _default(RetargetMapping, "planner"))
     skeleton = sec.string("skeleton", DEFAULT_SKELETON)
+    balance = sec.raw("balance")  # retarget/balance.py's sub-section: parsed there, below
     _refuse_replaced(sec)
     sec.finish()
     problems.raise_if_any()
@@ -504,5 +507,6 @@ def parse_mapping(raw: Any, source: str, robot_joints: list[str],
         source=source,
         collision=collision,
         planner=planner,
+        balance=parse_balance(balance, source),
         **solve,
     )
