@@ -37,9 +37,11 @@ Robot ``retarget:`` section::
       generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, collision: {margin: 0.02}}
 
 Each part of the section has one parser (``_frame``, ``_joints``, ``_bounds``, ``_points``, ``_terms``,
-``_collision``, ``_playback``, ``_profiles``) reading through
+``_collision``, ``_playback``, ``_profiles``; ``balance`` is ``retarget.balance``'s) reading through
 ``embody.yamlconf.Section``: a key nobody reads is an unknown key (the closest known one named), a value
-out of range names its key path, and every problem of the section is reported at once, one line.
+out of range names its key path, and every problem of the section is reported at once, one line. The
+hand-placed ``keep_out`` boxes and ``apart`` pairs of earlier versions are refused saying what replaced
+them (``REPLACED``): the MJCF's own collision geoms, ``collision``.
 
 The playback settings (``PLAYBACK_KEYS``) say how the robot plays a motion rather than what it matches:
 a profile replaces any of them and nothing else, so one robot file serves human mocap (the section as
