@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytest_plugins = ["_shared_artifacts"]  # session fixtures: retargeted GENEA clips, one headless Chromium
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("EMBODY_SHARED_DATA", REPO.parent / "shared" / "data"))
 
@@ -72,9 +74,9 @@ def free_udp_port():
 @pytest.fixture(scope="session")
 def tiny_models(tmp_path_factory):
     """(audio, text): tiny random-weight data2vec models saved in the Hugging Face layout, made once."""
-    from embody.gesture.toy import make_tiny_data2vec
+    from _shared_artifacts import tiny_data2vec
 
-    return make_tiny_data2vec(tmp_path_factory.mktemp("hf"))
+    return tiny_data2vec(tmp_path_factory)
 
 
 class Loopback:
