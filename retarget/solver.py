@@ -24,14 +24,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg.lapack import dposv as _dposv
 
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
-from retarget.collision import SelfCollision
 from retarget.errors import RetargetError
 from retarget.mapping import RetargetMapping
+
+if TYPE_CHECKING:  # collision imports the batched residuals, which import this module
+    from retarget.collision import SelfCollision
 
 
 def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
