@@ -234,7 +234,7 @@ def test_planner_causal_in_the_section_gives_the_limiter(tmp_path):
     raw["retarget"]["planner"] = "optimize"
     from retarget import RetargetError
 
-    with pytest.raises(RetargetError, match="retarget.planner: must be one of optimise, causal"):
+    with pytest.raises(RetargetError, match="retarget.planner: .optimize. is not one of .optimise."):
         retarget_motion(motion, load_robot(write_robot(tmp_path, raw)))
 
 

@@ -220,9 +220,8 @@ def test_profile_margins_reach_the_limits_and_the_collision_geoms(op3):
     plain = prepare(op3, motion.skeleton)
     gen = prepare(op3, motion.skeleton, profile="generated")
     pc, gc = plain.solver.contacts.collision, gen.solver.contacts.collision
-    hips = [k for k in range(pc.n_pairs) if {*pc.pair_bodies(k)} in ({"l_el_link", "l_hip_pitch_link"},
-                                                                   {"r_el_link", "r_hip_pitch_link"})]
-    assert len(hips) >= 2 and np.all(pc.margin[hips] == 0.008) and np.all(gc.margin[hips] == 0.008)
+    hips = [k for k in range(pc.n_pairs) if {*pc.pair_bodies(k)} == {"r_el_link", "r_hip_pitch_link"}]
+    assert len(hips) >= 1 and np.all(pc.margin[hips] == 0.008) and np.all(gc.margin[hips] == 0.008)
     assert np.all(np.delete(pc.margin, hips) == 0.005) and np.all(np.delete(gc.margin, hips) == 0.02)
     lo, hi = narrowed(op3, 6.0)
     assert np.allclose(gen.lower, lo) and np.allclose(gen.upper, hi)

@@ -121,12 +121,12 @@ retarget:
   # whole-trajectory plan and a penalty of `weight` per square metre in the per-frame IK (1e5: 1 cm inside
   # the margin costs as much as 0.1 arm length of hand error). Validation collides the same geoms, on
   # the commanded path and on the simulated servos' achieved one: at 5 mm the causal path (online without
-  # look-ahead) let the lagging right forearm touch the hip by 1.5 mm on twh_sample1 (frame 194), so the
-  # forearms keep 8 mm from the hips (8 mm for every pair cost the plan 0.4 deg of hand direction).
+  # look-ahead) let the lagging right forearm touch the right hip by 1.5 mm on twh_sample1 (frame 194), so
+  # that pair keeps 8 mm (8 mm for every pair cost the plan 0.4 deg of hand direction; the same 8 mm on
+  # the left pair too moved a random wild motion's plan by 9 deg and is not needed on any GENEA clip).
   collision:
     margin: 0.005
-    pairs: [{bodies: [l_el_link, l_hip_pitch_link], margin: 0.008},
-            {bodies: [r_el_link, r_hip_pitch_link], margin: 0.008}]
+    pairs: [{bodies: [r_el_link, r_hip_pitch_link], margin: 0.008}]
     weight: 100000.0
   posture_weight: 0.01         # pulls joints no term observes (none here) towards rest
   continuity_weight: 0.1       # pulls each frame towards the previous one: no jumps between IK branches
