@@ -164,21 +164,6 @@ retarget:
     # The head at 2 (was 0.5): the neck is the cheapest mass for `balance` to move, and at 0.5 the plan spent
     # it (twh_sample1 head error 11.6 deg against 4.7 in the IK; 8.6 at 2, hands 4.7 against 4.8).
     head: {kind: orientation, human: head, robot: head, weight: 2.0}
-  # Self-collision: arm points stay 4.5 cm outside boxes around the torso's, hips', thighs' and shins'
-  # collision geoms (legs at the standing pose): the 2XL430 spheres' radius 3.1 cm, plus what the limiter's
-  # lag behind the solved path needed on twh_sample1. `apart` keeps hands, wrists and forearms 9 cm from
-  # each other and from the head's centre (hand box and head box half-diagonals are 5.6 and 5.9 cm).
-  keep_out:
-    bodies: [torso, waist_link, left_hip_yaw_link, right_hip_yaw_link, left_ank_pitch_link, right_ank_pitch_link]
-    points: [l_shoulder_case, l_upper_arm, l_elbow, l_forearm, l_wrist, l_palm, l_hand,
-             r_shoulder_case, r_upper_arm, r_elbow, r_forearm, r_wrist, r_palm, r_hand]
-    margin: 0.045
-    weight: 100000.0
-  apart:
-    pairs: [[l_wrist, r_wrist], [l_palm, r_palm], [l_hand, r_hand], [l_forearm, r_forearm],
-            [l_palm, head], [r_palm, head], [l_hand, head], [r_hand, head], [l_wrist, head], [r_wrist, head]]
-    distance: 0.09
-    weight: 3000.0
   # Balance (retarget/balance.py, docs/retarget.md "ToddlerBot and balance"): the plan keeps the full arm
   # strokes, and at upstream's leg gains (kp = P / 128) the robot rocks on its legs under them: twh_sample1
   # tipped over its heels at frame ~295 (92 deg) with the centre of mass still 45 mm inside them. So the
