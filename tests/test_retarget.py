@@ -76,7 +76,9 @@ def test_left_is_left(op3):
 
 
 @pytest.mark.parametrize("robot", ["op3", "poppy_torso"])
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# 12 examples per robot: a plan 5 % over the velocity limit fails on both (limiter_change_rad); the
+# causal limiter itself is checked by test_retarget_limits.py and the causal-smoothing test below.
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**31 - 1), frames=st.integers(2, 40), amplitude=st.floats(0.0, 0.5),
        jumps=st.booleans(), smooth=st.sampled_from([None, 6.0]))
 def test_random_motions_never_exceed_limits(robot, seed, frames, amplitude, jumps, smooth):

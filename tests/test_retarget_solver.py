@@ -15,9 +15,9 @@ from retarget.solver import log_so3
 
 @pytest.fixture(scope="module", params=["op3", "poppy_torso"])
 def prep(request):
+    # Both robots ship a retarget section with orientation terms: losing either is a failure, never a skip.
     spec = load_robot(request.param)
-    if not spec.retarget:
-        pytest.skip(f"{request.param} has no retarget: section")
+    assert spec.retarget, f"{request.param}.yaml lost its retarget: section"
     return prepare(spec, twh_like_skeleton())
 
 
@@ -46,8 +46,7 @@ def test_orientation_jacobian_is_exact_at_the_target(prep):
     # At the optimum (rotation error zero) the rotation-vector Jacobian is exact; away from it, it is
     # the usual first-order approximation, which only changes the step, not the optimum.
     solver = prep.solver
-    if not solver.orient:
-        pytest.skip("no orientation terms")
+    assert solver.orient, "the shipped mapping lost its orientation terms (head, and Poppy's torso)"
     q = (solver.lower + solver.upper) / 2
     solver.kin.set(q)
     targets = np.zeros((solver.n_terms, 3, 3))
@@ -186,4 +185,6 @@ def test_clearance_penalties_have_exact_jacobians_and_descend():
             return rr @ rr + wp * np.sum((x - solver.rest) ** 2)
 
         assert objective(solver.solve(own, q, iterations=1, continuity=False)) <= objective(q) + 1e-12
-    assert checked > 10
+        if checked == 12:  # a dozen postures with contacts (74 of the 100 drawn have some) cover the rows
+            break
+    assert checked == 12
