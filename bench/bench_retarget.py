@@ -164,7 +164,7 @@ def main() -> None:
     # CPU time of this process too: on a shared machine wall time also counts other processes' turns.
     t_core_cpu = _median(lambda: retarget_targets(prep, targets, spec.rate_hz), clock=time.process_time)
     t_targets = _median(lambda: motion_targets(prep, motion))
-    # the same core without the self-collision penalties (keep_out / apart), for their cost
+    # the same core without the clearance penalty between the MJCF's collision geoms, for its cost
     plain_core = prepare(spec, motion.skeleton)
     plain_core.solver.contacts = None
     t_plain_cpu = _median(lambda: retarget_targets(plain_core, targets, spec.rate_hz),
@@ -192,7 +192,7 @@ def main() -> None:
     t_iter = (time.perf_counter() - t0) / n_it
 
     n_base = min(200, T)
-    # scipy needs a fixed number of residuals: compare on the matching terms only (no keep-out rows)
+    # scipy needs a fixed number of residuals: compare on the matching terms only (no clearance rows)
     plain = prepare(spec, motion.skeleton)
     plain.solver.contacts = None
     t_scipy = _scipy_baseline(plain, targets, n_base)

@@ -61,9 +61,10 @@ def test_op3_on_genea_samples_measured_with_body25_keypoints(op3_figures):
     assert reach <= 0.08
     assert upper <= 45.0
     # Pooled over all frames the two long TWH clips weigh more: twh_sample1 is faster than the OP3's
-    # 206 deg/s servos (hand ~10 deg after the limits) and twh_sample2 keeps the hands at the chest and
-    # lap, where a 3-DOF arm must swing its elbow out (upper arm ~75 deg) and keep_out stops the forearms
-    # short of the body (hand ~9 deg). Guard those figures as measured (hand 7.1, upper arm 53.4).
+    # 206 deg/s servos (hand ~4 deg with the plan, ~10 with the causal limiter) and twh_sample2 keeps the
+    # hands at the chest and lap, where a 3-DOF arm must swing its elbow out (upper arm ~75 deg) and the
+    # collision geoms stop the forearms short of the body (hand ~8 deg). Measured with the plan: hand
+    # 4.54, upper arm 53.1 (7.1 / 53.4 with the causal limiter and the keep-out boxes of before).
     hand_f = _pooled(op3_figures, "hand_direction_error_deg")
     upper_f = _pooled(op3_figures, "upper_arm_direction_error_deg")
     print(f"OP3 pooled over frames: hand {hand_f:.2f} deg, upper arm {upper_f:.1f} deg")

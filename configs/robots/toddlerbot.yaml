@@ -123,9 +123,10 @@ retarget:
   # robot cannot pitch at the waist, and with the full chest frame the head made up for every lean of the
   # human's chest and sat at its pitch limit (twh_sample1 head error 18.9 deg, 5.1 with the heading).
   frame: {body: torso, forward: "+x", up: "+z", human: "heading:chest"}
-  # The waist (MJCF and YAML drive it) is held here: keep-out boxes must not move with solved joints, and
-  # the hands need the hips (waist_link) as one (with the waist solved they went 26-44 mm into the hips).
-  # Collision from the MJCF's geometry (issue 16) lifts this. The wrists are held straight: no term sees them.
+  # The waist (MJCF and YAML drive it) is held here. It was held for the hand-placed keep-out boxes of
+  # before, which could not move with solved joints (with the waist solved the hands went 26-44 mm into
+  # the hips); the MJCF's collision geoms now turn with every joint, but solving the waist has not been
+  # re-tuned since. The wrists are held straight: no term sees them.
   joints: [neck_yaw, neck_pitch,
            left_sho_pitch, left_sho_roll, left_sho_yaw, left_elbow_roll, left_elbow_yaw,
            right_sho_pitch, right_sho_roll, right_sho_yaw, right_elbow_roll, right_elbow_yaw]
