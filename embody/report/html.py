@@ -69,18 +69,34 @@ def png_of_rgb(rgb: np.ndarray) -> bytes:
 def plot_axes(rows: int, row_height: float, *, height_ratios: list[float] | None = None,
               bottom_labels: bool = True):
     """A 9-inch-wide figure of ``rows`` axes sharing x, with fixed margins (a layout engine would cost
-    more than the drawing, and would move the axes after ``marker_x``)."""
+    more than the drawing, and would move the axes after ``marker_x``). Titles sit at the top of their
+    axes (``axes.titley``): with the tick labels below, matplotlib's automatic title placement measures
+    every tick label on each draw to arrive at the same place."""
+    import matplotlib
     from matplotlib.figure import Figure as MplFigure
 
     height = 0.75 + rows * row_height
     fig = MplFigure(figsize=(9.0, height), dpi=80)
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False, height_ratios=height_ratios)[:, 0]
+    with matplotlib.rc_context({"axes.titley": 1.0}):
+        axes = fig.subplots(rows, 1, sharex=True, squeeze=False, height_ratios=height_ratios)[:, 0]
     fig.subplots_adjust(left=0.08, right=0.985, top=1 - 0.3 / height,
                         bottom=(0.45 if bottom_labels else 0.3) / height, hspace=0.18)
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelsize=8)
     return fig, axes
+
+
+def clear(axes) -> None:
+    """Take every series, span, annotation and legend off ``axes`` so the same figure draws the next joint
+    (or term): creating axes and their ticks, and laying out their text, is most of a figure's cost, and a
+    figure drawn again keeps them. Limits set with ``set_*lim`` stay; autoscaled ones follow the new data."""
+    for ax in axes:
+        for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.relim()
 
 
 def marker_x(fig, ax, x: float) -> int:

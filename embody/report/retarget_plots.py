@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from embody.report import html
-from embody.report.html import Figure, plot_axes, png_of
+from embody.report.html import Figure, clear, plot_axes, png_of
 
 KNOWN_KEYS = {"robot", "source", "skeleton", "frames", "fps", "resampled_from_fps", "smoothing", "playback",
               "solved_joints", "notes", "terms", "limits", "jerk"}
@@ -50,10 +50,20 @@ def hand_series(report: dict, motion, trajectory, spec) -> dict[str, dict[str, n
     return out
 
 
-def direction_figure(name: str, series: dict[str, np.ndarray], fps: float) -> Figure:
+def direction_figures(series: dict[str, dict[str, np.ndarray]], fps: float) -> list[Figure]:
+    """One figure per term, all drawn on one matplotlib figure (same layout; see ``html.clear``)."""
+    fig, ax = plot_axes(2, 1.5, height_ratios=[2, 1])
+    out = []
+    for name, s in series.items():
+        clear(ax)
+        out.append(_direction_figure(fig, ax, name, s, fps))
+    return out
+
+
+def _direction_figure(fig, ax, name: str, series: dict[str, np.ndarray], fps: float) -> Figure:
+    """Human and robot vector per axis, and the angle between them, drawn on the cleared ``ax``."""
     h, r, err = series["human"], series["robot"], series["error_deg"]
     t = np.arange(len(err)) / fps
-    fig, ax = plot_axes(2, 1.5, height_ratios=[2, 1])
     for i, (axis, color) in enumerate(zip(AXES, ("#1f77b4", "#2ca02c", "#9467bd"), strict=True)):
         ax[0].plot(t, h[:, i], color=color, lw=1.0, ls="--")
         ax[0].plot(t, r[:, i], color=color, lw=1.2, label=axis)
@@ -147,8 +157,7 @@ def retarget_sections(report: dict, *, motion=None, trajectory=None, spec=None) 
         except Exception as exc:  # noqa: BLE001  (a report from another motion: say so, draw the rest)
             out.append(f"<p>per-frame directions not drawn: {html.esc(exc)}</p>")
             series = {}
-        for name, s in series.items():
-            out.append(html.figure(direction_figure(name, s, float(spec.rate_hz))))
+        out += [html.figure(f) for f in direction_figures(series, float(spec.rate_hz))]
     rows = []
     for name, term in (report.get("terms") or {}).items():
         for metric, after in (term.get("after_limits") or {}).items():

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from embody.report.html import MARKER, Figure, marker_x, plot_axes, png_of
+from embody.report.html import MARKER, Figure, clear, marker_x, plot_axes, png_of
 
 POSITION, LIMIT, SIMULATED, SATURATION = "#1f77b4", "#555555", "#ff7f0e", "#f2c14e"
 #: series colours with no red in them: red is the first failing frame's alone
@@ -107,10 +107,11 @@ def joint_figures(ctx: Context) -> list[Figure]:
     steps_t = np.arange(len(rep.step_frame)) * rep.timestep
     min_steps = max(int(round(float(cfg.saturation_sustained_s) / rep.timestep)), 1) if rep.timestep else 1
     out = []
+    fig, ax = _figure(ctx, 2, 1.6)  # one figure, redrawn per joint (same layout; see html.clear)
     for j, name in enumerate(spec.joint_names):
         if name in spec.standing_pose:
             continue
-        fig, ax = _figure(ctx, 2, 1.6)
+        clear(ax)
         lo, hi = np.degrees(spec.lower[j]), np.degrees(spec.upper[j])
         ax[0].plot(ctx.t, np.degrees(cmd[:, j]), color=POSITION, lw=1.2, label="commanded")
         ax[0].plot(ctx.t, np.degrees(got[:, j]), color=SIMULATED, lw=1.0, ls="--", label="simulated")
