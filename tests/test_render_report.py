@@ -215,3 +215,32 @@ def test_perform_writes_the_page_even_when_validation_fails(tmp_path_factory, tm
     _self_contained(text)
     assert "FAILED: op3" in text and "Retargeting:" in text
     assert any("first-bad-frame" in f for f in _figures(text))
+
+
+def test_a_cleared_figure_draws_what_a_new_one_draws():
+    """The page redraws one figure per joint (html.clear): what it draws second must be what a new figure
+    draws, so nothing of the first joint (a line, a span, an annotation, a legend, a y range) is left."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from embody.report.html import clear, plot_axes, png_of
+
+    def draw(ax, k: float) -> None:
+        t = np.linspace(0, 2, 60)
+        ax[0].plot(t, k * np.sin(3 * t), label=f"series {k}")
+        ax[0].axvspan(0.2 * k, 0.3 * k, color="#f2c14e")
+        ax[0].annotate(f"note {k}", (0.5 * k, 0.0), color="#dc0000")
+        if k > 1.5:
+            ax[0].legend(loc="upper right")
+        ax[0].set_title(f"title {k}")
+        ax[1].plot(t, k * t ** 2)  # autoscaled: the range must follow the new data
+
+    fresh, ax = plot_axes(2, 1.5)
+    draw(ax, 1.0)
+    expected = png_of(fresh)
+    reused, ax = plot_axes(2, 1.5)
+    draw(ax, 2.0)  # larger ranges, a legend
+    first = png_of(reused)
+    clear(ax)
+    draw(ax, 1.0)
+    assert first != expected and png_of(reused) == expected

@@ -97,6 +97,7 @@ def clear(axes) -> None:
         if ax.get_legend() is not None:
             ax.get_legend().remove()
         ax.relim()
+        ax.set_prop_cycle(None)  # the next series' default colours start again
 
 
 def marker_x(fig, ax, x: float) -> int:
