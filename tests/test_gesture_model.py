@@ -234,6 +234,9 @@ def test_normaliser_round_trip():
 
 
 # ------------------------------------------------------------------------------------------ training
+STEPS = 100  # the toy loss falls to 0.50 of its first logged value by here (0.38 at 150), seeded: fixed
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A toy cache, a CSMP and a gesture model trained on it briefly (shared by the tests below)."""
@@ -244,7 +247,7 @@ def trained(tmp_path_factory):
     data = make_toy_cache(root / "data")
     out = root / "out"
     train_csmp(TINY, data, out, max_steps=20, progress=False)
-    train_gesture(TINY, data, out, max_steps=150, progress=False)
+    train_gesture(TINY, data, out, max_steps=STEPS, progress=False)
     return data, out
 
 
@@ -255,7 +258,7 @@ def test_training_drives_the_loss_down(trained):
     assert csmp[-1]["loss"] < 0.8 * csmp[0]["loss"]
     assert gesture[0]["loss"] > 0.8  # zero-initialised output: MSE of pure noise ~ 1
     assert gesture[-1]["loss"] < 0.6 * gesture[0]["loss"]
-    assert [r["step"] for r in gesture][-1] == 150
+    assert [r["step"] for r in gesture][-1] == STEPS
 
 
 def test_checkpoint_round_trip_and_resume(trained, tmp_path):
@@ -265,18 +268,18 @@ def test_checkpoint_round_trip_and_resume(trained, tmp_path):
 
     data, out = trained
     ckpt = load_checkpoint(out / "gesture.pt", "gesture")
-    assert ckpt["step"] == 150 and ckpt["config"]["motion_dim"] == 16
+    assert ckpt["step"] == STEPS and ckpt["config"]["motion_dim"] == 16
     assert ckpt["csmp"]["kind"] == "csmp" and "train_state" not in ckpt["csmp"]
     assert ckpt["skeleton_bvh"].startswith("HIERARCHY") and ckpt["motion_features"]["joints"][0] == "hips"
     gen = GestureGenerator(out / "gesture.pt", device="cpu")
     for k, v in gen.model.state_dict().items():
         assert torch.equal(v, ckpt["model"][k]), k
-    # resume continues from step 150 to 160 with the saved optimiser state
+    # resume continues 10 steps further with the saved optimiser state
     copy = tmp_path / "resume"
     shutil.copytree(out, copy)
-    train_gesture(TINY, data, copy, max_steps=160, resume=True, progress=False)
-    assert load_checkpoint(copy / "gesture.pt")["step"] == 160
-    assert read_loss_log(copy / "gesture-loss.jsonl")[-1]["step"] == 160
+    train_gesture(TINY, data, copy, max_steps=STEPS + 10, resume=True, progress=False)
+    assert load_checkpoint(copy / "gesture.pt")["step"] == STEPS + 10
+    assert read_loss_log(copy / "gesture-loss.jsonl")[-1]["step"] == STEPS + 10
 
 
 def test_sample_to_motion_on_training_skeleton(trained):
