@@ -5,10 +5,17 @@ demo model's motion follows its own speech more than mismatched speech (issue 9'
 
 Everything here is seeded (the corpus, espeak-ng's synthesis, the sampler), so the figures are fixed for
 a given checkpoint. Four held-out clips (the first four of ``python -m embody.demo.eval``'s eight: half the
-sampling time of eight) keep the separation: the margins below are about half the measured gaps, and a
-model whose motion ignores the speech fails them (the previous eps-prediction demo model, git 064e991~1:
-own 0.357 against 0.428 mismatched on these four clips, own higher in 2 of 4; on 16 clips 0.39 against
-0.42, own higher in 9, docs/demo.md)."""
+sampling time of eight), sampled with 8 DDIM steps instead of the checkpoint's 25 (a third of the
+sampling time), keep the separation: the margin below is about half the measured gap, and a model whose
+motion ignores the speech fails it (the previous eps-prediction demo model, git 064e991~1; on 16 clips
+with 25 steps 0.39 against 0.42, own higher in 9, docs/demo.md). Measured on these four clips (own /
+mismatched, own higher in):
+
+    steps   bundled model          previous eps model
+    25      0.483 / 0.436, 3 of 4  0.354 / 0.427, 2 of 4
+    12      0.491 / 0.427, 3 of 4  0.361 / 0.425, 2 of 4
+    8       0.521 / 0.419, 3 of 4  0.361 / 0.427, 2 of 4
+"""
 
 from __future__ import annotations
 
@@ -21,6 +28,7 @@ pytestmark = [
     pytest.mark.slow,
 ]
 CLIPS = 4
+STEPS = 8  # DDIM steps: the gap does not shrink with fewer (table above)
 
 
 @pytest.fixture(scope="module")
@@ -43,13 +51,16 @@ def test_demo_model_motion_follows_its_own_speech(clips):
     import torch
 
     from embody.demo.assets import DEMO_CHECKPOINT
-    from embody.demo.eval import tie_to_speech
+    from embody.demo.eval import tie_of
     from embody.gesture.generate import GestureGenerator
 
     torch.set_num_threads(1)
-    tie = tie_to_speech(GestureGenerator(DEMO_CHECKPOINT, "cpu"), clips)
+    gen = GestureGenerator(DEMO_CHECKPOINT, "cpu")
+    motions = [gen.generate_motion(c.wav, c.tsv, c.interlocutor_wav, c.interlocutor_tsv, seed=0,
+                                   sampler="ddim", steps=STEPS) for c in clips]  # tie_to_speech at STEPS
+    tie = tie_of(motions, clips)
     assert tie["clips"] == CLIPS and all(row["motion_beats"] > 0 for row in tie["per_clip"])  # it moves
-    # measured with the bundled checkpoint: own 0.494, mismatched 0.442, own higher in 3 of 4 (on eight
-    # clips: 0.499, 0.445, 7 of 8); the previous eps model: 0.357, 0.428, 2 of 4, failing both asserts
-    assert tie["own"] > tie["mismatched"] + 0.025, tie
+    # bundled checkpoint at 8 steps: own 0.521, mismatched 0.419 (gap 0.10), own higher in 3 of 4; the
+    # previous eps model: 0.361, 0.427, 2 of 4, failing both asserts
+    assert tie["own"] > tie["mismatched"] + 0.05, tie
     assert tie["own_higher_in"] >= 3, tie
