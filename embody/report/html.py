@@ -89,8 +89,9 @@ def plot_axes(rows: int, row_height: float, *, height_ratios: list[float] | None
 
 def clear(axes) -> None:
     """Take every series, span, annotation and legend off ``axes`` so the same figure draws the next joint
-    (or term): creating axes and their ticks, and laying out their text, is most of a figure's cost, and a
-    figure drawn again keeps them. Limits set with ``set_*lim`` stay; autoscaled ones follow the new data."""
+    (or term): a figure drawn again keeps its axes and tick objects instead of building them anew (a few
+    per cent of the page; most of a figure's CPU is FreeType rasterising its text, bench/bench_report.py).
+    Limits set with ``set_*lim`` stay; autoscaled ones follow the new data."""
     for ax in axes:
         for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
             artist.remove()
