@@ -102,7 +102,9 @@ def main() -> None:
         f"| of which the still frame (`sim.render.still`: visual model compile, GL context, 4x MSAA) | "
         f"{t_still:.2f} s |\n\n"
         f"Figures pixel-identical to the baseline's: {'yes' if same else 'NO'} "
-        f"({len(a)} PNGs compared).\n"
+        f"({len(a)} PNGs compared). What is left of the plots is mostly matplotlib drawing text: FreeType "
+        "laying out and rasterising glyphs is about half of a figure's drawing (cProfile), the same for a "
+        "new figure and a reused one.\n"
     )
     print(md)
     write_section("report", md)
