@@ -99,7 +99,7 @@ def main() -> None:
         f"| page now: one figure per layout redrawn per joint/term, titles placed at the top | "
         f"{t_ours:.2f} s |\n"
         f"| speed-up | {t_base / t_ours:.2f}x |\n"
-        f"| of which the still frame (`sim.render.still`: visual model compile, GL context, 4x MSAA) | "
+        f"| of which the still frame (`sim.render.still`, 640x360, 4x MSAA) | "
         f"{t_still:.2f} s |\n\n"
         f"Figures pixel-identical to the baseline's: {'yes' if same else 'NO'} "
         f"({len(a)} PNGs compared). What is left of the plots is mostly matplotlib drawing text: FreeType "
