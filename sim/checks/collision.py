@@ -98,7 +98,7 @@ def closest_pairs(
     by_body: dict[tuple[str, str], np.ndarray] = {}
     keys = [tuple(sorted((m.body(int(m.geom_bodyid[a])).name, m.body(int(m.geom_bodyid[b])).name)))
             for a, b in pairs]
-    for key in set(keys):
+    for key in dict.fromkeys(keys):  # the MJCF's pair order, so ties rank the same in every run
         by_body[key] = np.full(len(qpos), distmax)
     for k, q in enumerate(qpos):
         d.qpos[:] = q
@@ -107,5 +107,5 @@ def closest_pairs(
             dist = mujoco.mj_geomDistance(m, d, a, b, distmax, fromto)
             if dist < by_body[key][k]:
                 by_body[key][k] = dist
-    order = sorted(by_body, key=lambda key: float(by_body[key].min()))
+    order = sorted(by_body, key=lambda key: (float(by_body[key].min()), key))  # ties: by name
     return {key: by_body[key] for key in order[:n_pairs]}
