@@ -34,7 +34,7 @@ Robot ``retarget:`` section::
       pairs: [{bodies: [l_el_link, r_el_link], margin: 0.003}]   # per body pair where given; a hard
       weight: 100000                    # constraint of the plan, a penalty (per m^2) of the per-frame IK
     profiles:                           # named overlays of the playback settings (``--profile NAME``)
-      generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, collision: {margin: 0.02}}
+      generated: {amplitude: 0.75, smoothing_hz: 4, joint_margin_deg: 6, collision: {margin: 0.005}}
 
 Each part of the section has one parser (``_frame``, ``_joints``, ``_bounds``, ``_points``, ``_terms``,
 ``_collision``, ``_playback``, ``_profiles``; ``balance`` is ``retarget.balance``'s) reading through

@@ -112,7 +112,7 @@ def test_demo_end_to_end_writes_every_file(tmp_path, loopback):
     assert summary["smoothing_hz"] == played["smoothing_hz"] == 4.0
     assert summary["retarget_margins"] == {"joint_limit_deg": played["joint_margin_deg"],
                                            "collision_m": played["collision_margin_m"]} == {
-        "joint_limit_deg": 6.0, "collision_m": 0.02}
+        "joint_limit_deg": 6.0, "collision_m": 0.005}
     assert summary["retarget_profile"] == "generated"
     traj = np.load(out / "trajectory.npz")
     assert traj["positions"].shape[0] == 90 and len(traj["names"]) == traj["positions"].shape[1]

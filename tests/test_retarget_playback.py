@@ -58,12 +58,12 @@ def test_op3_defaults_are_neutral_and_its_generated_profile_has_the_demo_margins
     assert generated_profile(op3) == "generated"
     assert playback_settings(op3, "generated") == {"profile": "generated", "amplitude": 0.75,
                                                    "smoothing_hz": 4.0, "joint_margin_deg": 6.0,
-                                                   "collision_margin_m": 0.02}
+                                                   "collision_margin_m": 0.005}
     assert playback_settings(op3, "none") == playback_settings(op3)
     assert playback_settings(op3, "generated", amplitude=0.5)["amplitude"] == 0.5
     assert describe_playback(playback_settings(op3, "generated")) == (
         "profile generated: amplitude 0.75, smoothing 4 Hz, joints 6 deg inside their limits, collision "
-        "margin 2 cm")
+        "margin 0.5 cm")
 
 
 def test_poppy_has_no_generated_profile_and_plays_its_section():
@@ -142,6 +142,7 @@ def test_a_margin_that_leaves_a_joint_no_range_is_refused_where_played(tmp_path,
 def test_a_profile_margin_replaces_the_default_and_keeps_a_pairs_own(tmp_path):
     raw = op3_raw()
     raw["retarget"]["collision"]["pairs"] = [{"bodies": ["l_el_link", "r_el_link"], "margin": 0.003}]
+    raw["retarget"]["profiles"]["generated"]["collision"] = {"margin": 0.02}  # the file's equals the default
     spec = load_robot(write_op3(tmp_path, raw))
     skeleton = random_motion(0, 3, 0.1, False).skeleton
     for profile, default in ((None, 0.005), ("generated", 0.02)):
@@ -222,7 +223,7 @@ def test_profile_margins_reach_the_limits_and_the_collision_geoms(op3):
     pc, gc = plain.solver.contacts.collision, gen.solver.contacts.collision
     hips = [k for k in range(pc.n_pairs) if {*pc.pair_bodies(k)} == {"r_el_link", "r_hip_pitch_link"}]
     assert len(hips) >= 1 and np.all(pc.margin[hips] == 0.008) and np.all(gc.margin[hips] == 0.008)
-    assert np.all(np.delete(pc.margin, hips) == 0.005) and np.all(np.delete(gc.margin, hips) == 0.02)
+    assert np.all(np.delete(pc.margin, hips) == 0.005) and np.all(np.delete(gc.margin, hips) == 0.005)
     lo, hi = narrowed(op3, 6.0)
     assert np.allclose(gen.lower, lo) and np.allclose(gen.upper, hi)
     assert np.allclose(plain.lower, narrowed(op3, 0.0)[0]) and np.allclose(plain.upper, narrowed(op3, 0.0)[1])
@@ -292,7 +293,7 @@ def test_cli_smooth_and_amplitude_override_the_profile_and_the_report_says_so(tm
                  "--profile", "generated", "--amplitude", "0.6", "--smooth", "5"]) == 0
     report = json.loads(rep.read_text())
     assert report["playback"] == {"profile": "generated", "amplitude": 0.6, "smoothing_hz": 5.0,
-                                  "joint_margin_deg": 6.0, "collision_margin_m": 0.02}
+                                  "joint_margin_deg": 6.0, "collision_margin_m": 0.005}
     assert report["smoothing"]["cutoff_hz"] == 5.0
     text = capsys.readouterr().out
     assert "played with profile generated: amplitude 0.6, smoothing 5 Hz, joints 6 deg inside" in text

@@ -140,10 +140,12 @@ retarget:
   # measured on the demo model's output (docs/demo.md): its strokes are full human size and hug the
   # limits, where the physics-driven servos overshoot by ~4 deg (validation allows 2), and its forearms
   # passed within 1-3 mm of the torso with the keep-out boxes that preceded the geoms. Without this
-  # profile every tried seed of the demo speech failed validation; with it seeds 0, 1 and 2 pass.
+  # profile every tried seed of the demo speech failed validation; with it seeds 0, 1 and 2 pass. The
+  # clearance, re-measured on seeds 0-2 with the geoms: 5 mm, 1 cm and 2 cm all pass, and 2 cm cost the
+  # hands ~17 deg of direction against ~0.7-0.8 deg at 5 mm, so it keeps the section's 5 mm.
   profiles:
     generated:
       amplitude: 0.75          # a quarter smaller: the OP3's short arms stay off their limits
       smoothing_hz: 4.0        # the demo model's residual fast motion (~2 kinematic beats/s; corpus 0.9)
       joint_margin_deg: 6      # commanded >= 6 deg inside each limit: a 4 deg overshoot stays inside
-      collision: {margin: 0.02} # 2 cm between the geoms (was 4 cm from the capsule axes to the torso box)
+      collision: {margin: 0.005} # 5 mm between the geoms, as the section (the r_el/r_hip pair keeps 8 mm)
