@@ -317,7 +317,7 @@ def test_offline_perform_plays_the_robots_generated_profile(setup, tmp_path):
                           motion_out=tmp_path / "m.npz")  # fmt: skip
     res = perform(s["wav"], s["tsv"], opts)
     assert res.playback == {"profile": "generated", "amplitude": 0.5, "smoothing_hz": 4.0,
-                            "joint_margin_deg": MARGIN_DEG, "collision_margin_m": 0.02}
+                            "joint_margin_deg": MARGIN_DEG, "collision_margin_m": 0.005}
     assert res.validation["passed"] is True  # validated on the real robot, not the narrowed one
     _inside_and_binding(res.trajectory.positions, spec)
     # exactly: the motion's non-root rotations halved, retargeted inside the margins
@@ -352,7 +352,7 @@ def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, cap
     err = capsys.readouterr().err
     assert code == 0, err
     assert ("live: retargeting each chunk (profile generated: amplitude 0.5, smoothing 4 Hz, joints 40 deg "
-            "inside their limits, collision margin 2 cm, causal smoothing lag 1.7 frames)") in err
+            "inside their limits, collision margin 0.5 cm, causal smoothing lag 1.7 frames)") in err
     # the server's overlap (6 frames at 30 Hz) is the look-ahead, and its latency is said
     assert ("live: online retargeting: receding-horizon optimisation over 6 frames of look-ahead, added "
             "latency 200 ms") in err
@@ -362,7 +362,7 @@ def test_live_perform_retargets_each_chunk_with_the_profile(setup, tmp_path, cap
     with np.load(traj) as z:
         y = z["positions"]
     _inside_and_binding(y, spec)
-    assert len(pushed) > 1 and all(m.amplitude == 0.5 and m.collision.margin == 0.02 for m, _, _ in pushed)
+    assert len(pushed) > 1 and all(m.amplitude == 0.5 and m.collision.margin == 0.005 for m, _, _ in pushed)
     # each chunk's rotations went in halved: a retargeter at amplitude 1 (with the same look-ahead, the
     # server's overlap) fed halved chunks agrees, and its flush() is the rest of what was streamed
     ref = online.OnlineRetargeter(spec, pushed[0][1].skeleton, profile="generated", amplitude=1.0,
