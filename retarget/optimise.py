@@ -15,7 +15,12 @@ per-frame IK (``solver``) gives the linearisation point; each SQP iteration mini
     d_p(qbar_t) + grad d_p(qbar_t) (q_t - qbar_t) >= margin_p   (each geom pair p near contact)
 
 then re-linearises at the result (twice, then again while the plan still cuts a collision margin; one
-iteration would do on the OP3 but costs Poppy 0.2 degrees of mean hand error, docs/retarget.md).
+iteration would do on the OP3 but costs Poppy 0.2 degrees of mean hand error, docs/retarget.md). The
+clearance rows are also written half-way between frames where a pair comes closer there than at both
+frames (validation checks those poses). Each repair (an iteration past the second) halves the trust
+region, and halves it again around the frames that still cut a margin: box-box distances are only
+piecewise smooth (edges and faces trade places), and at a fixed trust region ToddlerBot's repairs
+stepped past their linearisation and back, leaving the wrists 4 mm inside each other.
 Position, velocity and acceleration rows are exact (linear), so every iterate keeps the limits; each
 limit is tightened by ``SLACK`` so the solver's tolerance never crosses one and the causal limiter, run
 on the result, changes nothing. Frames after the end of a window (``tail``: as many as it takes to stop
@@ -44,7 +49,7 @@ import scipy.sparse as sp
 
 from retarget.balance import balance_for
 from retarget.batched import WindowResiduals
-from retarget.collision import SelfCollision
+from retarget.collision import Proximity, SelfCollision
 
 #: Relative tightening of the velocity and acceleration limits (and absolute, rad, of the position
 #: limits): far above the QP's 1e-9 tolerance, far below anything a servo notices.
@@ -60,6 +65,11 @@ SLACK_COST = 1e5
 #: Trust region (rad) around the linearisation point after the first iteration: where distances and
 #: terms are linearised, steps stay where the linear model holds.
 TRUST = 0.25
+#: A half-way pose gets its own collision row where a pair comes closer there than at both frames by
+#: this much (m).
+DIP = 1e-4
+#: Frames either side of a cut margin whose trust region is halved with it.
+SPREAD = 3
 #: The QP's absolute tolerance (PIQP ``eps_abs``; relative: a tenth of it), far below SLACK.
 QP_TOL = 1e-9
 #: What plans the windows (the report's ``optimisation.method`` names it).
@@ -73,7 +83,7 @@ class OptimiseSettings:
     window: int = 240  # frames per QP
     overlap: int = 40  # frames of a window that the next one solves again
     iterations: int = 2  # SQP iterations (re-linearisations) per window
-    max_iterations: int = 5  # more while a plan still cuts a collision margin by over CLEAR_TOL
+    max_iterations: int = 8  # repairs while a plan still cuts a collision margin by over CLEAR_TOL
     velocity: bool = True  # constraint switches, for the report's "what each constraint cost"
     collision: bool = True
     balance: bool = True  # the robot's retarget.balance, where it has one
@@ -183,20 +193,62 @@ class TrajectoryOptimiser:
         return H, g
 
     def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo):
-        """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance."""
+        """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance:
+        ((frame, gradient), lower bound) at the frames, the same at the half-way poses between frames
+        (validation checks those too: a box turning over its edge passes closer between two frames than
+        at either), each half-way row on frames ``t`` and ``t + 1`` with half the gradient on each."""
         frames, p = self.collision.near_many(qbar, REACH)
-        worst = float((p.distance - p.margin).min()) if len(frames) else np.inf
-        info.min_clearance_m = min(info.min_clearance_m, worst)
         lo = p.margin - p.distance + (p.grad * qbar[frames]).sum(1)
-        return (frames, p.grad), lo, worst
+        mid, mf, mp = self._halfway(qbar, frames, p, True)
+        mlo = mp.margin - mp.distance + (mp.grad * mid[mf]).sum(1)
+        worst = self._worst(info, p, mp)
+        return (frames, p.grad), lo, ((self._mid_frames[mf], mp.grad), mlo), worst
 
-    def _clearance(self, qbar: np.ndarray, info: OptimiseInfo) -> float:
-        """The worst (distance - margin) over the frames of ``qbar`` for the pairs within reach, without
-        gradients (the check whether another iteration is needed)."""
-        frames, p = self.collision.near_many(qbar, REACH, with_grad=False)
-        worst = float((p.distance - p.margin).min()) if len(frames) else np.inf
+    def _halfway(self, qbar: np.ndarray, frames: np.ndarray, p, with_grad: bool):
+        """The pairs near contact half-way between frames ``t`` and ``t + 1`` that come closer there than
+        at either frame (where the distance along the step is not convex: a box turning over an edge;
+        elsewhere the two frames' rows hold it, and a row that repeats them slows the QP down), looked
+        for where either frame has a pair within reach (a frame's step is a few mm to a few cm, REACH
+        3 cm); ``self._mid_frames`` maps their rows to ``t``."""
+        dist = np.full((len(qbar), self.collision.n_pairs), np.inf)
+        dist[frames, p.pair] = p.distance
+        near = np.zeros(len(qbar), dtype=bool)
+        near[frames] = True
+        sel = np.nonzero(near[:-1] | near[1:])[0]
+        mid = 0.5 * (qbar[sel] + qbar[sel + 1])
+        mf, mp = self.collision.near_many(mid, REACH, with_grad)
+        t = sel[mf]
+        dip = mp.distance < np.minimum(dist[t, mp.pair], dist[t + 1, mp.pair]) - DIP
+        mf = mf[dip]
+        mp = Proximity(mp.pair[dip], mp.distance[dip], mp.margin[dip], mp.grad[dip])
+        self._mid_frames = sel
+        return mid, mf, mp
+
+    @staticmethod
+    def _worst(info: OptimiseInfo, *prox) -> float:
+        worst = min((float((p.distance - p.margin).min()) for p in prox if len(p.pair)), default=np.inf)
         info.min_clearance_m = min(info.min_clearance_m, worst)
         return worst
+
+    def _clearance(self, qbar: np.ndarray, info: OptimiseInfo) -> float:
+        """The worst (distance - margin) over the frames of ``qbar`` and half-way between them for the
+        pairs within reach, without gradients (the check whether another iteration is needed)."""
+        frames, p = self.collision.near_many(qbar, REACH, with_grad=False)
+        return self._worst(info, p, self._halfway(qbar, frames, p, False)[2])
+
+    def _shrink(self, radius: np.ndarray, rows, lo: np.ndarray, mid, qbar: np.ndarray) -> np.ndarray:
+        """Halve the trust region around the frames where the last step cut a margin by over CLEAR_TOL
+        (its rows held, so the distances' linearisation did not: box edges and faces trade places)."""
+        (frames, grads), (mf, mg), mlo = rows, mid[0], mid[1]
+        clear = (grads * qbar[frames]).sum(1) - lo  # (distance - margin) at qbar, per row
+        mclear = (mg * 0.5 * (qbar[mf] + qbar[mf + 1])).sum(1) - mlo
+        bad = np.unique(np.concatenate([frames[clear < -CLEAR_TOL], mf[mclear < -CLEAR_TOL]]))
+        if len(bad):
+            hit = np.zeros(len(radius), dtype=bool)
+            for k in range(-SPREAD, SPREAD + 2):
+                hit[np.clip(bad + k, 0, len(radius) - 1)] = True
+            radius = np.where(hit, 0.5 * radius, radius)
+        return radius
 
     def _layout(self, F: int, W: int) -> _Layout:
         """The sparsity of a window's QP with ``F`` fixed and ``W`` free frames (built once per shape)."""
@@ -207,18 +259,29 @@ class TrajectoryOptimiser:
         return self._layouts[key]
 
     def _qp(self, H, g, prev: np.ndarray | None, box_lo: np.ndarray, box_hi: np.ndarray, coll_rows, coll_lo,
-            info: OptimiseInfo) -> np.ndarray:
+            info: OptimiseInfo, mid=None) -> np.ndarray:
         """Solve one window's QP (PIQP, sparse). Variables: the fixed frames ``prev`` (equality rows),
         the W free ones with bounds ``box_lo``/``box_hi`` (W, n), then one slack per clearance row;
         ``coll_rows`` = (frame (K,), gradient (K, n)) of the clearance rows, ``coll_lo`` (K,) their lower
-        bounds: ``grad . x_t + s >= lo``, ``s >= 0`` costing SLACK_COST per metre."""
+        bounds: ``grad . x_t + s >= lo``, ``s >= 0`` costing SLACK_COST per metre; ``mid`` = ((frame (M,),
+        gradient (M, n)), lower bound (M,)) the same half-way between frames ``t`` and ``t + 1``:
+        ``grad . (x_t + x_{t+1}) / 2 + s >= lo``."""
         import piqp
 
         W, n = g.shape
         F = 0 if prev is None else len(prev)
         lay = self._layout(F, W)
         frames, grads = coll_rows
-        N, K = lay.N, len(frames)
+        if mid is not None and len(mid[1]):
+            (mf, mg), mlo = mid
+            K1, M = len(frames), len(mf)
+            entry_row = np.concatenate([np.arange(K1), K1 + np.arange(M), K1 + np.arange(M)])
+            frames = np.concatenate([frames, mf, mf + 1])
+            grads = np.concatenate([grads, 0.5 * mg, 0.5 * mg])
+            coll_lo = np.concatenate([coll_lo, mlo])
+        else:
+            entry_row = np.arange(len(frames))
+        N, K = lay.N, len(coll_lo)
         # Cost: 1/2 x^T P x + c^T x (upper triangle), the fixed frames carrying none; slacks linear.
         p_vals = np.concatenate([2.0 * H[:, lay.iu0, lay.iu1].reshape(-1), lay.cont_vals])
         P = sp.csc_matrix((p_vals, (lay.p_rows, lay.p_cols)), shape=(N + K, N + K))
@@ -231,7 +294,7 @@ class TrajectoryOptimiser:
         rows, cols, vals = [lay.g_rows], [lay.g_cols], [lay.g_vals]
         if K:
             r = lay.m + np.arange(K)
-            rows += [np.repeat(r, n), r]
+            rows += [np.repeat(lay.m + entry_row, n), r]
             cols += [(((F + frames) * n)[:, None] + np.arange(n)).reshape(-1), N + np.arange(K)]
             vals += [grads.reshape(-1), np.ones(K)]
         m = lay.m + K
@@ -263,16 +326,20 @@ class TrajectoryOptimiser:
         qbar = np.concatenate([q_init, tail])
         x = None
         st = self.settings
+        radius = np.full(len(qbar), TRUST)  # per frame: the trust region after the first iteration
         for it in range(st.max_iterations):
-            rows, lo, worst = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n))), np.zeros(0), np.inf
+            none = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n)))
+            rows, lo, mid, worst = none, np.zeros(0), (none, np.zeros(0)), np.inf
             check = x is not None and it >= st.iterations
             if self.collision is not None and st.collision:
                 if check and self._clearance(qbar, info) >= -CLEAR_TOL:
                     break  # the last plan keeps every margin (to CLEAR_TOL): done, no gradients needed
-                rows, lo, worst = self._collision_rows(qbar, info)
+                rows, lo, mid, worst = self._collision_rows(qbar, info)
+                if check:  # a repair: the step halves, and again where the last one cut a margin
+                    radius = self._shrink(0.5 * radius, rows, lo, mid, qbar)
             elif check:
                 break
-            info.collision_rows += len(lo)
+            info.collision_rows += len(lo) + len(mid[1])
             if self.balance is not None:  # centre of mass over the feet: rows of the same format
                 (bf, bg), blo = self.balance.rows(qbar, first)
                 info.balance_rows += len(blo)
@@ -282,9 +349,9 @@ class TrajectoryOptimiser:
             box_lo = np.broadcast_to(self.lower, qbar.shape).copy()
             box_hi = np.broadcast_to(self.upper, qbar.shape).copy()
             if it > 0:
-                box_lo = np.maximum(box_lo, qbar - TRUST)
-                box_hi = np.minimum(box_hi, qbar + TRUST)
-            x = self._qp(H, g, prev, box_lo, box_hi, rows, lo, info)
+                box_lo = np.maximum(box_lo, qbar - radius[:, None])
+                box_hi = np.minimum(box_hi, qbar + radius[:, None])
+            x = self._qp(H, g, prev, box_lo, box_hi, rows, lo, info, mid)
             qbar = x
         return x[:W]
 

@@ -309,3 +309,26 @@ def test_near_many_is_near_per_frame(any_prep):
         assert np.array_equal(one.pair, p.pair[sel])
         np.testing.assert_array_equal(one.distance, p.distance[sel])
         np.testing.assert_allclose(one.grad, p.grad[sel], atol=1e-15)
+
+
+def test_the_plan_repairs_a_step_that_carries_box_geoms_into_each_other():
+    """ToddlerBot's twh_sample2 (hands clasped at the chest): the first step goes far from the IK (up to
+    2.6 rad) and puts the wrist boxes into each other; the trust-region repairs at the fixed 0.25 rad
+    stepped past the box distances' linearisation (edges and faces trading places) and left the wrist roll
+    links 4 mm inside each other. Halving the step at every repair keeps every pair at its margin to
+    CLEAR_TOL, and validation's self-collision check passes."""
+    from embody.trajectory import Trajectory
+    from retarget.optimise import CLEAR_TOL
+    from sim.validate import format_table, validate
+
+    spec = load_robot("toddlerbot")
+    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(spec.rate_hz).slice(100, 180)
+    prep = prepare(spec, motion.skeleton)
+    coll = prep.self_collision()
+    targets = motion_targets(prep, motion)
+    _, final, _, info = optimise_targets(prep, targets, spec.rate_hz,
+                                         settings=OptimiseSettings(balance=False))
+    assert info.limiter_change_rad < 1e-9
+    assert min(coll.clearance(q) for q in final[:, prep.solved]) > -CLEAR_TOL
+    report = validate(spec, Trajectory(tuple(prep.names), final, spec.rate_hz), source="twh_sample2[100:180]")
+    assert report.check("self_collision").passed, format_table(report)
