@@ -192,13 +192,18 @@ class TrajectoryOptimiser:
         g[n_real:] = -1e-2 * qbar[n_real:]
         return H, g
 
-    def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo):
+    def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo, halfway: bool):
         """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance:
         ((frame, gradient), lower bound) at the frames, the same at the half-way poses between frames
         (validation checks those too: a box turning over its edge passes closer between two frames than
-        at either), each half-way row on frames ``t`` and ``t + 1`` with half the gradient on each."""
+        at either), each half-way row on frames ``t`` and ``t + 1`` with half the gradient on each; the
+        half-way rows only with ``halfway`` (the repairs: where a check found a pair cutting its margin,
+        at a frame or half-way; the first iterations go without them, 15 % of the OP3's plan time)."""
         frames, p = self.collision.near_many(qbar, REACH)
         lo = p.margin - p.distance + (p.grad * qbar[frames]).sum(1)
+        if not halfway:
+            none = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n)))
+            return (frames, p.grad), lo, (none, np.zeros(0)), self._worst(info, p)
         mid, mf, mp = self._halfway(qbar, frames, p, True)
         mlo = mp.margin - mp.distance + (mp.grad * mid[mf]).sum(1)
         worst = self._worst(info, p, mp)
@@ -334,7 +339,7 @@ class TrajectoryOptimiser:
             if self.collision is not None and st.collision:
                 if check and self._clearance(qbar, info) >= -CLEAR_TOL:
                     break  # the last plan keeps every margin (to CLEAR_TOL): done, no gradients needed
-                rows, lo, mid, worst = self._collision_rows(qbar, info)
+                rows, lo, mid, worst = self._collision_rows(qbar, info, check)
                 if check:  # a repair: the step halves, and again where the last one cut a margin
                     radius = self._shrink(0.5 * radius, rows, lo, mid, qbar)
             elif check:
