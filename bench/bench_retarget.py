@@ -213,7 +213,7 @@ def main() -> None:
         f"| one LM step (residuals + MuJoCo Jacobians + bounded solve) | {1 / t_iter:,.0f} steps/s | "
         f"{1e6 * t_iter:.0f} us |",
         f"| baseline: scipy `least_squares` (trf, bounds), same residuals | {1 / t_scipy:,.0f} | "
-        f"{1e6 * t_scipy:.0f} us ({t_scipy / (t_core / T):.1f}x slower) |",
+        f"{1e6 * t_scipy:.0f} us ({t_scipy / (t_core / T):.1f}x the core's wall time per frame) |",
     ]
     rows += [
         f"| **offline whole-trajectory optimisation** (IK + SQP, {QP_SOLVER}), CPU time | {T / t_opt:,.0f} | "
@@ -232,7 +232,8 @@ def main() -> None:
     ]
     if t_mink is not None:
         rows.append(f"| baseline: mink (4 frame tasks + posture, 3 DAQP QP steps per frame) | "
-                    f"{1 / t_mink:,.0f} | {1e6 * t_mink:.0f} us ({t_mink / (t_core / T):.1f}x slower) |")
+                    f"{1 / t_mink:,.0f} | {1e6 * t_mink:.0f} us "
+                    f"({t_mink / (t_core / T):.1f}x the core's wall time per frame) |")
     else:
         rows.append("| baseline: mink | not installed | - |")
     verdict = "meets" if core_fps >= TARGET_FPS else "DOES NOT meet"
