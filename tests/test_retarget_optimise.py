@@ -332,3 +332,21 @@ def test_the_plan_repairs_a_step_that_carries_box_geoms_into_each_other():
     assert min(coll.clearance(q) for q in final[:, prep.solved]) > -CLEAR_TOL
     report = validate(spec, Trajectory(tuple(prep.names), final, spec.rate_hz), source="twh_sample2[100:180]")
     assert report.check("self_collision").passed, format_table(report)
+
+
+def test_the_plan_keeps_its_margins_half_way_between_frames():
+    """ToddlerBot's twh_sample2 at its end: the left wrist box turns over its edge beside the torso between
+    two frames that both keep the margin; without the half-way rows the pose half-way was 6 mm past the
+    5 mm margin (validation checks those poses: 1.3 mm of penetration). With them every half-way pose
+    keeps the margin to CLEAR_TOL, as the frames do."""
+    from retarget.optimise import CLEAR_TOL
+
+    spec = load_robot("toddlerbot")
+    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(spec.rate_hz).slice(860, 920)
+    prep = prepare(spec, motion.skeleton)
+    coll = prep.self_collision()
+    _, final, _, _ = optimise_targets(prep, motion_targets(prep, motion), spec.rate_hz,
+                                      settings=OptimiseSettings(balance=False))
+    q = final[:, prep.solved]
+    assert min(coll.clearance(x) for x in q) > -CLEAR_TOL
+    assert min(coll.clearance(x) for x in 0.5 * (q[1:] + q[:-1])) > -CLEAR_TOL
