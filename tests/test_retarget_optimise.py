@@ -311,26 +311,32 @@ def test_near_many_is_near_per_frame(any_prep):
 
 
 def test_the_plan_repairs_a_step_that_carries_box_geoms_into_each_other():
-    """ToddlerBot's twh_sample2 (hands clasped at the chest): the first step goes far from the IK (up to
-    2.6 rad) and puts the wrist boxes into each other; the trust-region repairs at the fixed 0.25 rad
-    stepped past the box distances' linearisation (edges and faces trading places) and left the wrist roll
-    links 4 mm inside each other. Halving the step at every repair keeps every pair at its margin to
-    CLEAR_TOL, and validation's self-collision check passes."""
-    from embody.trajectory import Trajectory
-    from retarget.optimise import CLEAR_TOL
-    from sim.validate import format_table, validate
+    """The plan keeps its margins by itself, whatever the IK's own clearance: ToddlerBot's twh_sample2
+    (hands clasped at the chest) from the IK without its collision penalties (wrists 5.7 cm past the
+    margin). With a fixed 0.25 rad trust region the repairs stepped past the box distances'
+    linearisation (edges and faces trading places) and back, and left the wrist roll links 4 mm inside
+    each other (9.1 mm past the 5 mm margin); halving it at every repair keeps every frame and half-way
+    pose at its margin to CLEAR_TOL, and the causal limiter changes nothing."""
+    from retarget.optimise import CLEAR_TOL, TrajectoryOptimiser
+    from retarget.pipeline import FrameStepper
 
     spec = load_robot("toddlerbot")
-    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(spec.rate_hz).slice(100, 180)
+    motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(spec.rate_hz).slice(0, 240)
     prep = prepare(spec, motion.skeleton)
     coll = prep.self_collision()
     targets = motion_targets(prep, motion)
-    _, final, _, info = optimise_targets(prep, targets, spec.rate_hz,
-                                         settings=OptimiseSettings(balance=False))
-    assert info.limiter_change_rad < 1e-9
-    assert min(coll.clearance(q) for q in final[:, prep.solved]) > -CLEAR_TOL
-    report = validate(spec, Trajectory(tuple(prep.names), final, spec.rate_hz), source="twh_sample2[100:180]")
-    assert report.check("self_collision").passed, format_table(report)
+    prep.solver.contacts = None  # the IK without its clearance penalties: a linearisation point in contact
+    stepper = FrameStepper(prep, spec.rate_hz, None)
+    ideal = np.array([stepper.ideal(t) for t in targets])
+    assert min(coll.clearance(q) for q in ideal) < -0.05
+    q, _ = TrajectoryOptimiser(prep, spec.rate_hz, coll, OptimiseSettings(balance=False)).run(targets, ideal)
+    assert min(coll.clearance(x) for x in q) > -CLEAR_TOL
+    assert min(coll.clearance(x) for x in 0.5 * (q[1:] + q[:-1])) > -CLEAR_TOL
+    full = np.repeat(prep.hold[None], len(q), axis=0)
+    full[:, prep.solved] = q
+    limited, _ = apply_limits(full, prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration,
+                              spec.rate_hz)
+    assert np.abs(limited - full).max() < 1e-9
 
 
 def test_the_plan_keeps_its_margins_half_way_between_frames():
