@@ -40,7 +40,31 @@ def pytest_addoption(parser):
                           "under pytest-xdist); serial: only those, run alone after it")
 
 
+REALTIME_MARK = "pytest.mark.realtime"
+
+
+def _may_hold_realtime_tests(path: Path) -> bool:
+    """Whether a test file names the realtime marker: the serial pass imports only those files, so it
+    does not import (and build module fixtures for) the ~80 files that have no realtime test."""
+    return REALTIME_MARK in path.read_text(encoding="utf-8")
+
+
+def pytest_ignore_collect(collection_path, config):
+    if (config.getoption("--split") == "serial" and collection_path.suffix == ".py"
+            and collection_path.name.startswith("test_") and not _may_hold_realtime_tests(collection_path)):
+        return True
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
+    if config.getoption("--split") == "parallel":
+        # The parallel pass collects every file: it checks that the serial pass's text filter
+        # (_may_hold_realtime_tests) can see every realtime test, so none is silently run by neither pass.
+        hidden = sorted({str(item.path.name) for item in items if "realtime" in item.keywords
+                         and not _may_hold_realtime_tests(item.path)})
+        if hidden:
+            raise pytest.UsageError(f"error: {', '.join(hidden)}: marks tests realtime without writing "
+                                    f"{REALTIME_MARK} (the serial pass would not collect them)")
     for item in items:
         # Under pytest-xdist's --dist loadgroup (scripts/test.sh) a test file stays on one worker, so its
         # module fixtures are built once; a group named across files (_shared_artifacts.GENEA_WORKER)

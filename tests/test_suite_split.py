@@ -72,3 +72,21 @@ def test_without_run_slow_the_slow_ones_skip_in_both_passes(pytester):
 
 def test_without_split_every_test_runs(pytester):
     _run(pytester, "--run-slow")[0].assert_outcomes(passed=6)
+
+
+def test_the_serial_pass_does_not_import_files_without_realtime_tests(pytester):
+    """A file that never names the realtime marker is not even imported by the serial pass (its imports
+    and module fixtures cost the serial pass nothing); the parallel pass runs it."""
+    pytester.makepyfile(test_plain_only="raise RuntimeError('imported')\n")
+    _run(pytester, "--split", "serial", "--run-slow")[0].assert_outcomes(passed=2, deselected=4)
+    parallel = _run(pytester, "--split", "parallel", "--run-slow")[0]
+    parallel.stdout.fnmatch_lines(["*RuntimeError: imported*"])
+
+
+def test_a_realtime_mark_the_serial_pass_cannot_see_fails_the_parallel_pass(pytester):
+    pytester.makepyfile(test_hidden="import pytest\nmark = pytest.mark\n\n"
+                                    "@mark.realtime\ndef test_timed():\n    pass\n")
+    result = _run(pytester, "--split", "parallel")[0]
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*error: test_hidden.py: marks tests realtime without writing "
+                                 "pytest.mark.realtime*"])
