@@ -4,7 +4,9 @@ Chromium.
 
 Loaded by tests/conftest.py (``pytest_plugins``). Each pytest process builds its own copy on first use
 (under pytest-xdist every worker has its own session and its own ``tmp_path_factory`` folder), so nothing
-is shared through a fixed path. What a fixture hands out is shared by every test that asks for it:
+is shared through a fixed path; files made by ``built_once`` (the tiny models and checkpoint) are shared
+by scripts/test.sh's two passes and all their workers through the fresh folder it names in
+``$EMBODY_TEST_ARTIFACTS``. What a fixture hands out is shared by every test that asks for it:
 trajectories come back read-only and reports (retargeting and validation) as copies, so a test cannot
 change what the next one sees.
 """
@@ -12,6 +14,10 @@ change what the next one sees.
 from __future__ import annotations
 
 import copy
+import fcntl
+import os
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -80,12 +86,30 @@ def tiny_data2vec(tmp_path_factory) -> tuple[Path, Path]:
     caller would make the same files), made once per session under its base temporary folder."""
     from embody.gesture.toy import make_tiny_data2vec
 
-    root = tmp_path_factory.getbasetemp() / "tiny_data2vec"
-    done = root / "done"
-    if not done.exists():
-        make_tiny_data2vec(root)
-        done.touch()
+    root = built_once(tmp_path_factory, "tiny_data2vec", make_tiny_data2vec)
     return root / "audio", root / "text"
+
+
+ARTIFACTS_ENV = "EMBODY_TEST_ARTIFACTS"
+
+
+def built_once(tmp_path_factory, name: str, build: Callable[[Path], object]) -> Path:
+    """Folder ``name``, filled by ``build(folder)`` once: under ``$EMBODY_TEST_ARTIFACTS`` when set
+    (scripts/test.sh names a fresh folder, so its serial pass and every xdist worker reuse what the first
+    one built; a file lock makes the others wait for it, and a build that failed half-way is redone),
+    else under this session's base temporary folder."""
+    shared = os.environ.get(ARTIFACTS_ENV)
+    base = Path(shared) if shared else tmp_path_factory.getbasetemp()
+    base.mkdir(parents=True, exist_ok=True)
+    root, done = base / name, base / f"{name}.done"
+    with open(base / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            shutil.rmtree(root, ignore_errors=True)
+            root.mkdir()
+            build(root)
+            done.touch()
+    return root
 
 
 @pytest.fixture(scope="session")

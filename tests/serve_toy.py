@@ -131,17 +131,16 @@ def strict_robot(tmp: Path) -> Path:
 
 
 def cached_checkpoint(tmp_path_factory) -> dict:
-    """One tiny checkpoint per test session (the serve and perform modules share it)."""
+    """One tiny checkpoint per test session (the serve and perform modules share it; under scripts/test.sh
+    also its two passes and their workers: ``_shared_artifacts.built_once``)."""
     import json
 
-    root = tmp_path_factory.getbasetemp() / "serve_toy"
-    done = root / "paths.json"
-    if done.exists():
-        return {k: Path(v) for k, v in json.loads(done.read_text()).items()}
-    root.mkdir(parents=True, exist_ok=True)
-    from _shared_artifacts import tiny_data2vec
+    from _shared_artifacts import built_once, tiny_data2vec
 
-    info = tiny_twh_checkpoint(root, tiny_data2vec(tmp_path_factory))
-    info["calm"] = calm_checkpoint(info["checkpoint"], root / "calm.pt")
-    done.write_text(json.dumps({k: str(v) for k, v in info.items()}))
-    return info
+    def build(root: Path) -> None:
+        info = tiny_twh_checkpoint(root, tiny_data2vec(tmp_path_factory))
+        info["calm"] = calm_checkpoint(info["checkpoint"], root / "calm.pt")
+        (root / "paths.json").write_text(json.dumps({k: str(v) for k, v in info.items()}))
+
+    root = built_once(tmp_path_factory, "serve_toy", build)
+    return {k: Path(v) for k, v in json.loads((root / "paths.json").read_text()).items()}

@@ -1,0 +1,52 @@
+"""``_shared_artifacts.built_once``: the folder scripts/test.sh's passes and xdist workers share
+(``$EMBODY_TEST_ARTIFACTS``) is built by exactly one of them, the others wait for it and reuse it, and a
+build that failed half-way is redone rather than handed out."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+from _shared_artifacts import ARTIFACTS_ENV, built_once
+
+
+def test_concurrent_callers_build_once_and_all_see_the_whole_build(tmp_path, monkeypatch, tmp_path_factory):
+    monkeypatch.setenv(ARTIFACTS_ENV, str(tmp_path / "shared"))
+    calls, seen = [], []
+
+    def build(root):
+        calls.append(root)
+        time.sleep(0.2)  # a second caller arrives while the first is still writing
+        (root / "model").write_text("done")
+
+    def call():
+        seen.append((built_once(tmp_path_factory, "m", build) / "model").read_text())
+
+    threads = [threading.Thread(target=call) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(calls) == 1 and seen == ["done"] * 3
+    assert calls[0] == tmp_path / "shared" / "m"
+
+
+def test_a_failed_build_is_redone_from_an_empty_folder(tmp_path, monkeypatch, tmp_path_factory):
+    monkeypatch.setenv(ARTIFACTS_ENV, str(tmp_path))
+
+    def broken(root):
+        (root / "half").write_text("x")
+        raise RuntimeError("killed mid-build")
+
+    with pytest.raises(RuntimeError):
+        built_once(tmp_path_factory, "m", broken)
+    root = built_once(tmp_path_factory, "m", lambda root: (root / "whole").write_text("y"))
+    assert sorted(p.name for p in root.iterdir()) == ["whole"]
+
+
+def test_without_the_variable_each_session_builds_under_its_own_temporary_folder(monkeypatch,
+                                                                                tmp_path_factory):
+    monkeypatch.delenv(ARTIFACTS_ENV, raising=False)
+    root = built_once(tmp_path_factory, "own", lambda root: None)
+    assert root == tmp_path_factory.getbasetemp() / "own"
