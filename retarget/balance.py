@@ -38,6 +38,7 @@ import numpy as np
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from embody.yamlconf import Problems, Section
 from retarget.errors import RetargetError
+from retarget.mjcf_pose import load_at_hold
 
 #: Edges farther than margin + REACH (m) from the centre of mass at the linearisation point get no row.
 REACH = 0.03
@@ -108,15 +109,8 @@ class CentreOfMass:
         from scipy.spatial import ConvexHull
 
         self._mj = mujoco
-        try:
-            m = mujoco.MjModel.from_xml_path(str(mjcf))
-        except ValueError as exc:
-            raise RetargetError(f"{mjcf}: cannot load the robot model ({str(exc).splitlines()[0]})") from None
-        self.model, self.data = m, mujoco.MjData(m)
-        for name, value in hold.items():
-            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if jid >= 0 and int(m.jnt_type[jid]) != _FREE:
-                self.data.qpos[m.jnt_qposadr[jid]] = value
+        m, self.data = load_at_hold(mjcf, hold)
+        self.model = m
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
         self.qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
         self.dadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)

@@ -23,6 +23,7 @@ import numpy as np
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from retarget.batched import point_jacobians
 from retarget.errors import RetargetError
+from retarget.mjcf_pose import load_at_hold
 
 _HINGE, _SLIDE = 3, 2
 
@@ -45,15 +46,8 @@ class SelfCollision:
         import mujoco
 
         self._mj = mujoco
-        try:
-            m = mujoco.MjModel.from_xml_path(str(mjcf))
-        except ValueError as exc:
-            raise RetargetError(f"{mjcf}: cannot load the robot model ({str(exc).splitlines()[0]})") from None
-        self.model, self.data = m, mujoco.MjData(m)
-        for name, value in hold.items():
-            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if jid >= 0 and int(m.jnt_type[jid]) in (_HINGE, _SLIDE):
-                self.data.qpos[m.jnt_qposadr[jid]] = value
+        m, self.data = load_at_hold(mjcf, hold)
+        self.model = m
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
         self.jids = np.array(jids, dtype=np.int64)
         self.hinge = m.jnt_type[self.jids] == _HINGE
