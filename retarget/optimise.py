@@ -204,17 +204,17 @@ class TrajectoryOptimiser:
         if not halfway:
             none = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n)))
             return (frames, p.grad), lo, (none, np.zeros(0)), self._worst(info, p)
-        mid, mf, mp = self._halfway(qbar, frames, p, True)
-        mlo = mp.margin - mp.distance + (mp.grad * mid[mf]).sum(1)
+        mid, t, mp = self._halfway(qbar, frames, p, True)
+        mlo = mp.margin - mp.distance + (mp.grad * mid).sum(1)
         worst = self._worst(info, p, mp)
-        return (frames, p.grad), lo, ((self._mid_frames[mf], mp.grad), mlo), worst
+        return (frames, p.grad), lo, ((t, mp.grad), mlo), worst
 
     def _halfway(self, qbar: np.ndarray, frames: np.ndarray, p, with_grad: bool):
         """The pairs near contact half-way between frames ``t`` and ``t + 1`` that come closer there than
         at either frame (where the distance along the step is not convex: a box turning over an edge;
         elsewhere the two frames' rows hold it, and a row that repeats them slows the QP down), looked
         for where either frame has a pair within reach (a frame's step is a few mm to a few cm, REACH
-        3 cm); ``self._mid_frames`` maps their rows to ``t``."""
+        3 cm). Returns, per row: the half-way pose, its ``t``, and the proximity."""
         dist = np.full((len(qbar), self.collision.n_pairs), np.inf)
         dist[frames, p.pair] = p.distance
         near = np.zeros(len(qbar), dtype=bool)
@@ -226,8 +226,7 @@ class TrajectoryOptimiser:
         dip = mp.distance < np.minimum(dist[t, mp.pair], dist[t + 1, mp.pair]) - DIP
         mf = mf[dip]
         mp = Proximity(mp.pair[dip], mp.distance[dip], mp.margin[dip], mp.grad[dip])
-        self._mid_frames = sel
-        return mid, mf, mp
+        return mid[mf], t[dip], mp
 
     @staticmethod
     def _worst(info: OptimiseInfo, *prox) -> float:
