@@ -38,7 +38,7 @@ import numpy as np
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from embody.yamlconf import Problems, Section
 from retarget.errors import RetargetError
-from retarget.mjcf_pose import load_at_hold
+from retarget.mjcf_pose import joint_addresses, load_at_hold
 
 #: Edges farther than margin + REACH (m) from the centre of mass at the linearisation point get no row.
 REACH = 0.03
@@ -111,9 +111,7 @@ class CentreOfMass:
         self._mj = mujoco
         m, self.data = load_at_hold(mjcf, hold)
         self.model = m
-        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
-        self.qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
-        self.dadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
+        _, self.qadr, self.dadr = joint_addresses(m, joints)
         free = [j for j in range(m.njnt) if int(m.jnt_type[j]) == _FREE]
         self.root = int(m.jnt_bodyid[free[0]]) if free else 1
         mujoco.mj_kinematics(m, self.data)

@@ -23,7 +23,7 @@ import numpy as np
 import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from retarget.batched import point_jacobians
 from retarget.errors import RetargetError
-from retarget.mjcf_pose import load_at_hold
+from retarget.mjcf_pose import joint_addresses, load_at_hold
 
 _HINGE, _SLIDE = 3, 2
 
@@ -48,13 +48,10 @@ class SelfCollision:
         self._mj = mujoco
         m, self.data = load_at_hold(mjcf, hold)
         self.model = m
-        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
-        self.jids = np.array(jids, dtype=np.int64)
+        self.jids, self.qadr, self.dadr = joint_addresses(m, joints)
         self.hinge = m.jnt_type[self.jids] == _HINGE
-        self.qadr = np.array([m.jnt_qposadr[j] for j in jids], dtype=np.int64)
-        self.dadr = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.int64)
-        moved = np.zeros((m.nbody, len(jids)), dtype=bool)  # solved joint i moves body b
-        jbody = m.jnt_bodyid[jids]
+        moved = np.zeros((m.nbody, len(self.jids)), dtype=bool)  # solved joint i moves body b
+        jbody = m.jnt_bodyid[self.jids]
         for b in range(m.nbody):
             a = b
             while a > 0:

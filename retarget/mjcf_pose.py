@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from retarget.errors import RetargetError
 
 _SLIDE, _HINGE = 2, 3
@@ -25,3 +27,11 @@ def load_at_hold(mjcf: str | Path, hold: dict[str, float]):
         if jid >= 0 and int(m.jnt_type[jid]) in (_HINGE, _SLIDE):
             d.qpos[m.jnt_qposadr[jid]] = value
     return m, d
+
+
+def joint_addresses(m, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(joint ids, qpos addresses, dof addresses) of the named joints of model ``m``, in that order."""
+    import mujoco
+
+    jids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints], dtype=np.int64)
+    return jids, m.jnt_qposadr[jids].astype(np.int64), m.jnt_dofadr[jids].astype(np.int64)
