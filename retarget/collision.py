@@ -26,6 +26,7 @@ from retarget.errors import RetargetError
 from retarget.mjcf_pose import joint_addresses, load_at_hold
 
 _HINGE, _SLIDE = 3, 2
+_CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 3, 4, 5, 6  # mjtGeom
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,7 @@ class SelfCollision:
         self.b1, self.b2 = m.geom_bodyid[self.g1], m.geom_bodyid[self.g2]
         self.rbound = m.geom_rbound[self.g1] + m.geom_rbound[self.g2]
         self._g1, self._g2 = self.g1.tolist(), self.g2.tolist()
+        self._axis, self._half, self._radius = _bounding_capsules(m)
         self._limits: dict[float, tuple] = {}  # per reach: sphere test, limits as a list and an array
 
     @property
@@ -122,17 +124,22 @@ class SelfCollision:
         Q = np.asarray(Q, dtype=np.float64)
         W, n = Q.shape[0], len(self.qadr)
         gpos = np.empty((W, m.ngeom, 3))
+        gmat = np.empty((W, m.ngeom, 9))
         qpos = d.qpos
         for t in range(W):
             qpos[self.qadr] = Q[t]
             mj.mj_kinematics(m, d)
             gpos[t] = d.geom_xpos
+            gmat[t] = d.geom_xmat
         v = gpos[:, self.g1] - gpos[:, self.g2]
         if reach not in self._limits:
             limit = self.margin + reach
             self._limits[reach] = (limit + self.rbound) ** 2, limit.tolist(), limit
         reach2, limits, limit = self._limits[reach]
         cand_t, cand_k = np.nonzero((v * v).sum(2) < reach2)  # centres closer than bounds + margin + reach
+        # then the bounding capsules (a box's or a capsule's long axis): half the candidates of the spheres
+        keep = self._capsule_gap(gpos, gmat, cand_t, cand_k) < limit[cand_k]
+        cand_t, cand_k = cand_t[keep], cand_k[keep]
         g1, g2 = self._g1, self._g2
         fromto = np.empty((len(cand_t), 6))  # closest points per candidate (rows written by MuJoCo)
         dist = np.empty(len(cand_t))
@@ -157,6 +164,17 @@ class SelfCollision:
                                    idx, axes[frame], anchors[frame])
         return frame, Proximity(idx, dist, self.margin[idx], grad)
 
+    def _capsule_gap(self, gpos: np.ndarray, gmat: np.ndarray, t: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """A lower bound on the distance of pair ``k`` at frame ``t`` (per candidate): the distance between
+        the two geoms' bounding capsules (``_bounding_capsules``), from the closest points of their
+        segments."""
+        g1, g2 = self.g1[k], self.g2[k]
+        a1 = gmat[t, g1].reshape(-1, 3, 3)[np.arange(len(t)), :, self._axis[g1]] * self._half[g1, None]
+        a2 = gmat[t, g2].reshape(-1, 3, 3)[np.arange(len(t)), :, self._axis[g2]] * self._half[g2, None]
+        p, q = gpos[t, g1] - a1, gpos[t, g2] - a2  # segment starts; directions 2 a1, 2 a2
+        gap = _segment_distance(p, 2.0 * a1, q, 2.0 * a2) - self._radius[g1] - self._radius[g2]
+        return gap - 1e-9  # rounding: a bound, never above the distance
+
     def _gradients(self, p12: np.ndarray, dist: np.ndarray, centres: np.ndarray, idx: np.ndarray,
                    axis: np.ndarray, anchor: np.ndarray) -> np.ndarray:
         """(k, n) d distance / d q from the closest points ``p12`` (k, 6), the signed distances, the
@@ -176,3 +194,42 @@ class SelfCollision:
         """Smallest (distance - margin) over every pair at ``q`` (positive: clear), 0.05 m at most."""
         p = self.near(q, 0.05, with_grad=False)
         return float((p.distance - p.margin).min()) if len(p.pair) else 0.05
+
+
+def _bounding_capsules(m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per geom of ``m``: (local axis index, half-length, radius) of a capsule around its frame origin
+    that contains it: a capsule or cylinder itself, a box or an ellipsoid along its longest axis (a box's
+    radius: the half-diagonal across it), anything else its bounding sphere (half-length 0)."""
+    n = m.ngeom
+    axis, half, radius = np.full(n, 2, dtype=np.int64), np.zeros(n), m.geom_rbound.astype(np.float64).copy()
+    for g in range(n):
+        t, size = int(m.geom_type[g]), m.geom_size[g]
+        if t in (_CAPSULE, _CYLINDER):
+            half[g], radius[g] = size[1], size[0]
+        elif t in (_BOX, _ELLIPSOID):
+            k = int(np.argmax(size))
+            a, b = (size[i] for i in range(3) if i != k)
+            axis[g], half[g] = k, size[k]
+            radius[g] = float(np.hypot(a, b)) if t == _BOX else float(max(a, b))
+    return axis, half, radius
+
+
+def _segment_distance(p: np.ndarray, u: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(k,) distances between segments ``p + s u`` and ``q + t v`` (s, t in [0, 1]), rows of (k, 3)
+    arrays: the closest parameters of the infinite lines, clamped to the segments and re-projected
+    (the standard clamped form; degenerate segments are points)."""
+    r = p - q
+    a, e, b = (u * u).sum(1), (v * v).sum(1), (u * v).sum(1)
+    c, f = (u * r).sum(1), (v * r).sum(1)
+    tiny = 1e-18
+    den = a * e - b * b
+    s_point = np.where(a > tiny, np.clip(-c / np.maximum(a, tiny), 0.0, 1.0), 0.0)  # closest s to q
+    s = np.where(den > tiny, np.clip((b * f - c * e) / np.maximum(den, tiny), 0.0, 1.0), 0.0)
+    s = np.where(e > tiny, s, s_point)  # the second segment is a point
+    t = np.where(e > tiny, (b * s + f) / np.maximum(e, tiny), 0.0)
+    # t outside [0, 1]: clamp it and take the closest s for that end
+    s = np.where(t < 0.0, s_point, s)
+    s = np.where(t > 1.0, np.where(a > tiny, np.clip((b - c) / np.maximum(a, tiny), 0.0, 1.0), 0.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    w = r + u * s[:, None] - v * t[:, None]
+    return np.sqrt((w * w).sum(1))

@@ -2,8 +2,9 @@
 self-collision as hard constraints (sequential QP, banded in time).
 
 Why: the causal limiter (``limits``) sees one frame at a time, so a fast stroke starts late and arrives
-late; with the clip (or a look-ahead) known, the robot can start early and arrive on time. The
-per-frame IK (``solver``) gives the linearisation point; each SQP iteration minimises, over frames
+late; with the clip (or a look-ahead) known, the robot can start early and arrive on time. The IK
+(offline the clip's, ``clip_ik``; online the per-frame ``solver``) gives the linearisation point; each
+SQP iteration minimises, over frames
 ``t`` of a window,
 
     sum_t |r_t + J_t (q_t - qbar_t)|^2 + w_posture |q_t - rest|^2 + w_continuity |q_t - q_{t-1}|^2
@@ -14,13 +15,14 @@ per-frame IK (``solver``) gives the linearisation point; each SQP iteration mini
     lower <= q_t <= upper,  |q_t - q_{t-1}| <= v_max dt,  |q_{t+1} - 2 q_t + q_{t-1}| <= a_max dt^2,
     d_p(qbar_t) + grad d_p(qbar_t) (q_t - qbar_t) >= margin_p   (each geom pair p near contact)
 
-then re-linearises at the result (twice, then again while the plan still cuts a collision margin; one
-iteration would do on the OP3 but costs Poppy 0.2 degrees of mean hand error, docs/retarget.md). The
-clearance rows are also written half-way between frames where a pair comes closer there than at both
-frames (validation checks those poses). Each repair (an iteration past the second) halves the trust
-region, and halves it again around the frames that still cut a margin: box-box distances are only
-piecewise smooth (edges and faces trade places), and at a fixed trust region ToddlerBot's repairs
-stepped past their linearisation and back, leaving the wrists 4 mm inside each other.
+then re-linearises at the result only while the plan still cuts a collision margin (a repair; from the
+clip IK a second iteration everywhere bought the OP3 0.04 degrees of mean hand error and Poppy 0.08 for
+40 % more time, docs/retarget.md). The clearance rows are also written half-way between frames where a
+pair comes closer there than at both frames (validation checks those poses). From the third iteration
+on, each repair halves the trust region, and halves it again around the frames that still cut a
+margin: box-box distances are only piecewise smooth (edges and faces trade places), and at a fixed
+trust region ToddlerBot's repairs stepped past their linearisation and back, leaving the wrists 4 mm
+inside each other.
 Position, velocity and acceleration rows are exact (linear), so every iterate keeps the limits; each
 limit is tightened by ``SLACK`` so the solver's tolerance never crosses one and the causal limiter, run
 on the result, changes nothing. Frames after the end of a window (``tail``: as many as it takes to stop
@@ -82,7 +84,7 @@ class OptimiseSettings:
 
     window: int = 240  # frames per QP
     overlap: int = 40  # frames of a window that the next one solves again
-    iterations: int = 2  # SQP iterations (re-linearisations) per window
+    iterations: int = 1  # SQP iterations (re-linearisations) per window, before any repair
     max_iterations: int = 8  # repairs while a plan still cuts a collision margin by over CLEAR_TOL
     velocity: bool = True  # constraint switches, for the report's "what each constraint cost"
     collision: bool = True
@@ -209,19 +211,20 @@ class TrajectoryOptimiser:
         worst = self._worst(info, p, mp)
         return (frames, p.grad), lo, ((t, mp.grad), mlo), worst
 
-    def _halfway(self, qbar: np.ndarray, frames: np.ndarray, p, with_grad: bool):
+    def _halfway(self, qbar: np.ndarray, frames: np.ndarray, p, with_grad: bool, reach: float = REACH):
         """The pairs near contact half-way between frames ``t`` and ``t + 1`` that come closer there than
         at either frame (where the distance along the step is not convex: a box turning over an edge;
         elsewhere the two frames' rows hold it, and a row that repeats them slows the QP down), looked
         for where either frame has a pair within reach (a frame's step is a few mm to a few cm, REACH
-        3 cm). Returns, per row: the half-way pose, its ``t``, and the proximity."""
+        3 cm); ``reach``: how far outside its margin a half-way pair is still returned. Returns, per
+        row: the half-way pose, its ``t``, and the proximity."""
         dist = np.full((len(qbar), self.collision.n_pairs), np.inf)
         dist[frames, p.pair] = p.distance
         near = np.zeros(len(qbar), dtype=bool)
         near[frames] = True
         sel = np.nonzero(near[:-1] | near[1:])[0]
         mid = 0.5 * (qbar[sel] + qbar[sel + 1])
-        mf, mp = self.collision.near_many(mid, REACH, with_grad)
+        mf, mp = self.collision.near_many(mid, reach, with_grad)
         t = sel[mf]
         dip = mp.distance < np.minimum(dist[t, mp.pair], dist[t + 1, mp.pair]) - DIP
         mf = mf[dip]
@@ -236,9 +239,12 @@ class TrajectoryOptimiser:
 
     def _clearance(self, qbar: np.ndarray, info: OptimiseInfo) -> float:
         """The worst (distance - margin) over the frames of ``qbar`` and half-way between them for the
-        pairs within reach, without gradients (the check whether another iteration is needed)."""
+        pairs within reach, without gradients (the check whether another iteration is needed). Half-way
+        only the pairs inside their margin count (the check asks whether one is cut by over CLEAR_TOL;
+        the rest would only matter where every pair keeps its margin, and then the frames' worst is
+        returned instead of a half-way one's): a third of the distances."""
         frames, p = self.collision.near_many(qbar, REACH, with_grad=False)
-        return self._worst(info, p, self._halfway(qbar, frames, p, False)[2])
+        return self._worst(info, p, self._halfway(qbar, frames, p, False, 0.0)[2])
 
     def _shrink(self, radius: np.ndarray, rows, lo: np.ndarray, mid, qbar: np.ndarray) -> np.ndarray:
         """Halve the trust region around the frames where the last step cut a margin by over CLEAR_TOL
@@ -339,7 +345,7 @@ class TrajectoryOptimiser:
                 if check and self._clearance(qbar, info) >= -CLEAR_TOL:
                     break  # the last plan keeps every margin (to CLEAR_TOL): done, no gradients needed
                 rows, lo, mid, worst = self._collision_rows(qbar, info, check)
-                if check:  # a repair: the step halves, and again where the last one cut a margin
+                if check and it > 1:  # a later repair: the step halves, and again where the last cut a margin
                     radius = self._shrink(0.5 * radius, rows, lo, mid, qbar)
             elif check:
                 break

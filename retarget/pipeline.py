@@ -3,10 +3,10 @@
 Per frame: human targets (``targets``) -> inverse kinematics within the joint limits, warm-started
 from the previous frame (``solver``) -> optional smoothing (``smoothing``) -> hard velocity,
 acceleration and braking-aware position limits (``limits``). Joints the mapping does not move are
-held at the robot's standing pose (or rest). Offline, the IK pass runs over the whole clip first so
-that smoothing can be zero-phase, and the whole trajectory is then optimised under the limits and
-self-collision (``optimise_targets``); the causal limiter runs on the result as a last guard and
-changes nothing. ``retarget_targets`` is the causal path (online without look-ahead).
+held at the robot's standing pose (or rest). Offline, the IK runs over the whole clip first
+(``clip_ik``) so that smoothing can be zero-phase, and the whole trajectory is then optimised under
+the limits and self-collision (``optimise_targets``); the causal limiter runs on the result as a last
+guard and changes nothing. ``retarget_targets`` is the causal path (online without look-ahead).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from retarget.balance import plan_balanced
+from retarget.clip_ik import ClipIK
 from retarget.collision import SelfCollision
 from retarget.errors import RetargetError
 from retarget.limits import Limiter, apply_limits
@@ -349,16 +350,13 @@ def optimise_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
                      settings: OptimiseSettings | None = None, guard: bool = True
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, OptimiseInfo]:
     """All frames, optimised as a whole: (ideal IK (T, n_solved), final (T, n), limiter-active (T, n),
-    what the optimisation did). With smoothing, the optimisation tracks what the zero-phase smoothed
+    what the optimisation did). The ideal IK is the clip's (``retarget.clip_ik``: the per-frame objective
+    over the whole clip at once). With smoothing, the optimisation tracks what the zero-phase smoothed
     IK path achieves (so the smoothing is kept) instead of the human targets. ``guard=False`` leaves out
     the causal limiter afterwards (only for measuring what a dropped constraint would have given)."""
     from retarget.report import achieved
 
-    T = targets.shape[0]
-    st = FrameStepper(prep, fps, None)
-    ideal = np.empty((T, len(prep.solved)))
-    for t in range(T):
-        ideal[t] = st.ideal(targets[t])
+    ideal = ClipIK(prep)(targets, FIRST_FRAME_ITERATIONS, FIRST_FRAME_TOL)
     start, goal = ideal, targets
     if smoothing_hz:
         start = zero_phase(ideal, smoothing_hz, fps)

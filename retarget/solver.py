@@ -481,12 +481,13 @@ class Solver:
     # ------------------------------------------------------------------ solve
     def solve(self, targets: np.ndarray, q_start: np.ndarray, lower: np.ndarray | None = None,
               upper: np.ndarray | None = None, q_ref: np.ndarray | None = None, iterations: int | None = None,
-              tol: float = 1e-5, continuity: bool = True) -> np.ndarray:
+              tol: float = 1e-5, continuity: bool = True, contacts: bool = True) -> np.ndarray:
         """One frame: the bounded least-squares optimum near ``q_start``.
 
         ``q_ref`` (default ``q_start``) is what the continuity term pulls towards; ``lower``/``upper``
         (default the joint limits) are hard bounds, e.g. the box a velocity/acceleration limiter allows.
-        ``continuity=False`` drops the continuity term (the first frame has no previous one).
+        ``continuity=False`` drops the continuity term (the first frame has no previous one);
+        ``contacts=False`` the clearance penalty (the plan's start, ``retarget.clip_ik``).
         """
         mp = self.mapping
         iters = iterations or mp.iterations
@@ -499,7 +500,7 @@ class Solver:
         diag = self._diag
         lo_in, hi_in = lo + 1e-12, hi - 1e-12
         for _ in range(iters):
-            r, J = self.residuals(q, targets)
+            r, J = self.residuals(q, targets, contacts=contacts)
             g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
             H = J.T @ J
             H.flat[diag] += reg

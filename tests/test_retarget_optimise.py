@@ -132,23 +132,38 @@ def _chunks(motion: Motion, sizes):
             start += size
 
 
-def test_online_with_look_ahead_is_close_to_offline_and_states_its_latency(op3):
+def _online(spec, motion, sizes):
+    online = OnlineRetargeter(spec, motion.skeleton, lookahead=20)
+    parts = [online.push(c) for c in _chunks(motion, sizes)]
+    return online, parts, np.concatenate([*parts, online.flush()])
+
+
+def test_online_with_look_ahead_beats_the_causal_limiter_and_states_its_latency(op3):
     motion = random_motion(11, 120, 0.6, True)
-    online = OnlineRetargeter(op3, motion.skeleton, lookahead=20)
+    online, parts, out = _online(op3, motion, (1, 30, 7, 45))
     assert online.latency_s == pytest.approx(20 / 30) and online.lag_frames == 20
     assert "added latency 667 ms" in online.describe()
-    parts = [online.push(c) for c in _chunks(motion, (1, 30, 7, 45))]
     assert parts[0].shape == (0, len(op3.joint_names))  # the first frame waits for its look-ahead
-    out = np.concatenate([*parts, online.flush()])
     assert out.shape == (motion.n_frames, len(op3.joint_names))
     prep = online.prep
     _assert_within(prep, out, 30.0)
     targets = motion_targets(prep, motion)
-    offline, _ = retarget_motion(motion, op3)
     causal, _ = retarget_motion(motion, op3, optimise=False)
-    e_on = _hand_error(prep, targets, out)
-    assert abs(e_on - _hand_error(prep, targets, offline.positions)) <= 1.5
-    assert e_on < _hand_error(prep, targets, causal.positions)
+    assert _hand_error(prep, targets, out) < _hand_error(prep, targets, causal.positions)
+
+
+def test_online_with_look_ahead_is_close_to_offline(op3):
+    """Four seconds of twh_sample1 (faster than the OP3's servos): measured online 2.56 degrees of hand
+    error, offline 2.83, causal 5.70. Not on the random walk with jumps above, whose hand errors are ~70
+    degrees: there the plan's local optimum depends on its linearisation point, and offline (the clip's
+    IK, retarget.clip_ik) and online (the per-frame IK) start from different ones (seeds 1, 2, 3, 11:
+    offline 4-9 degrees above or below online, either way)."""
+    motion = read_bvh(shared_path("genea2023", "twh_sample1.bvh")).slice(120, 240)
+    _, _, out = _online(op3, motion, (1, 30, 7, 45))
+    prep = prepare(op3, motion.skeleton)
+    targets = motion_targets(prep, motion)
+    offline, _ = retarget_motion(motion, op3)
+    assert abs(_hand_error(prep, targets, out) - _hand_error(prep, targets, offline.positions)) <= 1.5
 
 
 GENEA_CLIPS = ("twh_sample1", "twh_sample2", "text2motion_happy", "text2motion_waiter", "welcome")
@@ -311,6 +326,46 @@ def test_near_many_is_near_per_frame(any_prep):
         assert np.array_equal(one.pair, p.pair[sel])
         np.testing.assert_array_equal(one.distance, p.distance[sel])
         np.testing.assert_allclose(one.grad, p.grad[sel], atol=1e-15)
+
+
+def test_near_many_finds_what_mj_geom_distance_finds_on_every_pair(any_prep):
+    """The broad phase (bounding spheres, then bounding capsules) drops no pair that MuJoCo's distance
+    puts within reach: ``near_many`` against ``mj_geomDistance`` on every pair at every pose."""
+    import mujoco
+
+    coll = any_prep.self_collision()
+    Q = np.random.default_rng(7).uniform(any_prep.solver.lower, any_prep.solver.upper,
+                                         (80, len(any_prep.solved)))
+    fromto = np.empty(6)
+    for reach in (0.0, 0.03):
+        frames, p = coll.near_many(Q, reach, with_grad=False)
+        for t in range(len(Q)):
+            coll.set(Q[t])
+            want = {}
+            for k in range(coll.n_pairs):
+                limit = float(coll.margin[k] + reach)
+                g1, g2 = int(coll.g1[k]), int(coll.g2[k])
+                d = mujoco.mj_geomDistance(coll.model, coll.data, g1, g2, limit, fromto)
+                if d < limit:
+                    want[k] = d
+            sel = frames == t
+            assert dict(zip(p.pair[sel].tolist(), p.distance[sel].tolist(), strict=True)) == want
+
+
+def test_segment_distance_is_the_closest_approach_of_two_segments():
+    from retarget.collision import _segment_distance
+
+    rng = np.random.default_rng(8)
+    p, q, u, v = (rng.normal(size=(400, 3)) for _ in range(4))
+    u[:50] = 0.0  # points
+    v[50:100] = 0.0
+    v[100:150] = 0.5 * u[100:150]  # parallel
+    got = _segment_distance(p, u, q, v)
+    s = np.linspace(0.0, 1.0, 801)
+    for i in range(len(p)):
+        a, b = p[i] + s[:, None] * u[i], q[i] + s[:, None] * v[i]
+        grid = np.sqrt(((a[:, None] - b[None]) ** 2).sum(-1)).min()
+        assert grid - 3e-3 * (np.linalg.norm(u[i]) + np.linalg.norm(v[i])) - 1e-12 <= got[i] <= grid + 1e-12
 
 
 def test_the_plan_repairs_a_step_that_carries_box_geoms_into_each_other():

@@ -1,0 +1,183 @@
+"""The per-frame IK objective over a whole clip at once: the linearisation point of the offline plan.
+
+Why: the plan (``retarget.optimise``) linearises its terms around an IK path. Solving that path one
+frame at a time (``Solver.solve``: two warm-started LM steps and the clearance penalty's distance
+checks per frame) is Python and small numpy operations, ~0.5 ms a frame: as long as the plan's QPs.
+Here one warm-started LM step per frame without the penalty picks each frame's branch the way the
+causal path does (solved from the rest pose instead, twh_sample1's frames land on other branches, up to
+2-3 rad away from the warm-started path on a third of the sampled frames), then Gauss-Newton steps over
+every frame at once converge it (``WindowResiduals``: MuJoCo per frame, the rest one numpy expression;
+the penalty's distances from ``SelfCollision.near_many``). The continuity term couples neighbouring
+frames, so a step is one banded (block-tridiagonal) solve for the whole clip (LAPACK via
+``scipy.linalg.solveh_banded``); joints at a bound whose step points outward are held there, as in
+``Solver.solve``.
+
+Objective (the per-frame solver's, summed over the clip, continuity to both neighbours)::
+
+    sum_t |r_t(q_t)|^2 + w_posture |q_t - rest|^2 + w_continuity |q_t - q_(t-1)|^2
+        + w_collision sum_pairs max(0, margin_p - d_p(q_t))^2,    lower <= q_t <= upper
+
+the clearance penalty only in the last steps (from a start that ignores it, the penalty's first
+linearisation is from deep inside a margin; two plain steps first bring the path to the terms' optimum).
+The report's "before limits" is this path: the IK before the velocity and acceleration limits and
+before collision becomes a hard constraint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import LinAlgError, solveh_banded
+
+from retarget.batched import WindowResiduals
+from retarget.solver import BACKTRACKS
+
+#: Gauss-Newton steps over the clip after the per-frame start, the last CONTACT_STEPS of them with the
+#: per-frame IK's clearance penalty (measured against 3 / 3 and the sequential IK: docs/retarget.md).
+STEPS = 4
+CONTACT_STEPS = 2
+#: Stop early once no joint of any frame moves by more than this (rad): ``Solver.solve``'s tolerance.
+TOL = 1e-5
+
+
+def _banded(H: np.ndarray, wc: float) -> np.ndarray:
+    """Upper banded storage (``solveh_banded``, bandwidth n) of the clip's Hessian: the per-frame
+    blocks ``H`` (T, n, n) on the diagonal, ``-wc I`` between neighbouring frames."""
+    T, n, _ = H.shape
+    ab = np.zeros((n + 1, T * n))
+    for k in range(n):  # element (t n + b - k, t n + b) of superdiagonal k, inside block t
+        ab[n - k].reshape(T, n)[:, k:] = H[:, np.arange(n - k), np.arange(k, n)]
+    ab[0, n:] = -wc
+    return ab
+
+
+def _solve(ab: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    try:
+        return solveh_banded(ab, rhs, check_finite=False)
+    except LinAlgError:  # no posture weight, no damping and a joint no term sees: regularise slightly
+        ab = ab.copy()
+        ab[-1] += 1e-9 * (1.0 + float(np.abs(ab[-1]).max()))
+        return solveh_banded(ab, rhs, check_finite=False)
+
+
+def _bounded_step(H: np.ndarray, g: np.ndarray, wc: float, Q: np.ndarray, lo: np.ndarray,
+                  hi: np.ndarray) -> np.ndarray:
+    """(T, n) the Newton step ``-A^-1 g`` of the clip (``A``: blocks ``H`` (T, n, n), ``-wc I`` between
+    neighbouring frames), with the joints at a bound whose step points outward held there (their rows
+    and columns dropped from the system, as in ``Solver.solve``); ``H`` and ``g`` are changed."""
+    T, n = g.shape
+    step = _solve(_banded(H, wc), -g.reshape(-1)).reshape(T, n)
+    blocked = ((Q <= lo + 1e-12) & (step < 0)) | ((Q >= hi - 1e-12) & (step > 0))
+    if not blocked.any():
+        return step
+    t, a = np.nonzero(blocked)
+    H[t, a, :] = 0.0
+    H[t, :, a] = 0.0
+    H[t, a, a] = 1.0
+    g[t, a] = 0.0
+    ab = _banded(H, wc)
+    flat = t * n + a
+    ab[0, flat[flat >= n]] = 0.0  # no coupling to the same joint one frame before
+    after = flat + n
+    ab[0, after[after < T * n]] = 0.0  # nor one frame after
+    return _solve(ab, -g.reshape(-1)).reshape(T, n)
+
+
+class ClipIK:
+    """The IK path of a clip for one prepared robot + skeleton (``pipeline.Prepared``)."""
+
+    def __init__(self, prep, steps: int = STEPS):
+        self.prep = prep
+        self.steps = steps
+        self._residuals = WindowResiduals(prep.solver)
+
+    def start(self, targets: np.ndarray, first_iterations: int, first_tol: float) -> np.ndarray:
+        """(T, n) one LM step per frame from the previous frame, without the clearance penalty; the first
+        frame from rest, converged (``first_iterations``, ``first_tol``: the causal path's first frame)."""
+        solver = self.prep.solver
+        out = np.empty((targets.shape[0], solver.kin.n))
+        q = solver.solve(targets[0], solver.rest, iterations=first_iterations, tol=first_tol,
+                         continuity=False, contacts=False)
+        out[0] = q
+        for t in range(1, targets.shape[0]):
+            q = solver.solve(targets[t], q, iterations=1, contacts=False)
+            out[t] = q
+        return out
+
+    def refine(self, targets: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """Gauss-Newton steps of the clip objective from ``Q`` (T, n), the last ``CONTACT_STEPS`` with the
+        clearance penalty (the per-frame IK's: the pairs inside their margin, ``Solver.set_collision``);
+        returns the path. A step that moves no joint by ``TOL`` ends the steps without the penalty (on
+        to the first with it) or all of them."""
+        solver, mp = self.prep.solver, self.prep.mapping
+        T, n = Q.shape
+        wp, wc = mp.posture_weight, mp.continuity_weight
+        lo, hi = solver.lower, solver.upper
+        Q = np.clip(Q, lo, hi)
+        ends = np.full(T, 2.0 * wc)
+        ends[[0, -1]] = wc if T > 1 else 0.0
+        diag = np.arange(n)
+        c = solver.contacts
+        first_contact = self.steps - CONTACT_STEPS if c is not None else self.steps
+        it = 0
+        while it < self.steps:
+            r, J = self._residuals(Q, targets)
+            JT = J.transpose(0, 2, 1)
+            H = JT @ J
+            H[:, diag, diag] += wp + mp.damping + ends[:, None]
+            g = (JT @ r[..., None])[..., 0] + wp * (Q - solver.rest)
+            contacts = it >= first_contact
+            penalty = np.zeros(T)
+            if contacts:
+                frames, p = c.collision.near_many(Q, 0.0)  # the pairs inside their margin, per frame
+                if len(frames):
+                    rc, Jc = c.sqrt_w * (p.margin - p.distance), -c.sqrt_w * p.grad
+                    np.add.at(H, frames, Jc[:, :, None] * Jc[:, None, :])
+                    np.add.at(g, frames, Jc * rc[:, None])
+                    np.add.at(penalty, frames, rc * rc)
+            d = wc * np.diff(Q, axis=0)  # continuity's gradient: wc (2 q_t - q_(t-1) - q_(t+1))
+            g[1:] += d
+            g[:-1] -= d
+            step = _bounded_step(H, g, wc, Q, lo, hi)
+            step = self._line_search(targets, Q, step, (r * r).sum(1) + penalty, contacts)
+            Q = np.clip(Q + step, lo, hi)
+            converged = float(np.abs(step).max()) < TOL
+            if converged and it >= first_contact:
+                break
+            it = max(it + 1, first_contact) if converged else it + 1
+        return Q
+
+    def _frame_costs(self, Q: np.ndarray, terms: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """(T,) each frame's share of the clip objective at ``Q``: ``terms`` (T,) its squared term
+        residuals (and clearance penalty), posture, continuity to its neighbours in ``ref``."""
+        mp, rest = self.prep.mapping, self.prep.solver.rest
+        f = terms + mp.posture_weight * ((Q - rest) ** 2).sum(1)
+        f[1:] += mp.continuity_weight * ((Q[1:] - ref[:-1]) ** 2).sum(1)
+        f[:-1] += mp.continuity_weight * ((ref[1:] - Q[:-1]) ** 2).sum(1)
+        return f
+
+    def _line_search(self, targets: np.ndarray, Q: np.ndarray, step: np.ndarray, terms: np.ndarray,
+                     contacts: bool) -> np.ndarray:
+        """``step``, halved (``BACKTRACKS`` times at most, then dropped) on the frames whose share of the
+        objective it does not lower, their neighbours held (a fast or jumping motion starts far from the
+        optimum, where a full Gauss-Newton step can overshoot; ``Solver.solve`` backtracks likewise)."""
+        solver = self.prep.solver
+        f0 = self._frame_costs(Q, terms, Q)
+        step = step.copy()
+        worse = np.zeros(len(Q), dtype=bool)
+        for _ in range(BACKTRACKS + 1):
+            Qn = np.clip(Q + step, solver.lower, solver.upper)
+            r, _ = self._residuals(Qn, targets, with_jac=False)
+            terms_n = (r * r).sum(1)
+            if contacts:
+                frames, p = solver.contacts.collision.near_many(Qn, 0.0, with_grad=False)
+                np.add.at(terms_n, frames, (solver.contacts.sqrt_w * (p.margin - p.distance)) ** 2)
+            worse = self._frame_costs(Qn, terms_n, Q) > f0
+            if not worse.any():
+                return step
+            step[worse] *= 0.5
+        step[worse] = 0.0  # no descent along this step: the frame stays
+        return step
+
+    def __call__(self, targets: np.ndarray, first_iterations: int, first_tol: float) -> np.ndarray:
+        """(T, n_terms, 3, 3) targets -> the clip's IK path (T, n_solved)."""
+        return self.refine(targets, self.start(targets, first_iterations, first_tol))
