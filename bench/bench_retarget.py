@@ -139,12 +139,11 @@ def _online(spec, motion, lookahead: int) -> None:
     online.flush()
 
 
-def _ideal(prep, targets, fps: float) -> None:
-    from retarget.pipeline import FrameStepper
+def _ideal(prep, targets) -> None:
+    from retarget.clip_ik import ClipIK
+    from retarget.pipeline import FIRST_FRAME_ITERATIONS, FIRST_FRAME_TOL
 
-    stepper = FrameStepper(prep, fps)
-    for t in range(targets.shape[0]):
-        stepper.ideal(targets[t])
+    ClipIK(prep)(targets, FIRST_FRAME_ITERATIONS, FIRST_FRAME_TOL)
 
 
 def main() -> None:
@@ -172,12 +171,12 @@ def main() -> None:
     t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
     prep.self_collision()  # built once per robot (what prepare's users share), not per clip
     t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), clock=time.process_time)
-    # one SQP iteration per window unless a margin is cut (the OP3's figures hold, Poppy's lose 0.2 deg)
-    one = OptimiseSettings(iterations=1)
-    t_opt1 = _median(lambda: optimise_targets(prep, targets, spec.rate_hz, None, one),
+    # two SQP iterations per window (the default before the clip IK: OP3 -0.04 deg, Poppy -0.08)
+    two = OptimiseSettings(iterations=2)
+    t_opt2 = _median(lambda: optimise_targets(prep, targets, spec.rate_hz, None, two),
                      clock=time.process_time)
-    # the plan's linearisation point alone (the per-frame IK over the clip): the floor of the offline figure
-    t_ik = _median(lambda: _ideal(prep, targets, spec.rate_hz), clock=time.process_time)
+    # the plan's linearisation point alone (the IK over the clip, retarget.clip_ik)
+    t_ik = _median(lambda: _ideal(prep, targets), clock=time.process_time)
     t_online_causal = _median(lambda: _online(spec, motion, 0), clock=time.process_time)
     t_online = _median(lambda: _online(spec, motion, LOOKAHEAD), clock=time.process_time)
     duration = T / float(spec.rate_hz)
@@ -218,10 +217,11 @@ def main() -> None:
     rows += [
         f"| **offline whole-trajectory optimisation** (IK + SQP, {QP_SOLVER}), CPU time | {T / t_opt:,.0f} | "
         f"{1e6 * t_opt / T:.0f} us ({t_opt / t_core_cpu:.2f}x the causal core's time) |",
-        f"| same with one SQP iteration per window (`OptimiseSettings(iterations=1)`), CPU time | "
-        f"{T / t_opt1:,.0f} | {1e6 * t_opt1 / T:.0f} us "
-        f"({t_opt1 / t_core_cpu:.2f}x the causal core's time) |",
-        f"| of which the per-frame IK (the plan's linearisation point), CPU time | {T / t_ik:,.0f} | "
+        f"| same with two SQP iterations per window (`OptimiseSettings(iterations=2)`), CPU time | "
+        f"{T / t_opt2:,.0f} | {1e6 * t_opt2 / T:.0f} us "
+        f"({t_opt2 / t_core_cpu:.2f}x the causal core's time) |",
+        f"| of which the clip's IK (the plan's linearisation point, `retarget.clip_ik`), CPU time | "
+        f"{T / t_ik:,.0f} | "
         f"{1e6 * t_ik / T:.0f} us ({100 * t_ik / t_opt:.0f} % of the plan) |",
         f"| online, causal limiter (no look-ahead), chunks of {CHUNK}, CPU time | "
         f"{T / t_online_causal:,.0f} | {1e6 * t_online_causal / T:.0f} us "
@@ -256,8 +256,8 @@ def main() -> None:
         f"machinery, not the result.",
         "",
         f"Targets for the optimisation: offline >= {TARGET_OPT_FPS:,.0f} frames/s on one core: "
-        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}; with one SQP "
-        f"iteration {T / t_opt1:,.0f}; the causal core {T / t_core_cpu:,.0f}, the IK pass alone "
+        f"{'meets' if T / t_opt >= TARGET_OPT_FPS else 'DOES NOT meet'} it ({T / t_opt:,.0f}; with two SQP "
+        f"iterations {T / t_opt2:,.0f}; the causal core {T / t_core_cpu:,.0f}, the IK pass alone "
         f"{T / t_ik:,.0f}); online >= "
         f"{TARGET_ONLINE_HEADROOM:g}x real time: "
         f"{'meets' if duration / t_online >= TARGET_ONLINE_HEADROOM else 'DOES NOT meet'} "

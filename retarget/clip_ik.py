@@ -146,36 +146,46 @@ class ClipIK:
             it = max(it + 1, first_contact) if converged else it + 1
         return Q
 
-    def _frame_costs(self, Q: np.ndarray, terms: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """(T,) each frame's share of the clip objective at ``Q``: ``terms`` (T,) its squared term
-        residuals (and clearance penalty), posture, continuity to its neighbours in ``ref``."""
+    def _frame_costs(self, X: np.ndarray, terms: np.ndarray, ref: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """(k,) the share of the clip objective of frames ``idx`` at poses ``X`` (k, n): ``terms`` (k,)
+        their squared term residuals (and clearance penalty), posture, and continuity to their
+        neighbours in ``ref`` (T, n), which stay where they are."""
         mp, rest = self.prep.mapping, self.prep.solver.rest
-        f = terms + mp.posture_weight * ((Q - rest) ** 2).sum(1)
-        f[1:] += mp.continuity_weight * ((Q[1:] - ref[:-1]) ** 2).sum(1)
-        f[:-1] += mp.continuity_weight * ((ref[1:] - Q[:-1]) ** 2).sum(1)
+        f = terms + mp.posture_weight * ((X - rest) ** 2).sum(1)
+        before, after = idx > 0, idx < len(ref) - 1
+        f[before] += mp.continuity_weight * ((X[before] - ref[idx[before] - 1]) ** 2).sum(1)
+        f[after] += mp.continuity_weight * ((ref[idx[after] + 1] - X[after]) ** 2).sum(1)
         return f
+
+    def _terms(self, X: np.ndarray, targets: np.ndarray, contacts: bool) -> np.ndarray:
+        """(k,) squared term residuals of poses ``X`` (k, n) for ``targets`` (k, ...), with the clearance
+        penalty when ``contacts``."""
+        r, _ = self._residuals(X, targets, with_jac=False)
+        out = (r * r).sum(1)
+        if contacts:
+            c = self.prep.solver.contacts
+            frames, p = c.collision.near_many(X, 0.0, with_grad=False)
+            np.add.at(out, frames, (c.sqrt_w * (p.margin - p.distance)) ** 2)
+        return out
 
     def _line_search(self, targets: np.ndarray, Q: np.ndarray, step: np.ndarray, terms: np.ndarray,
                      contacts: bool) -> np.ndarray:
         """``step``, halved (``BACKTRACKS`` times at most, then dropped) on the frames whose share of the
         objective it does not lower, their neighbours held (a fast or jumping motion starts far from the
-        optimum, where a full Gauss-Newton step can overshoot; ``Solver.solve`` backtracks likewise)."""
+        optimum, where a full Gauss-Newton step can overshoot; ``Solver.solve`` backtracks likewise).
+        Each halving evaluates only the frames it halved."""
         solver = self.prep.solver
-        f0 = self._frame_costs(Q, terms, Q)
+        every = np.arange(len(Q))
+        f0 = self._frame_costs(Q, terms, Q, every)
         step = step.copy()
-        worse = np.zeros(len(Q), dtype=bool)
+        idx = every
         for _ in range(BACKTRACKS + 1):
-            Qn = np.clip(Q + step, solver.lower, solver.upper)
-            r, _ = self._residuals(Qn, targets, with_jac=False)
-            terms_n = (r * r).sum(1)
-            if contacts:
-                frames, p = solver.contacts.collision.near_many(Qn, 0.0, with_grad=False)
-                np.add.at(terms_n, frames, (solver.contacts.sqrt_w * (p.margin - p.distance)) ** 2)
-            worse = self._frame_costs(Qn, terms_n, Q) > f0
-            if not worse.any():
+            X = np.clip(Q[idx] + step[idx], solver.lower, solver.upper)
+            idx = idx[self._frame_costs(X, self._terms(X, targets[idx], contacts), Q, idx) > f0[idx]]
+            if not len(idx):
                 return step
-            step[worse] *= 0.5
-        step[worse] = 0.0  # no descent along this step: the frame stays
+            step[idx] *= 0.5
+        step[idx] = 0.0  # no descent along this step: the frame stays
         return step
 
     def __call__(self, targets: np.ndarray, first_iterations: int, first_tol: float) -> np.ndarray:

@@ -27,6 +27,10 @@ from retarget.mjcf_pose import joint_addresses, load_at_hold
 
 _HINGE, _SLIDE = 3, 2
 _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 3, 4, 5, 6  # mjtGeom
+#: Sphere-test candidates from which on the bounding-capsule test runs: its numpy calls cost ~100 us,
+#: about what it saves on 200 candidates (1-2 us of ``mj_geomDistance`` and loop each, half of them
+#: dropped); a single pose has 10-40 (measured: ``near`` per pose 159 us without it, 346 with it).
+CAPSULE_MIN = 200
 
 
 @dataclass(frozen=True)
@@ -137,9 +141,10 @@ class SelfCollision:
             self._limits[reach] = (limit + self.rbound) ** 2, limit.tolist(), limit
         reach2, limits, limit = self._limits[reach]
         cand_t, cand_k = np.nonzero((v * v).sum(2) < reach2)  # centres closer than bounds + margin + reach
-        # then the bounding capsules (a box's or a capsule's long axis): half the candidates of the spheres
-        keep = self._capsule_gap(gpos, gmat, cand_t, cand_k) < limit[cand_k]
-        cand_t, cand_k = cand_t[keep], cand_k[keep]
+        if len(cand_t) >= CAPSULE_MIN:
+            # then the bounding capsules (a box's or a capsule's long axis): half the spheres' candidates
+            keep = self._capsule_gap(gpos, gmat, cand_t, cand_k) < limit[cand_k]
+            cand_t, cand_k = cand_t[keep], cand_k[keep]
         g1, g2 = self._g1, self._g2
         fromto = np.empty((len(cand_t), 6))  # closest points per candidate (rows written by MuJoCo)
         dist = np.empty(len(cand_t))

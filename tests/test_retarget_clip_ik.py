@@ -105,7 +105,7 @@ def test_the_line_search_lets_no_frame_go_up():
         return (r * r).sum(1)
 
     def costs(X):
-        return ik._frame_costs(X, terms(X), Q)
+        return ik._frame_costs(X, terms(X), Q, np.arange(len(Q)))
 
     kept = ik._line_search(targets, Q, step, terms(Q), contacts=False)
     moved = np.clip(Q + kept, prep.solver.lower, prep.solver.upper)
