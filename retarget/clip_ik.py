@@ -25,6 +25,8 @@ before collision becomes a hard constraint.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg import LinAlgError, solveh_banded
 
@@ -82,6 +84,36 @@ def _bounded_step(H: np.ndarray, g: np.ndarray, wc: float, Q: np.ndarray, lo: np
     return _solve(ab, -g.reshape(-1)).reshape(T, n)
 
 
+@dataclass
+class _Evaluation:
+    """The clip objective's pieces at a path: per frame the residuals ``r`` (T, m), Jacobians ``J``
+    (T, m, n) and squared residuals ``terms`` (T,, the penalty included); with ``contacts`` the clearance
+    penalty's rows (frame, residual, Jacobian row)."""
+
+    r: np.ndarray
+    J: np.ndarray | None  # None: evaluated without Jacobians
+    terms: np.ndarray
+    contacts: bool
+    frames: np.ndarray
+    rc: np.ndarray
+    Jc: np.ndarray
+
+    def replaced(self, idx: np.ndarray, sub: _Evaluation, take: np.ndarray) -> _Evaluation:
+        """This evaluation with frames ``idx[take]`` taken from ``sub`` (an evaluation of frames ``idx``)."""
+        frames = idx[take]
+        r, terms = self.r.copy(), self.terms.copy()
+        r[frames], terms[frames] = sub.r[take], sub.terms[take]
+        J = None
+        if sub.J is not None:
+            J = self.J.copy()
+            J[frames] = sub.J[take]
+        old = ~np.isin(self.frames, frames)  # the penalty rows of the frames kept
+        new = take[sub.frames]  # and those of the frames taken
+        rows = np.concatenate([self.frames[old], idx[sub.frames[new]]])
+        return _Evaluation(r, J, terms, self.contacts, rows, np.concatenate([self.rc[old], sub.rc[new]]),
+                           np.concatenate([self.Jc[old], sub.Jc[new]]))
+
+
 class ClipIK:
     """The IK path of a clip for one prepared robot + skeleton (``pipeline.Prepared``)."""
 
@@ -116,35 +148,46 @@ class ClipIK:
         ends = np.full(T, 2.0 * wc)
         ends[[0, -1]] = wc if T > 1 else 0.0
         diag = np.arange(n)
-        c = solver.contacts
-        first_contact = self.steps - CONTACT_STEPS if c is not None else self.steps
+        first_contact = self.steps - CONTACT_STEPS if solver.contacts is not None else self.steps
+        ev = None
         it = 0
         while it < self.steps:
-            r, J = self._residuals(Q, targets)
-            JT = J.transpose(0, 2, 1)
-            H = JT @ J
-            H[:, diag, diag] += wp + mp.damping + ends[:, None]
-            g = (JT @ r[..., None])[..., 0] + wp * (Q - solver.rest)
             contacts = it >= first_contact
-            penalty = np.zeros(T)
-            if contacts:
-                frames, p = c.collision.near_many(Q, 0.0)  # the pairs inside their margin, per frame
-                if len(frames):
-                    rc, Jc = c.sqrt_w * (p.margin - p.distance), -c.sqrt_w * p.grad
-                    np.add.at(H, frames, Jc[:, :, None] * Jc[:, None, :])
-                    np.add.at(g, frames, Jc * rc[:, None])
-                    np.add.at(penalty, frames, rc * rc)
+            if ev is None or ev.contacts != contacts:
+                ev = self._evaluate(Q, targets, contacts)
+            JT = ev.J.transpose(0, 2, 1)
+            H = JT @ ev.J
+            H[:, diag, diag] += wp + mp.damping + ends[:, None]
+            g = (JT @ ev.r[..., None])[..., 0] + wp * (Q - solver.rest)
+            if len(ev.frames):
+                np.add.at(H, ev.frames, ev.Jc[:, :, None] * ev.Jc[:, None, :])
+                np.add.at(g, ev.frames, ev.Jc * ev.rc[:, None])
             d = wc * np.diff(Q, axis=0)  # continuity's gradient: wc (2 q_t - q_(t-1) - q_(t+1))
             g[1:] += d
             g[:-1] -= d
-            step = _bounded_step(H, g, wc, Q, lo, hi)
-            step = self._line_search(targets, Q, step, (r * r).sum(1) + penalty, contacts)
+            last = it == self.steps - 1  # the evaluations at its poses need no Jacobians
+            step, ev = self._line_search(targets, Q, _bounded_step(H, g, wc, Q, lo, hi), ev, not last)
             Q = np.clip(Q + step, lo, hi)
             converged = float(np.abs(step).max()) < TOL
             if converged and it >= first_contact:
                 break
             it = max(it + 1, first_contact) if converged else it + 1
         return Q
+
+    def _evaluate(self, X: np.ndarray, targets: np.ndarray, contacts: bool,
+                  with_jac: bool = True) -> _Evaluation:
+        """Residuals, Jacobians (with ``with_jac``) and (with ``contacts``) the clearance penalty's rows
+        at poses ``X``."""
+        r, J = self._residuals(X, targets, with_jac)
+        terms = (r * r).sum(1)
+        if not contacts:
+            return _Evaluation(r, J, terms, False, np.zeros(0, dtype=np.int64), np.zeros(0),
+                               np.zeros((0, X.shape[1])))
+        c = self.prep.solver.contacts
+        frames, p = c.collision.near_many(X, 0.0, with_jac)  # the pairs inside their margin, per frame
+        rc = c.sqrt_w * (p.margin - p.distance)
+        np.add.at(terms, frames, rc * rc)
+        return _Evaluation(r, J, terms, True, frames, rc, -c.sqrt_w * p.grad)
 
     def _frame_costs(self, X: np.ndarray, terms: np.ndarray, ref: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """(k,) the share of the clip objective of frames ``idx`` at poses ``X`` (k, n): ``terms`` (k,)
@@ -157,36 +200,29 @@ class ClipIK:
         f[after] += mp.continuity_weight * ((ref[idx[after] + 1] - X[after]) ** 2).sum(1)
         return f
 
-    def _terms(self, X: np.ndarray, targets: np.ndarray, contacts: bool) -> np.ndarray:
-        """(k,) squared term residuals of poses ``X`` (k, n) for ``targets`` (k, ...), with the clearance
-        penalty when ``contacts``."""
-        r, _ = self._residuals(X, targets, with_jac=False)
-        out = (r * r).sum(1)
-        if contacts:
-            c = self.prep.solver.contacts
-            frames, p = c.collision.near_many(X, 0.0, with_grad=False)
-            np.add.at(out, frames, (c.sqrt_w * (p.margin - p.distance)) ** 2)
-        return out
-
-    def _line_search(self, targets: np.ndarray, Q: np.ndarray, step: np.ndarray, terms: np.ndarray,
-                     contacts: bool) -> np.ndarray:
+    def _line_search(self, targets: np.ndarray, Q: np.ndarray, step: np.ndarray, ev: _Evaluation,
+                     with_jac: bool = True) -> tuple[np.ndarray, _Evaluation]:
         """``step``, halved (``BACKTRACKS`` times at most, then dropped) on the frames whose share of the
         objective it does not lower, their neighbours held (a fast or jumping motion starts far from the
-        optimum, where a full Gauss-Newton step can overshoot; ``Solver.solve`` backtracks likewise).
-        Each halving evaluates only the frames it halved."""
+        optimum, where a full Gauss-Newton step can overshoot; ``Solver.solve`` backtracks likewise),
+        and the evaluation at the poses it leads to (the next step's: each frame is evaluated once per
+        halving it needs, not again; without Jacobians unless ``with_jac``). ``ev``: the evaluation at
+        ``Q``."""
         solver = self.prep.solver
-        every = np.arange(len(Q))
-        f0 = self._frame_costs(Q, terms, Q, every)
+        idx = np.arange(len(Q))
+        f0 = self._frame_costs(Q, ev.terms, Q, idx)
         step = step.copy()
-        idx = every
         for _ in range(BACKTRACKS + 1):
             X = np.clip(Q[idx] + step[idx], solver.lower, solver.upper)
-            idx = idx[self._frame_costs(X, self._terms(X, targets[idx], contacts), Q, idx) > f0[idx]]
+            sub = self._evaluate(X, targets[idx], ev.contacts, with_jac)
+            worse = self._frame_costs(X, sub.terms, Q, idx) > f0[idx]
+            ev = ev.replaced(idx, sub, ~worse)
+            idx = idx[worse]
             if not len(idx):
-                return step
+                break
             step[idx] *= 0.5
-        step[idx] = 0.0  # no descent along this step: the frame stays
-        return step
+        step[idx] = 0.0  # no descent along this step: the frame stays (and keeps its evaluation)
+        return step, ev
 
     def __call__(self, targets: np.ndarray, first_iterations: int, first_tol: float) -> np.ndarray:
         """(T, n_terms, 3, 3) targets -> the clip's IK path (T, n_solved)."""

@@ -107,7 +107,7 @@ def test_the_line_search_lets_no_frame_go_up():
     def costs(X):
         return ik._frame_costs(X, terms(X), Q, np.arange(len(Q)))
 
-    kept = ik._line_search(targets, Q, step, terms(Q), contacts=False)
+    kept, _ = ik._line_search(targets, Q, step, ik._evaluate(Q, targets, contacts=False))
     moved = np.clip(Q + kept, prep.solver.lower, prep.solver.upper)
     assert (costs(moved) <= costs(Q) + 1e-12).all()
     assert (np.abs(kept).max(axis=1) > 0).sum() > 5
