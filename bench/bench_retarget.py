@@ -171,7 +171,7 @@ def main() -> None:
     t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
     prep.self_collision()  # built once per robot (what prepare's users share), not per clip
     t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), clock=time.process_time)
-    # two SQP iterations per window (the default before the clip IK: OP3 -0.04 deg, Poppy -0.08)
+    # two SQP iterations per window (the default before the clip IK; OP3 -0.01 deg of hand error, Poppy -0.06)
     two = OptimiseSettings(iterations=2)
     t_opt2 = _median(lambda: optimise_targets(prep, targets, spec.rate_hz, None, two),
                      clock=time.process_time)

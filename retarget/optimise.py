@@ -16,7 +16,7 @@ SQP iteration minimises, over frames
     d_p(qbar_t) + grad d_p(qbar_t) (q_t - qbar_t) >= margin_p   (each geom pair p near contact)
 
 then re-linearises at the result only while the plan still cuts a collision margin (a repair; from the
-clip IK a second iteration everywhere bought the OP3 0.04 degrees of mean hand error and Poppy 0.08 for
+clip IK a second iteration everywhere bought the OP3 0.01 degrees of mean hand error and Poppy 0.06 for
 40 % more time, docs/retarget.md). The clearance rows are also written half-way between frames where a
 pair comes closer there than at both frames (validation checks those poses). From the third iteration
 on, each repair halves the trust region, and halves it again around the frames that still cut a

@@ -3,11 +3,13 @@
 Every term of the mapping is reported (weights included), so a lab can see what its choice of
 weights costs: for reach terms the direction error of the vector (degrees) and the reach error
 (fraction of arm length), for direction terms the angle, for orientation terms the rotation angle
-between target and achieved. "Before limits" is the per-frame IK optimum within the joint limits;
-"after limits" is the trajectory actually written (velocity, acceleration, braking, smoothing): the
-whole-trajectory optimisation's offline, the causal limiter's online. ``optimisation`` says how it was
-planned and, on request, what each constraint cost per term (the mean error with every constraint
-minus the mean error with that one dropped: what a lab gives up to the servos' speed, to collision).
+between target and achieved. "Before limits" is the IK path the trajectory starts from, within the
+joint limits and with self-collision a penalty (offline the clip's IK, ``retarget.clip_ik``; online and
+on the causal path the per-frame IK); "after limits" is the trajectory actually written (velocity,
+acceleration, braking, smoothing): the whole-trajectory optimisation's offline, the causal limiter's
+online. ``optimisation`` says how it was planned and, on request, what each constraint cost per term
+(the mean error with every constraint minus the mean error with that one dropped: what a lab gives up
+to the servos' speed, to collision).
 """
 
 from __future__ import annotations
