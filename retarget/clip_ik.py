@@ -34,7 +34,8 @@ from retarget.batched import WindowResiduals
 from retarget.solver import BACKTRACKS
 
 #: Gauss-Newton steps over the clip after the per-frame start, the last CONTACT_STEPS of them with the
-#: per-frame IK's clearance penalty (measured against 3 / 3 and the sequential IK: docs/retarget.md).
+#: per-frame IK's clearance penalty (three steps, or one with the penalty, and ToddlerBot's twh_sample1
+#: plan fails validation: docs/retarget.md).
 STEPS = 4
 CONTACT_STEPS = 2
 #: Stop early once no joint of any frame moves by more than this (rad): ``Solver.solve``'s tolerance.
