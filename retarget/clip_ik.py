@@ -186,9 +186,9 @@ class ClipIK:
                                np.zeros((0, X.shape[1])))
         c = self.prep.solver.contacts
         frames, p = c.collision.near_many(X, 0.0, with_jac)  # the pairs inside their margin, per frame
-        rc = c.sqrt_w * (p.margin - p.distance)
+        rc, Jc = c.rows(p)
         np.add.at(terms, frames, rc * rc)
-        return _Evaluation(r, J, terms, True, frames, rc, -c.sqrt_w * p.grad)
+        return _Evaluation(r, J, terms, True, frames, rc, Jc)
 
     def _frame_costs(self, X: np.ndarray, terms: np.ndarray, ref: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """(k,) the share of the clip objective of frames ``idx`` at poses ``X`` (k, n): ``terms`` (k,)

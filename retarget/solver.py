@@ -319,6 +319,11 @@ class _Contacts:
     sqrt_w: float
     rho: np.ndarray | None  # (n_pairs, n) lever bounds of the pair distances (``pair_lever_bounds``)
 
+    def rows(self, near) -> tuple[np.ndarray, np.ndarray]:
+        """The penalty's residuals and Jacobian rows for pairs inside their margin (a ``Proximity``):
+        ``sqrt_w (margin - d)`` and its gradient ``-sqrt_w grad d``."""
+        return self.sqrt_w * (near.margin - near.distance), -self.sqrt_w * near.grad
+
 
 class Solver:
     """Damped least-squares IK with box bounds, warm-started from the previous frame."""
@@ -406,8 +411,7 @@ class Solver:
             return None, None
         if not with_jac:
             return c.sqrt_w * (near.margin - near.distance)[inside], None
-        hit = c.collision.near(q, 0.0)  # the same pairs, with gradients
-        return c.sqrt_w * (hit.margin - hit.distance), -c.sqrt_w * hit.grad
+        return c.rows(c.collision.near(q, 0.0))  # the same pairs, with gradients
 
     def contact_penalty(self, q: np.ndarray) -> float:
         """Largest self-collision penalty residual at ``q`` (0: clear), without the matching terms."""
