@@ -197,8 +197,16 @@ class SelfCollision:
 
     def clearance(self, q: np.ndarray) -> float:
         """Smallest (distance - margin) over every pair at ``q`` (positive: clear), 0.05 m at most."""
-        p = self.near(q, 0.05, with_grad=False)
-        return float((p.distance - p.margin).min()) if len(p.pair) else 0.05
+        return self.path_clearance(np.asarray(q, dtype=np.float64)[None])
+
+    def path_clearance(self, Q: np.ndarray) -> float:
+        """Smallest (distance - margin) over every pair at the poses ``Q`` (T, n_solved) and half-way
+        between neighbours (what validation collides: a swing can pass through a geom between two
+        frames), 0.05 m at most."""
+        Q = np.asarray(Q, dtype=np.float64)
+        poses = np.concatenate([Q, 0.5 * (Q[1:] + Q[:-1])]) if len(Q) > 1 else Q
+        p = self.near_many(poses, 0.05, with_grad=False)[1]
+        return min(float((p.distance - p.margin).min()) if len(p.pair) else 0.05, 0.05)
 
 
 def _bounding_capsules(m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

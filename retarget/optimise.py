@@ -99,7 +99,9 @@ class OptimiseInfo:
     collision_rows: int = 0
     balance_rows: int = 0
     balance: dict | None = None  # the balance replay loop's record (retarget.balance.plan_balanced)
-    min_clearance_m: float = math.inf  # worst (distance - margin) seen at any linearisation point (m)
+    # the returned plan's smallest (distance - margin) over its frames and half-way poses (m, at most
+    # 0.05; SelfCollision.path_clearance), set by pipeline.optimise_targets; None without collision
+    min_clearance_m: float | None = None
     statuses: list[str] = field(default_factory=list)
     limiter_change_rad: float = 0.0  # what the causal limiter changed afterwards (0: feasible as planned)
 
@@ -194,8 +196,8 @@ class TrajectoryOptimiser:
         g[n_real:] = -1e-2 * qbar[n_real:]
         return H, g
 
-    def _collision_rows(self, qbar: np.ndarray, info: OptimiseInfo, halfway: bool):
-        """Linearised clearance rows at ``qbar`` for the pairs near contact, and the worst clearance:
+    def _collision_rows(self, qbar: np.ndarray, halfway: bool):
+        """Linearised clearance rows at ``qbar`` for the pairs near contact:
         ((frame, gradient), lower bound) at the frames, the same at the half-way poses between frames
         (validation checks those too: a box turning over its edge passes closer between two frames than
         at either), each half-way row on frames ``t`` and ``t + 1`` with half the gradient on each; the
@@ -205,11 +207,10 @@ class TrajectoryOptimiser:
         lo = p.margin - p.distance + (p.grad * qbar[frames]).sum(1)
         if not halfway:
             none = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n)))
-            return (frames, p.grad), lo, (none, np.zeros(0)), self._worst(info, p)
+            return (frames, p.grad), lo, (none, np.zeros(0))
         mid, t, mp = self._halfway(qbar, frames, p, True)
         mlo = mp.margin - mp.distance + (mp.grad * mid).sum(1)
-        worst = self._worst(info, p, mp)
-        return (frames, p.grad), lo, ((t, mp.grad), mlo), worst
+        return (frames, p.grad), lo, ((t, mp.grad), mlo)
 
     def _halfway(self, qbar: np.ndarray, frames: np.ndarray, p, with_grad: bool, reach: float = REACH):
         """The pairs near contact half-way between frames ``t`` and ``t + 1`` that come closer there than
@@ -231,20 +232,15 @@ class TrajectoryOptimiser:
         mp = Proximity(mp.pair[dip], mp.distance[dip], mp.margin[dip], mp.grad[dip])
         return mid[mf], t[dip], mp
 
-    @staticmethod
-    def _worst(info: OptimiseInfo, *prox) -> float:
-        worst = min((float((p.distance - p.margin).min()) for p in prox if len(p.pair)), default=np.inf)
-        info.min_clearance_m = min(info.min_clearance_m, worst)
-        return worst
-
-    def _clearance(self, qbar: np.ndarray, info: OptimiseInfo) -> float:
+    def _clearance(self, qbar: np.ndarray) -> float:
         """The worst (distance - margin) over the frames of ``qbar`` and half-way between them for the
         pairs within reach, without gradients (the check whether another iteration is needed). Half-way
         only the pairs inside their margin count (the check asks whether one is cut by over CLEAR_TOL;
         the rest would only matter where every pair keeps its margin, and then the frames' worst is
         returned instead of a half-way one's): a third of the distances."""
         frames, p = self.collision.near_many(qbar, REACH, with_grad=False)
-        return self._worst(info, p, self._halfway(qbar, frames, p, False, 0.0)[2])
+        prox = (p, self._halfway(qbar, frames, p, False, 0.0)[2])
+        return min((float((x.distance - x.margin).min()) for x in prox if len(x.pair)), default=np.inf)
 
     def _shrink(self, radius: np.ndarray, rows, lo: np.ndarray, mid, qbar: np.ndarray) -> np.ndarray:
         """Halve the trust region around the frames where the last step cut a margin by over CLEAR_TOL
@@ -339,12 +335,12 @@ class TrajectoryOptimiser:
         radius = np.full(len(qbar), TRUST)  # per frame: the trust region after the first iteration
         for it in range(st.max_iterations):
             none = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n)))
-            rows, lo, mid, worst = none, np.zeros(0), (none, np.zeros(0)), np.inf
+            rows, lo, mid = none, np.zeros(0), (none, np.zeros(0))
             check = x is not None and it >= st.iterations
             if self.collision is not None and st.collision:
-                if check and self._clearance(qbar, info) >= -CLEAR_TOL:
+                if check and self._clearance(qbar) >= -CLEAR_TOL:
                     break  # the last plan keeps every margin (to CLEAR_TOL): done, no gradients needed
-                rows, lo, mid, worst = self._collision_rows(qbar, info, check)
+                rows, lo, mid = self._collision_rows(qbar, check)
                 if check and it > 1:  # a later repair: the step halves, and again where the last cut a margin
                     radius = self._shrink(0.5 * radius, rows, lo, mid, qbar)
             elif check:

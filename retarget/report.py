@@ -198,7 +198,7 @@ def optimisation_record(info) -> dict:
         "collision_rows": info.collision_rows,
         "balance_rows": info.balance_rows,
         "balance_replay": info.balance,
-        "min_clearance_m": None if info.min_clearance_m == float("inf") else info.min_clearance_m,
+        "min_clearance_m": info.min_clearance_m,
         "solver_status": sorted(set(info.statuses)),
         "limiter_change_rad": info.limiter_change_rad,
     }

@@ -16,7 +16,7 @@ from embody.motion import Motion, read_bvh
 from embody.robot import load_robot
 from retarget import OnlineRetargeter, retarget_motion
 from retarget.limits import apply_limits
-from retarget.optimise import OptimiseSettings
+from retarget.optimise import CLEAR_TOL, OptimiseSettings
 from retarget.pipeline import motion_targets, optimise_targets, prepare
 from retarget.report import achieved, term_errors
 
@@ -113,13 +113,32 @@ def test_collision_is_a_constraint_from_the_mjcf_geoms():
     prep = prepare(spec, motion.skeleton)
     coll = prep.self_collision()
     targets = motion_targets(prep, motion)
-    ideal, final, _, _ = optimise_targets(prep, targets, 30.0)
+    ideal, final, _, info = optimise_targets(prep, targets, 30.0)
     assert min(coll.clearance(q) for q in ideal) < -0.01  # the IK alone: 1 cm past the margin
-    assert min(coll.clearance(q) for q in final[:, prep.solved]) > -0.001
+    # the report's figure is the plan's own: every pair's distance minus margin, brute force over the
+    # frames and the half-way poses, and it keeps the margins (the repairs' tolerance)
+    assert info.min_clearance_m == pytest.approx(_brute_clearance(coll, final[:, prep.solved]), abs=1e-12)
+    assert info.min_clearance_m >= -CLEAR_TOL
     from embody.trajectory import Trajectory
 
     report = validate(spec, Trajectory(tuple(prep.names), final, 30.0), source="twh_sample2[370:400]")
     assert report.check("self_collision").passed, format_table(report)
+
+
+def _brute_clearance(coll, Q: np.ndarray, cap: float = 0.05) -> float:
+    """Smallest (distance - margin) of every pair at every pose of ``Q`` and half-way between
+    neighbours, from ``mj_geomDistance`` alone (no broad phase), at most ``cap``."""
+    import mujoco
+
+    fromto = np.empty(6)
+    worst = cap
+    for q in np.concatenate([Q, 0.5 * (Q[1:] + Q[:-1])]):
+        coll.set(q)
+        for k in range(coll.n_pairs):
+            limit = float(coll.margin[k]) + cap
+            d = mujoco.mj_geomDistance(coll.model, coll.data, int(coll.g1[k]), int(coll.g2[k]), limit, fromto)
+            worst = min(worst, d - float(coll.margin[k]))
+    return worst
 
 
 def _chunks(motion: Motion, sizes):
@@ -375,7 +394,7 @@ def test_the_plan_repairs_a_step_that_carries_box_geoms_into_each_other():
     linearisation (edges and faces trading places) and back, and left the wrist roll links 4 mm inside
     each other (9.1 mm past the 5 mm margin); halving it at every repair keeps every frame and half-way
     pose at its margin to CLEAR_TOL, and the causal limiter changes nothing."""
-    from retarget.optimise import CLEAR_TOL, TrajectoryOptimiser
+    from retarget.optimise import TrajectoryOptimiser
     from retarget.pipeline import FrameStepper
 
     spec = load_robot("toddlerbot")
@@ -402,7 +421,6 @@ def test_the_plan_keeps_its_margins_half_way_between_frames():
     two frames that both keep the margin; without the half-way rows the pose half-way was 6 mm past the
     5 mm margin (validation checks those poses: 1.3 mm of penetration). With them every half-way pose
     keeps the margin to CLEAR_TOL, as the frames do."""
-    from retarget.optimise import CLEAR_TOL
 
     spec = load_robot("toddlerbot")
     motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(spec.rate_hz).slice(860, 920)
