@@ -2,8 +2,9 @@
 solved joints move relative to each other, with their gradients in those joints.
 
 Why the MJCF: the geoms are what validation collides (``sim/checks/collision.py``), so the retargeter
-keeps to the same shapes and the same filter (``contype``/``conaffinity``, parent/child welds, the
-MJCF's ``<exclude>`` pairs) instead of hand-placed points and boxes. Distances come from MuJoCo's
+keeps to the same shapes and the same pairs (``sim.checks.collision.candidate_pairs``: MuJoCo's filter,
+``contype``/``conaffinity``, welds, parent/child but for the world, the MJCF's ``<exclude>`` pairs)
+instead of hand-placed points and boxes. Distances come from MuJoCo's
 ``mj_geomDistance`` (negative inside), the gradient of distance ``d`` between the closest points
 ``p1`` (on geom 1) and ``p2`` is ``n^T (J(p1) - J(p2))`` with ``n = (p1 - p2) / d``, the point
 Jacobians from MuJoCo's joint axes and anchors (``retarget.batched.point_jacobians``).
@@ -24,6 +25,7 @@ import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from retarget.batched import point_jacobians
 from retarget.errors import RetargetError
 from retarget.mjcf_pose import joint_addresses, load_at_hold
+from sim.checks.collision import candidate_pairs
 
 _HINGE, _SLIDE = 3, 2
 _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 3, 4, 5, 6  # mjtGeom
@@ -69,28 +71,14 @@ class SelfCollision:
                     raise RetargetError(
                         f"{where}.collision.pairs: {body!r} is not a body of {Path(mjcf).name}")
         want = {tuple(sorted((names[a], names[b]))): v for (a, b), v in margins.items()}
-        excluded = {int(s) for s in m.exclude_signature}
         g1s, g2s, marg = [], [], []
-        geoms = [g for g in range(m.ngeom)
-                 if m.geom_bodyid[g] != 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
-        weld, parent = m.body_weldid, m.body_parentid
-        for i, g1 in enumerate(geoms):
-            for g2 in geoms[i + 1:]:
-                b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
-                w1, w2 = int(weld[b1]), int(weld[b2])
-                if w1 == w2 or int(weld[parent[w1]]) == w2 or int(weld[parent[w2]]) == w1:
-                    continue  # MuJoCo's filter: same weld or parent/child
-                ct, ca = m.geom_contype, m.geom_conaffinity
-                if not ((ct[g1] & ca[g2]) or (ct[g2] & ca[g1])):
-                    continue
-                lo, hi = min(b1, b2), max(b1, b2)
-                if ((lo << 16) + hi) in excluded or ((hi << 16) + lo) in excluded:
-                    continue
-                if not (moved[b1] != moved[b2]).any():
-                    continue  # the solved joints never move them relative to each other
-                g1s.append(g1)
-                g2s.append(g2)
-                marg.append(want.get((lo, hi), default_margin))
+        for g1, g2 in candidate_pairs(m, floor_geom=-1):  # validation's filter (the world's geoms out)
+            b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+            if not (moved[b1] != moved[b2]).any():
+                continue  # the solved joints never move them relative to each other
+            g1s.append(g1)
+            g2s.append(g2)
+            marg.append(want.get((min(b1, b2), max(b1, b2)), default_margin))
         self.moved = moved
         self.g1 = np.array(g1s, dtype=np.int64)
         self.g2 = np.array(g2s, dtype=np.int64)

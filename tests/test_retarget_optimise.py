@@ -5,6 +5,8 @@ to the offline one with its latency stated."""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from conftest import shared_path
@@ -369,6 +371,45 @@ def test_near_many_finds_what_mj_geom_distance_finds_on_every_pair(any_prep):
                     want[k] = d
             sel = frames == t
             assert dict(zip(p.pair[sel].tolist(), p.distance[sel].tolist(), strict=True)) == want
+
+
+def test_the_clearance_pairs_are_validations_which_are_mujocos(any_prep):
+    """One pair filter: the retargeter keeps a clearance on exactly the pairs validation collides
+    (``candidate_pairs``) that the solved joints move relative to each other, and those are the pairs
+    MuJoCo's own collision lets touch: with a 1 m margin on every geom, ``mj_collision`` reports robot
+    pairs only from them, and every one of them but pairs with a box (MuJoCo's box-box and box-capsule
+    routines report no contact some cm apart, whatever the margin). Fixed-base Poppy: its base, welded
+    to the world, and its child the spine are a pair (MuJoCo's parent/child filter spares the world's
+    welds)."""
+    import mujoco
+
+    from sim.checks.collision import candidate_pairs
+
+    coll = any_prep.self_collision()
+    m = coll.model
+    pairs = candidate_pairs(m, -1)
+    moved = [(g1, g2) for g1, g2 in pairs
+             if (coll.moved[m.geom_bodyid[g1]] != coll.moved[m.geom_bodyid[g2]]).any()]
+    assert list(zip(coll.g1.tolist(), coll.g2.tolist(), strict=True)) == moved
+    wide = copy.copy(m)
+    wide.geom_margin[:] = 1.0
+    d = mujoco.MjData(wide)
+    d.qpos[:] = coll.data.qpos
+    mujoco.mj_kinematics(wide, d)
+    mujoco.mj_collision(wide, d)
+    seen = {tuple(sorted((int(a), int(b)))) for a, b in zip(d.contact.geom1, d.contact.geom2, strict=True)
+            if m.geom_bodyid[a] and m.geom_bodyid[b]}
+    assert seen <= set(pairs)
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    assert all(box in (m.geom_type[a], m.geom_type[b]) for a, b in set(pairs) - seen)
+    bodies = {(int(m.geom_bodyid[a]), int(m.geom_bodyid[b])) for a, b in seen}
+    fixed = [(int(m.body_parentid[c]), c) for c in range(1, m.nbody)
+             if m.body_weldid[c] and m.body_parentid[c] and not m.body_weldid[m.body_parentid[c]]]
+    fixed = [(p, c) for p, c in fixed if p in m.geom_bodyid and c in m.geom_bodyid]
+    assert bool(fixed) == (any_prep.spec.name == "poppy_torso")  # the one fixed-base robot here
+    for parent, child in fixed:  # a child of a body welded to the world (Poppy's spine on its base)
+        assert (parent, child) in bodies or (child, parent) in bodies
+        assert any({int(m.geom_bodyid[a]), int(m.geom_bodyid[b])} == {parent, child} for a, b in moved)
 
 
 def test_segment_distance_is_the_closest_approach_of_two_segments():

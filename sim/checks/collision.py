@@ -66,7 +66,9 @@ def check(
 
 def candidate_pairs(m: mujoco.MjModel, floor_geom: int) -> list[tuple[int, int]]:
     """Robot geom pairs that MuJoCo's collision filter lets touch: compatible contype/conaffinity, on
-    bodies that are neither welded together, parent and child (the world excepted), nor ``<exclude>``d."""
+    bodies that are neither welded together, parent and child (the world excepted: a body welded to the
+    world, a fixed base, still touches its children), nor ``<exclude>``d. The one copy of the filter:
+    the retargeter's clearance pairs are these too (``retarget.collision``). ``floor_geom``: -1 for none."""
     excluded = {int(s) for s in m.exclude_signature}
     weld, parent = m.body_weldid, m.body_parentid
     geoms = [g for g in range(m.ngeom) if g != floor_geom and m.geom_bodyid[g] != 0
