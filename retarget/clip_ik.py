@@ -31,7 +31,7 @@ import numpy as np
 from scipy.linalg import LinAlgError, solveh_banded
 
 from retarget.batched import WindowResiduals
-from retarget.solver import BACKTRACKS
+from retarget.solver import BACKTRACKS, held_at_bounds
 
 #: Gauss-Newton steps over the clip after the per-frame start, the last CONTACT_STEPS of them with the
 #: per-frame IK's clearance penalty (three steps, or one with the penalty, and ToddlerBot's twh_sample1
@@ -65,12 +65,13 @@ def _solve(ab: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 def _bounded_step(H: np.ndarray, g: np.ndarray, wc: float, Q: np.ndarray, lo: np.ndarray,
                   hi: np.ndarray) -> np.ndarray:
     """(T, n) the Newton step ``-A^-1 g`` of the clip (``A``: blocks ``H`` (T, n, n), ``-wc I`` between
-    neighbouring frames), with the joints at a bound whose step points outward held there (their rows
-    and columns dropped from the system, as in ``Solver.solve``); ``H`` and ``g`` are changed."""
+    neighbouring frames), with the joints ``solver.held_at_bounds`` holds at a bound (their rows and
+    columns made identity rows in the banded system, as ``Solver.solve`` drops them from its dense one);
+    ``H`` and ``g`` are changed."""
     T, n = g.shape
     step = _solve(_banded(H, wc), -g.reshape(-1)).reshape(T, n)
-    blocked = ((Q <= lo + 1e-12) & (step < 0)) | ((Q >= hi - 1e-12) & (step > 0))
-    if not blocked.any():
+    blocked = held_at_bounds(Q, step, lo, hi)
+    if blocked is None:
         return step
     t, a = np.nonzero(blocked)
     H[t, a, :] = 0.0

@@ -42,6 +42,17 @@ def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(x, lo), hi)
 
 
+def held_at_bounds(q: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """The bounds' active set of a Newton step: the joints of ``q`` at a bound (to 1e-12) whose ``step``
+    points outward, held there (the step is solved again without them); None where there are none.
+    Elementwise, so one pose or a whole clip (``retarget.clip_ik``: the same rule on the banded system)."""
+    at_lo, at_hi = q <= lo + 1e-12, q >= hi - 1e-12
+    if not (at_lo.any() or at_hi.any()):
+        return None
+    held = (at_lo & (step < 0)) | (at_hi & (step > 0))
+    return held if held.any() else None
+
+
 
 def load_kinematic_model(mjcf: str | Path):
     """Compile ``mjcf`` with every geom and mesh removed: kinematics only, fast, needs no mesh files."""
@@ -502,19 +513,14 @@ class Solver:
         ref = q if q_ref is None else q_ref
         reg = wp + wc + mp.damping
         diag = self._diag
-        lo_in, hi_in = lo + 1e-12, hi - 1e-12
         for _ in range(iters):
             r, J = self.residuals(q, targets, contacts=contacts)
             g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
             H = J.T @ J
             H.flat[diag] += reg
             step = -_spd_solve(H, g)
-            # Active set on the bounds: joints at a bound whose step points outward are held there.
-            at_lo, at_hi = q <= lo_in, q >= hi_in
-            blocked = None
-            if at_lo.any() or at_hi.any():
-                blocked = (at_lo & (step < 0)) | (at_hi & (step > 0))
-            if blocked is not None and blocked.any():
+            blocked = held_at_bounds(q, step, lo, hi)
+            if blocked is not None:
                 free = ~blocked
                 step = np.zeros_like(step)
                 if free.any():
