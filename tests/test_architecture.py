@@ -85,11 +85,15 @@ def test_torch_is_imported_only_by_the_model_side():
 
 
 def test_robot_side_starts_without_torch():
+    """One fresh interpreter (what is imported is per process) for the robot side, including the robot
+    side of ``embody perform`` (its orchestrator, the model server's client, the command), which imports
+    the model only to generate locally."""
     code = (
         "import sys\n"
         "import embody.cli, embody.motion, embody.robot, embody.trajectory\n"
         "import retarget, sim.validate, sim.render, embody.stream, embody.servo.bus, sim.servos\n"
         "import embody.avatar.vmc\n"
+        "import embody.perform, embody.serve.client, embody.commands.perform\n"
         "embody.cli.build_parser()\n"
         "bad = [m for m in ('torch', 'transformers') if m in sys.modules]\n"
         "print(bad); raise SystemExit(1 if bad else 0)\n"

@@ -196,16 +196,6 @@ def test_generate_command_with_server(server, speech, tmp_path, capsys, monkeypa
     assert code == 2 and "error: server said 401: missing 'Authorization" in capsys.readouterr().err
 
 
-def test_the_robot_side_of_perform_never_imports_torch():
-    import subprocess
-    import sys
-
-    code = ("import sys, embody.perform, embody.serve.client, embody.commands.perform, retarget, "
-            "sim.validate, embody.stream; assert 'torch' not in sys.modules, 'torch imported'")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-
-
 def test_malformed_requests_get_4xx_and_the_server_keeps_serving(server, speech):
     import asyncio
 
