@@ -140,26 +140,18 @@ def test_bad_take_is_skipped_with_reason_not_fatal(tmp_path, capsys):
         (lambda d: (d / "trn" / "main-agent").mkdir(parents=True) or d, "metadata.csv not found"),
     ],
 )
-def test_bad_source_is_one_error_line_exit_2(tmp_path, make, message):
+def test_bad_source_is_one_error_line_exit_2(tmp_path, capsys, make, message):
     src = make(tmp_path)
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "embody",
-            "prepare",
-            "genea2023",
-            str(src),
-            str(tmp_path / "o"),
-            "--no-features",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], proc.stderr
+    args = ["prepare", "genea2023", str(src), str(tmp_path / "o"), "--no-features"]
+    if message == "dataset folder not found":  # one case as a user's terminal runs it: a real process
+        proc = subprocess.run([sys.executable, "-m", "embody", *args], capture_output=True, text=True,
+                              timeout=120)
+        code, err = proc.returncode, proc.stderr
+    else:  # in-process: an exception main() does not turn into the error line fails as a traceback
+        code, err = main(args), capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], err
 
 
 def test_output_must_not_be_the_source(tmp_path, capsys):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import test_motion_samples as S
@@ -23,13 +21,12 @@ def test_info_json_twh_sample2(shared_file, capsys):
     assert abs(info["duration_s"] - 941 / 30) < 1e-9
 
 
-def test_info_subprocess_text(shared_file):
+def test_info_text(shared_file, capsys):
+    # in-process (test_cli.py and test_motion_bad_input.py run `python -m embody` as a real process)
     path = shared_file("other-skeletons", "zeggs_pose_60fps.bvh")
-    proc = subprocess.run(
-        [sys.executable, "-m", "embody", "info", str(path)], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert "frames: 5" in proc.stdout and "fps: 60" in proc.stdout and "root: Hips" in proc.stdout
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "frames: 5" in out and "fps: 60" in out and "root: Hips" in out
 
 
 def test_info_describes_a_trajectory(tmp_path, capsys):
