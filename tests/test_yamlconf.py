@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+import yaml
 
 from embody.errors import EmbodyError
-from embody.yamlconf import Problems, Section, read_yaml_mapping
+from embody.yamlconf import FAST_LOADER, Problems, Section, read_yaml_mapping
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 class _Err(EmbodyError):
@@ -62,6 +67,26 @@ def test_ranges_types_and_every_problem_at_once():
     assert p.items[4].startswith("r.yaml: bus.xs[1]: expected a number")
     with pytest.raises(_Err, match="r.yaml: 5 problems"):
         p.raise_if_any()
+
+
+def test_libyaml_reads_every_yaml_file_of_the_project_as_pyyaml_does():
+    if FAST_LOADER is yaml.SafeLoader:
+        pytest.skip("PyYAML built without libyaml: read_yaml_mapping uses PyYAML's own parser")
+    files = sorted(p for p in REPO.rglob("*.yaml") if not {".venv", "demo", "build"} & set(p.parts))
+    assert len(files) >= 10
+    for f in files:
+        text = f.read_text()
+        assert yaml.load(text, Loader=FAST_LOADER) == yaml.safe_load(text), f
+
+
+def test_a_bad_file_is_worded_by_pyyaml_whichever_parser_reads_it(tmp_path):
+    """libyaml words some problems differently ("...not allowed in this context"): the message users and
+    docs know is PyYAML's."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("joints:\n  head_pan: lo: -1\n")
+    with pytest.raises(_Err) as err:
+        read_yaml_mapping(bad, _Err)
+    assert str(err.value) == f"{bad}: line 2: not valid YAML (mapping values are not allowed here)"
 
 
 def test_numbers_out_of_range_and_nested_lists():
