@@ -7,6 +7,7 @@ Exit codes: 0 success, 1 a check failed or a run was aborted safely, 2 bad input
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import os
 import pkgutil
@@ -42,6 +43,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@functools.lru_cache(maxsize=4)
+def _parser(robots_help: str) -> argparse.ArgumentParser:
+    """``build_parser()`` once per process: a process that runs several commands (the test suite, a
+    script calling :func:`main`) built its ~250 arguments again for each (~20 ms, mostly argparse's
+    formatter and gettext look-ups), and ``parse_args`` leaves a parser as it found it. The one thing a
+    parser takes from outside is the robots named in ``--robot``'s help (``robot_help()``: the robots
+    folder, ``EMBODY_ROBOTS_DIR``), so that is the key."""
+    return build_parser()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; a reader that closes stdout early (``embody robot op3 --json | head``) ends it
     quietly with exit 1, as the Python docs advise, instead of a BrokenPipeError traceback."""
@@ -71,7 +82,9 @@ def _stdout_closed() -> bool:
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
+    from embody.robot import robot_help
+
+    parser = _parser(robot_help())
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
