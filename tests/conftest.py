@@ -12,6 +12,13 @@ from pathlib import Path
 
 import pytest
 
+# pytest-xdist runs one worker per core (scripts/test.sh): in a worker torch (OpenMP) keeps to one thread,
+# or two workers' thread pools share two cores and spin-wait for each other (tests/test_evaluate.py's FGD
+# training: 23-35 s of CPU with torch's default of a thread per core, 13-15 s with one). Set here, before
+# any test file imports torch.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 pytest_plugins = ["_shared_artifacts"]  # session fixtures: retargeted GENEA clips, one headless Chromium
 
 REPO = Path(__file__).resolve().parents[1]
