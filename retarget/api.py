@@ -102,7 +102,8 @@ def retarget_motion(motion, spec, skeleton_map: str | None = None, smoothing_hz:
         "notes": notes,
     }
     report.update(quality_report(prep, targets, ideal, final, active, rate))
-    report["optimisation"] = optimisation_record(info)
+    clearance = None if info is None else prep.self_collision().path_clearance(final[:, prep.solved])
+    report["optimisation"] = optimisation_record(info, clearance)
     if costs and info is not None:
         without = {}
         dropped = [("velocity", OptimiseSettings(velocity=False)),

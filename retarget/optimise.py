@@ -93,15 +93,13 @@ class OptimiseSettings:
 
 @dataclass
 class OptimiseInfo:
-    """What the optimisation did: QP solves, collision rows, the closest approach, solver status."""
+    """What the optimisation did: QP solves, collision rows, solver status (the plan's clearance is the
+    report's measurement of the returned trajectory: ``report.optimisation_record``)."""
 
     qp_solves: int = 0
     collision_rows: int = 0
     balance_rows: int = 0
     balance: dict | None = None  # the balance replay loop's record (retarget.balance.plan_balanced)
-    # the returned plan's smallest (distance - margin) over its frames and half-way poses (m, at most
-    # 0.05; SelfCollision.path_clearance), set by pipeline.optimise_targets; None without collision
-    min_clearance_m: float | None = None
     statuses: list[str] = field(default_factory=list)
     limiter_change_rad: float = 0.0  # what the causal limiter changed afterwards (0: feasible as planned)
 

@@ -368,8 +368,6 @@ def optimise_targets(prep: Prepared, targets: np.ndarray, fps: float, smoothing_
     if guard:
         final, _ = apply_limits(out, prep.lower, prep.upper, prep.max_velocity, prep.max_acceleration, fps)
     info.limiter_change_rad = float(np.abs(final - out).max())
-    if opt.collision is not None and opt.settings.collision:
-        info.min_clearance_m = opt.collision.path_clearance(final[:, prep.solved])
     # "limiter active" of the optimised path: where the constraints moved a joint off its IK path
     active = np.zeros(final.shape, dtype=bool)
     active[:, prep.solved] = np.abs(final[:, prep.solved] - start) > ACTIVE_TOL

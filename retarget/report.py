@@ -187,9 +187,10 @@ def keypoint_figures(prep, motion, positions: np.ndarray, keypoint_mjcf, frame_b
     return out
 
 
-def optimisation_record(info) -> dict:
+def optimisation_record(info, min_clearance_m: float | None = None) -> dict:
     """The report's ``optimisation``: how the trajectory was planned (``info``: an ``OptimiseInfo``, or
-    None for the causal limiter)."""
+    None for the causal limiter) and ``min_clearance_m``, the returned plan's smallest (distance -
+    margin) over its frames and half-way poses (``SelfCollision.path_clearance``)."""
     if info is None:
         return {"method": "causal limiter"}
     return {
@@ -198,7 +199,7 @@ def optimisation_record(info) -> dict:
         "collision_rows": info.collision_rows,
         "balance_rows": info.balance_rows,
         "balance_replay": info.balance,
-        "min_clearance_m": info.min_clearance_m,
+        "min_clearance_m": min_clearance_m,
         "solver_status": sorted(set(info.statuses)),
         "limiter_change_rad": info.limiter_change_rad,
     }

@@ -115,16 +115,16 @@ def test_collision_is_a_constraint_from_the_mjcf_geoms():
     prep = prepare(spec, motion.skeleton)
     coll = prep.self_collision()
     targets = motion_targets(prep, motion)
-    ideal, final, _, info = optimise_targets(prep, targets, 30.0)
+    ideal, _, _, _ = optimise_targets(prep, targets, 30.0)
     assert min(coll.clearance(q) for q in ideal) < -0.01  # the IK alone: 1 cm past the margin
+    traj, report = retarget_motion(motion, spec)
     # the report's figure is the plan's own: every pair's distance minus margin, brute force over the
     # frames and the half-way poses, and it keeps the margins (the repairs' tolerance)
-    assert info.min_clearance_m == pytest.approx(_brute_clearance(coll, final[:, prep.solved]), abs=1e-12)
-    assert info.min_clearance_m >= -CLEAR_TOL
-    from embody.trajectory import Trajectory
-
-    report = validate(spec, Trajectory(tuple(prep.names), final, 30.0), source="twh_sample2[370:400]")
-    assert report.check("self_collision").passed, format_table(report)
+    clearance = report["optimisation"]["min_clearance_m"]
+    assert clearance == pytest.approx(_brute_clearance(coll, traj.positions[:, prep.solved]), abs=1e-12)
+    assert clearance >= -CLEAR_TOL
+    checked = validate(spec, traj, source="twh_sample2[370:400]")
+    assert checked.check("self_collision").passed, format_table(checked)
 
 
 def _brute_clearance(coll, Q: np.ndarray, cap: float = 0.05) -> float:
