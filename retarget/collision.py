@@ -117,12 +117,16 @@ class SelfCollision:
         W, n = Q.shape[0], len(self.qadr)
         gpos = np.empty((W, m.ngeom, 3))
         gmat = np.empty((W, m.ngeom, 9))
+        axes = np.empty((W, n, 3)) if with_grad else None
+        anchors = np.empty((W, n, 3)) if with_grad else None
         qpos = d.qpos
         for t in range(W):
             qpos[self.qadr] = Q[t]
             mj.mj_kinematics(m, d)
             gpos[t] = d.geom_xpos
             gmat[t] = d.geom_xmat
+            if with_grad:
+                axes[t], anchors[t] = d.xaxis[self.jids], d.xanchor[self.jids]
         v = gpos[:, self.g1] - gpos[:, self.g2]
         if reach not in self._limits:
             limit = self.margin + reach
@@ -136,19 +140,19 @@ class SelfCollision:
         g1, g2 = self._g1, self._g2
         fromto = np.empty((len(cand_t), 6))  # closest points per candidate (rows written by MuJoCo)
         dist = np.empty(len(cand_t))
-        axes = np.empty((W, n, 3)) if with_grad else None  # per frame with candidates
-        anchors = np.empty((W, n, 3)) if with_grad else None
-        last, held = -1, W - 1  # the frame of the pairs; the frame whose pose ``d`` holds
+        # mj_geomDistance reads only the geoms' poses: each frame's, copied back, instead of its kinematics
+        # again (a copy is ~1 us, the kinematics 5-10)
+        xpos, xmat = d.geom_xpos, d.geom_xmat
+        held = W - 1  # the frame whose geom poses ``d`` holds
         for i, (t, k) in enumerate(zip(cand_t.tolist(), cand_k.tolist(), strict=True)):
-            if t != last:
-                if t != held:
-                    qpos[self.qadr] = Q[t]
-                    mj.mj_kinematics(m, d)
-                    held = t
-                last = t
-                if with_grad:
-                    axes[t], anchors[t] = d.xaxis[self.jids], d.xanchor[self.jids]
+            if t != held:
+                xpos[:] = gpos[t]
+                xmat[:] = gmat[t]
+                held = t
             dist[i] = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto[i])
+        if held != W - 1:  # ``d`` is left as the kinematics left it: at the last pose
+            xpos[:] = gpos[W - 1]
+            xmat[:] = gmat[W - 1]
         hit = dist < limit[cand_k]
         frame, idx, dist = cand_t[hit], cand_k[hit], dist[hit]
         grad = np.zeros((len(idx), n))
