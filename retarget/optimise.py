@@ -20,9 +20,11 @@ clip IK a second iteration everywhere bought the OP3 0.01 degrees of mean hand e
 40 % more time, docs/retarget.md). The clearance rows are also written half-way between frames where a
 pair comes closer there than at both frames (validation checks those poses). From the third iteration
 on, each repair halves the trust region, and halves it again around the frames that still cut a
-margin: box-box distances are only piecewise smooth (edges and faces trade places), and at a fixed
-trust region ToddlerBot's repairs stepped past their linearisation and back, leaving the wrists 4 mm
-inside each other.
+margin further than the last step's linear model said: box-box distances are only piecewise smooth
+(edges and faces trade places), and at a fixed trust region ToddlerBot's repairs stepped past their
+linearisation and back, leaving the wrists 4 mm inside each other; where the model held, the cut is
+the QP's compromise with the other rows, and halving there starved the repair (ToddlerBot twh_sample1's
+balance replan, 1.46 mm inside a margin after all eight).
 Position, velocity and acceleration rows are exact (linear), so every iterate keeps the limits; each
 limit is tightened by ``SLACK`` so the solver's tolerance never crosses one and the causal limiter, run
 on the result, changes nothing. Frames after the end of a window (``tail``: as many as it takes to stop
@@ -240,13 +242,29 @@ class TrajectoryOptimiser:
         prox = (p, self._halfway(qbar, frames, p, False, 0.0)[2])
         return min((float((x.distance - x.margin).min()) for x in prox if len(x.pair)), default=np.inf)
 
-    def _shrink(self, radius: np.ndarray, rows, lo: np.ndarray, mid, qbar: np.ndarray) -> np.ndarray:
+    def _shrink(self, radius: np.ndarray, rows, lo: np.ndarray, mid, last, qbar: np.ndarray) -> np.ndarray:
         """Halve the trust region around the frames where the last step cut a margin by over CLEAR_TOL
-        (its rows held, so the distances' linearisation did not: box edges and faces trade places)."""
-        (frames, grads), (mf, mg), mlo = rows, mid[0], mid[1]
-        clear = (grads * qbar[frames]).sum(1) - lo  # (distance - margin) at qbar, per row
-        mclear = (mg * 0.5 * (qbar[mf] + qbar[mf + 1])).sum(1) - mlo
-        bad = np.unique(np.concatenate([frames[clear < -CLEAR_TOL], mf[mclear < -CLEAR_TOL]]))
+        further than its own model said (``last``: the rows it was planned with; per frame and per
+        half-way pose, the worst pair): there the distances' linearisation did not hold (box edges and
+        faces trade places). Where the model held, the cut is the QP's compromise (slack against the
+        other rows inside the trust region), and a smaller region only keeps the next step from
+        reaching a clear pose (ToddlerBot twh_sample1's shoulder against its torso, 7 mm per rad, needed
+        0.2 rad and was starved of it)."""
+        def worst(frames, clear):
+            out = np.full(len(radius), np.inf)
+            np.minimum.at(out, frames, clear)
+            return out
+
+        def at(frames, grads, lower, half):
+            pose = 0.5 * (qbar[frames] + qbar[frames + 1]) if half else qbar[frames]
+            return worst(frames, (grads * pose).sum(1) - lower)  # (distance - margin) by the rows' model
+
+        (frames, grads), ((mf, mg), mlo) = rows, mid
+        (lf, lg), llo, ((lmf, lmg), lmlo) = last
+        now, said = at(frames, grads, lo, False), at(lf, lg, llo, False)
+        mnow, msaid = at(mf, mg, mlo, True), at(lmf, lmg, lmlo, True)
+        bad = np.nonzero(((now < -CLEAR_TOL) & (now < said - CLEAR_TOL))
+                         | ((mnow < -CLEAR_TOL) & (mnow < msaid - CLEAR_TOL)))[0]
         if len(bad):
             hit = np.zeros(len(radius), dtype=bool)
             for k in range(-SPREAD, SPREAD + 2):
@@ -331,6 +349,7 @@ class TrajectoryOptimiser:
         x = None
         st = self.settings
         radius = np.full(len(qbar), TRUST)  # per frame: the trust region after the first iteration
+        last = None  # the collision rows the last step was planned with (its linear model)
         for it in range(st.max_iterations):
             none = (np.zeros(0, dtype=np.int64), np.zeros((0, self.n)))
             rows, lo, mid = none, np.zeros(0), (none, np.zeros(0))
@@ -339,8 +358,9 @@ class TrajectoryOptimiser:
                 if check and self._clearance(qbar) >= -CLEAR_TOL:
                     break  # the last plan keeps every margin (to CLEAR_TOL): done, no gradients needed
                 rows, lo, mid = self._collision_rows(qbar, check)
-                if check and it > 1:  # a later repair: the step halves, and again where the last cut a margin
-                    radius = self._shrink(0.5 * radius, rows, lo, mid, qbar)
+                if check and it > 1:  # a later repair: the step halves, and again where the last one's model
+                    radius = self._shrink(0.5 * radius, rows, lo, mid, last, qbar)  # failed
+                last = rows, lo, mid
             elif check:
                 break
             info.collision_rows += len(lo) + len(mid[1])

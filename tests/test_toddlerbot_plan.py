@@ -52,6 +52,21 @@ def test_the_replay_widens_the_margin_and_the_plan_stands_in_validation(plan):
     assert result.check("self_collision").passed and result.check("tilt").worst < 15.0
 
 
+def test_the_replan_keeps_every_margin_while_balance_presses_the_arm_in(plan):
+    """The replan's wider balance margin holds the right shoulder roll link against the torso (frames
+    252-256; the clearance moves 7 mm per rad of shoulder roll, so the repair needs 0.2 rad). The repairs'
+    linear model held there, so their trust region stays open: every frame and half-way pose keeps its
+    margin to CLEAR_TOL. Halved at every cut whatever the model said, the step shrank below what the
+    repair needed and the plan ended 1.46 mm inside the margin after all eight repairs."""
+    from retarget.optimise import CLEAR_TOL
+
+    spec, traj, report, prep, _ = plan
+    assert report["optimisation"]["balance_replay"]["replans"] >= 1
+    q = traj.positions[:, prep.solved]
+    assert report["optimisation"]["min_clearance_m"] >= -CLEAR_TOL
+    assert prep.self_collision().path_clearance(q) >= -CLEAR_TOL  # the report's figure, measured again
+
+
 def test_the_hands_are_within_3_degrees_of_the_no_collision_optimum(plan):
     from retarget.optimise import OptimiseSettings
     from retarget.pipeline import optimise_targets
