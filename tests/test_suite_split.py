@@ -90,3 +90,77 @@ def test_a_realtime_mark_the_serial_pass_cannot_see_fails_the_parallel_pass(pyte
     assert result.ret == pytest.ExitCode.USAGE_ERROR
     result.stderr.fnmatch_lines(["*error: test_hidden.py: marks tests realtime without writing "
                                  "pytest.mark.realtime*"])
+
+
+# ------------------------------------------------------------- scripts/pytest-passes.sh runs them at once
+PASSES = Path(__file__).resolve().parents[1] / "scripts" / "pytest-passes.sh"
+RENDEZVOUS = """
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+def _meet(mine, theirs):
+    Path(mine).touch()  # each pass waits for the other: they only meet if they run at the same time
+    deadline = time.monotonic() + 60
+    while not Path(theirs).exists():
+        assert time.monotonic() < deadline, "the other pass never ran beside this one"
+        time.sleep(0.05)
+
+def test_parallel_pass_runs_at_the_lowest_priority():
+    assert os.getpriority(os.PRIO_PROCESS, 0) == 19
+    Path("parallel.artifacts").write_text(os.environ["EMBODY_TEST_ARTIFACTS"])
+    _meet("parallel.here", "serial.here")
+
+@pytest.mark.realtime
+def test_serial_pass_runs_beside_it_at_normal_priority_with_sigint_default():
+    assert os.getpriority(os.PRIO_PROCESS, 0) == int(os.environ["BASE_NICE"])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    _meet("serial.here", "parallel.here")
+    assert os.environ["EMBODY_TEST_ARTIFACTS"] == Path("parallel.artifacts").read_text()  # one folder
+"""
+
+
+def _passes(pytester, tests: str, *args: str):
+    """scripts/pytest-passes.sh in a project of its own, with this interpreter as its .venv/bin/python."""
+    import os
+    import subprocess
+    import sys
+
+    pytester.makeconftest(CONFTEST)
+    pytester.makeini("[pytest]\nmarkers =\n    slow: x\n    realtime: x\n")
+    pytester.makepyfile(test_passes=tests)
+    venv = pytester.path / ".venv" / "bin"
+    venv.mkdir(parents=True, exist_ok=True)
+    (venv / "python").write_text(f'#!/bin/sh\nexec "{sys.executable}" "$@"\n')
+    (venv / "python").chmod(0o755)
+    path = os.pathsep.join(filter(None, [str(Path(__file__).parent), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "BASE_NICE": str(os.getpriority(os.PRIO_PROCESS, 0)), "PYTHONPATH": path}
+    env.pop("EMBODY_TEST_ARTIFACTS", None)
+    env.pop("PYTEST_XDIST_WORKER", None)
+    proc = subprocess.run(["bash", str(PASSES), "-p", "xdist", "-p", "no:cacheprovider", "-n", "1", *args],
+                          cwd=pytester.path, env=env, capture_output=True, text=True, timeout=300)
+    return proc
+
+
+def test_the_passes_run_at_the_same_time_and_the_realtime_one_first_in_line(pytester):
+    proc = _passes(pytester, RENDEZVOUS)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    parallel, serial = proc.stdout.split("the realtime tests (--split serial)")
+    assert "1 passed" in parallel and "1 passed" in serial  # the serial pass's output comes after
+    assert not Path((pytester.path / "parallel.artifacts").read_text()).exists()  # removed at the end
+
+
+def test_a_failing_realtime_test_fails_the_run_and_is_shown_last(pytester):
+    proc = _passes(pytester, "import pytest\n\ndef test_fine():\n    pass\n\n@pytest.mark.realtime\n"
+                             "def test_late():\n    assert False, 'a reply came late'\n")
+    assert proc.returncode == 1
+    assert "a reply came late" in proc.stdout.split("the realtime tests (--split serial)")[1]
+
+
+def test_a_run_that_selects_no_test_in_either_pass_is_exit_5(pytester):
+    assert _passes(pytester, "def helper():\n    pass\n").returncode == 5
+    proc = _passes(pytester, "def test_fine():\n    pass\n")  # the serial pass alone selects none
+    assert proc.returncode == 0, proc.stdout + proc.stderr

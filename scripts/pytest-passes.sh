@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The test suite's two pytest passes, at the same time, with .venv/bin/python in the current folder (the
+# repository root; scripts/test.sh sets up and lints first). Extra arguments go to both passes.
+#
+# - parallel: every test not marked `realtime` on all cores (pytest-xdist, one worker per core; --dist
+#   loadgroup with tests/conftest.py grouping each file, so module fixtures are built once, and the files
+#   that share a session artifact by their xdist_group), at the lowest CPU priority (nice 19);
+# - serial: the `realtime` tests (reply timeouts, deadlines, SCHED_FIFO, a signal mid-stream) in one
+#   process beside it at normal priority: the kernel gives them a core as soon as they wake, so no
+#   CPU-heavy test can make them late, and the CPU they leave idle while they wait goes to the parallel
+#   pass instead of being wasted. Its output is kept and printed after the parallel pass's.
+#
+# The exit code is the first failing pass's (parallel first); a pass that selects no test (exit 5) is not
+# a failure unless both select none. Both passes and all workers share one fresh folder for the tiny
+# models and checkpoint that several files train (tests/_shared_artifacts.py's built_once), removed at
+# the end.
+set -euo pipefail
+EMBODY_TEST_ARTIFACTS="$(mktemp -d -t embody-tests.XXXXXX)"
+export EMBODY_TEST_ARTIFACTS
+serial_log="$(mktemp -t embody-serial-pass.XXXXXX)"
+serial_pid=
+finish() {
+    if [ -n "$serial_pid" ]; then kill "$serial_pid" 2>/dev/null; wait "$serial_pid" 2>/dev/null; fi
+    rm -rf "$EMBODY_TEST_ARTIFACTS" "$serial_log"
+}
+trap finish EXIT
+set +e
+# A command started with & in a script ignores SIGINT; env gives the serial pass (and the processes its
+# tests signal) the default handling back, so Ctrl-C and the SIGINT tests behave as in a shell.
+env --default-signal=INT .venv/bin/python -m pytest --split serial "$@" >"$serial_log" 2>&1 &
+serial_pid=$!
+nice -n 19 .venv/bin/python -m pytest -n auto --dist loadgroup --split parallel "$@"
+parallel=$?
+wait "$serial_pid"
+serial=$?
+serial_pid=
+echo "------------------------------------- the realtime tests (--split serial), run beside the parallel pass"
+cat "$serial_log"
+set -e
+if [ "$parallel" = 5 ] && [ "$serial" = 5 ]; then exit 5; fi
+for rc in "$parallel" "$serial"; do
+    if [ "$rc" != 0 ] && [ "$rc" != 5 ]; then exit "$rc"; fi
+done
+exit 0
