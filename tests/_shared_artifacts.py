@@ -5,7 +5,7 @@ Chromium.
 Loaded by tests/conftest.py (``pytest_plugins``). Each pytest process builds its own copy on first use
 (under pytest-xdist every worker has its own session and its own ``tmp_path_factory`` folder), so nothing
 is shared through a fixed path; files made by ``built_once`` (the tiny models and checkpoint) are shared
-by scripts/test.sh's two passes and all their workers through the fresh folder it names in
+by scripts/pytest-passes.sh's two passes and all their workers through the fresh folder it names in
 ``$EMBODY_TEST_ARTIFACTS``. What a fixture hands out is shared by every test that asks for it:
 trajectories come back read-only and reports (retargeting and validation) as copies, so a test cannot
 change what the next one sees.
@@ -95,8 +95,8 @@ ARTIFACTS_ENV = "EMBODY_TEST_ARTIFACTS"
 
 def built_once(tmp_path_factory, name: str, build: Callable[[Path], object]) -> Path:
     """Folder ``name``, filled by ``build(folder)`` once: under ``$EMBODY_TEST_ARTIFACTS`` when set
-    (scripts/test.sh names a fresh folder, so its serial pass and every xdist worker reuse what the first
-    one built; a file lock makes the others wait for it, and a build that failed half-way is redone),
+    (scripts/pytest-passes.sh names a fresh folder, so its serial pass and every xdist worker reuse what the
+    first one built; a file lock makes the others wait for it, and a build that failed half-way is redone),
     else under this session's base temporary folder."""
     shared = os.environ.get(ARTIFACTS_ENV)
     base = Path(shared) if shared else tmp_path_factory.getbasetemp()

@@ -36,8 +36,9 @@ def pytest_addoption(parser):
     parser.addoption("--run-slow", action="store_true", default=False,
                      help="also run the tests marked slow (real-time end-to-end runs); CI passes it")
     parser.addoption("--split", choices=("parallel", "serial"), default=None,
-                     help="parallel: leave out the tests marked realtime (scripts/test.sh runs the rest "
-                          "under pytest-xdist); serial: only those, run alone after it")
+                     help="parallel: leave out the tests marked realtime (scripts/pytest-passes.sh runs the "
+                          "rest under pytest-xdist at nice 19); serial: only those, beside it at normal "
+                          "priority")
 
 
 REALTIME_MARK = "pytest.mark.realtime"
@@ -66,8 +67,8 @@ def pytest_collection_modifyitems(config, items):
             raise pytest.UsageError(f"error: {', '.join(hidden)}: marks tests realtime without writing "
                                     f"{REALTIME_MARK} (the serial pass would not collect them)")
     for item in items:
-        # Under pytest-xdist's --dist loadgroup (scripts/test.sh) a test file stays on one worker, so its
-        # module fixtures are built once; a group named across files (_shared_artifacts.GENEA_WORKER)
+        # Under pytest-xdist's --dist loadgroup (scripts/pytest-passes.sh) a test file stays on one worker,
+        # so its module fixtures are built once; a group named across files (_shared_artifacts.GENEA_WORKER)
         # keeps those files together instead.
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))

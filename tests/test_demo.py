@@ -134,7 +134,7 @@ def test_demo_end_to_end_writes_every_file(tmp_path, loopback):
 
 
 @pytest.mark.slow
-@pytest.mark.realtime  # a real-time stream to the emulator's own process: alone, after the parallel pass
+@pytest.mark.realtime  # a real-time stream to the emulator's own process: ahead of the parallel pass's CPU
 def test_embody_demo_runs_as_users_run_it(tmp_path):
     """`embody demo` as a user starts it: its own interpreter, the emulator with physics in its own
     process on a pty, a 30 Hz stream in real time, every file written, exit 0."""

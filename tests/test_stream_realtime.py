@@ -11,7 +11,7 @@ import pytest
 
 from embody.stream.realtime import request_realtime
 
-pytestmark = pytest.mark.realtime  # SCHED_FIFO and a real-time stream: alone, after the parallel pass
+pytestmark = pytest.mark.realtime  # SCHED_FIFO and a real-time stream: ahead of the parallel pass's CPU
 
 
 def test_refusal_is_reported_not_raised():

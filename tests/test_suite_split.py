@@ -140,7 +140,7 @@ def _passes(pytester, tests: str, *args: str):
     env = {**os.environ, "BASE_NICE": str(os.getpriority(os.PRIO_PROCESS, 0)), "PYTHONPATH": path}
     env.pop("EMBODY_TEST_ARTIFACTS", None)
     env.pop("PYTEST_XDIST_WORKER", None)
-    proc = subprocess.run(["bash", str(PASSES), "-p", "xdist", "-p", "no:cacheprovider", "-n", "1", *args],
+    proc = subprocess.run(["bash", str(PASSES), "-p", "xdist", "-p", "no:cacheprovider", "-n", "0", *args],
                           cwd=pytester.path, env=env, capture_output=True, text=True, timeout=300)
     return proc
 
