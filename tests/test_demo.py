@@ -94,14 +94,14 @@ def test_demo_end_to_end_writes_every_file(tmp_path, loopback):
 
     out, said = tmp_path / "out", []
     loopback.start("op3", physics=True)
-    run_demo(out, seconds=3, say=said.append, port=loopback.port)
+    run_demo(out, seconds=1, say=said.append, port=loopback.port)  # the shortest: video ~3 s CPU a second
     text = "\n".join(said)
     for name in OUTPUTS.values():
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert "not human-likeness" in text and "validation  PASSED" in text and "stream      completed" in text
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["validation_passed"] and summary["motion_frames"] == 90
-    assert summary["stream"]["ticks"] >= 90 and not summary["stream"]["aborted"]
+    assert summary["validation_passed"] and summary["motion_frames"] == 30
+    assert summary["stream"]["ticks"] >= 30 and not summary["stream"]["aborted"]
     assert summary["tracking_error"]["final_max_deg"] < 20
     # the robot file's profile for generated motion, as the demo played it
     from embody.robot import load_robot
@@ -115,18 +115,18 @@ def test_demo_end_to_end_writes_every_file(tmp_path, loopback):
         "joint_limit_deg": 6.0, "collision_m": 0.005}
     assert summary["retarget_profile"] == "generated"
     traj = np.load(out / "trajectory.npz")
-    assert traj["positions"].shape[0] == 90 and len(traj["names"]) == traj["positions"].shape[1]
+    assert traj["positions"].shape[0] == 30 and len(traj["names"]) == traj["positions"].shape[1]
     assert json.loads((out / "validation.json").read_text())["passed"] is True
     lines = (out / "telemetry.jsonl").read_text().splitlines()
     assert json.loads(lines[0])["header"]["port"] == "loopback" and "summary" in json.loads(lines[-1])
     assert summary["stream"]["missed_deadlines"] == 0  # the simulated clock: no tick is ever late
     goals = [c for c in loopback.commands() if c.get("item") == "Goal_Position"]
-    assert len({c["id"] for c in goals}) == 20 and len(goals) >= 20 * 90  # every servo, every frame
+    assert len({c["id"] for c in goals}) == 20 and len(goals) >= 20 * 30  # every servo, every frame
     from media import probe
 
     video = probe(out / "demo.mp4")
     assert (video.video_codec, video.width, video.height, video.fps) == ("h264", 1280, 720, 30.0)
-    assert video.audio_codec == "aac" and abs(video.duration_s - 3.0) < 0.1
+    assert video.audio_codec == "aac" and abs(video.duration_s - 1.0) < 0.1
     assert f"the video:       {(out / 'demo.mp4').resolve()}" in text
     assert f"the report page: {(out / 'report.html').resolve()}" in text
     page = (out / "report.html").read_text()
