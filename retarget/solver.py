@@ -319,6 +319,11 @@ class _Contacts:
     sqrt_w: float
     rho: np.ndarray | None  # (n_pairs, n) lever bounds of the pair distances (``pair_lever_bounds``)
 
+    def rows(self, near) -> tuple[np.ndarray, np.ndarray]:
+        """The penalty's residuals and Jacobian rows for pairs inside their margin (a ``Proximity``):
+        ``sqrt_w (margin - d)`` and its gradient ``-sqrt_w grad d``."""
+        return self.sqrt_w * (near.margin - near.distance), -self.sqrt_w * near.grad
+
 
 class Solver:
     """Damped least-squares IK with box bounds, warm-started from the previous frame."""
@@ -406,8 +411,7 @@ class Solver:
             return None, None
         if not with_jac:
             return c.sqrt_w * (near.margin - near.distance)[inside], None
-        hit = c.collision.near(q, 0.0)  # the same pairs, with gradients
-        return c.sqrt_w * (hit.margin - hit.distance), -c.sqrt_w * hit.grad
+        return c.rows(c.collision.near(q, 0.0))  # the same pairs, with gradients
 
     def contact_penalty(self, q: np.ndarray) -> float:
         """Largest self-collision penalty residual at ``q`` (0: clear), without the matching terms."""
@@ -481,12 +485,13 @@ class Solver:
     # ------------------------------------------------------------------ solve
     def solve(self, targets: np.ndarray, q_start: np.ndarray, lower: np.ndarray | None = None,
               upper: np.ndarray | None = None, q_ref: np.ndarray | None = None, iterations: int | None = None,
-              tol: float = 1e-5, continuity: bool = True) -> np.ndarray:
+              tol: float = 1e-5, continuity: bool = True, contacts: bool = True) -> np.ndarray:
         """One frame: the bounded least-squares optimum near ``q_start``.
 
         ``q_ref`` (default ``q_start``) is what the continuity term pulls towards; ``lower``/``upper``
         (default the joint limits) are hard bounds, e.g. the box a velocity/acceleration limiter allows.
-        ``continuity=False`` drops the continuity term (the first frame has no previous one).
+        ``continuity=False`` drops the continuity term (the first frame has no previous one);
+        ``contacts=False`` the clearance penalty (the plan's start, ``retarget.clip_ik``).
         """
         mp = self.mapping
         iters = iterations or mp.iterations
@@ -499,7 +504,7 @@ class Solver:
         diag = self._diag
         lo_in, hi_in = lo + 1e-12, hi - 1e-12
         for _ in range(iters):
-            r, J = self.residuals(q, targets)
+            r, J = self.residuals(q, targets, contacts=contacts)
             g = J.T @ r + wp * (q - self.rest) + wc * (q - ref)
             H = J.T @ J
             H.flat[diag] += reg
