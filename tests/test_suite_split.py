@@ -1,7 +1,8 @@
 """scripts/test.sh's two passes: ``--split parallel`` runs everything but the tests marked realtime,
 ``--split serial`` only those, so that together they run every test exactly once; ``--run-slow`` still
 decides about the slow ones in either pass; every test without an ``xdist_group`` gets its file's, so
-``--dist loadgroup`` keeps a file on one worker."""
+``--dist loadgroup`` keeps a file on one worker; scripts/pytest-passes.sh runs the two at the same time
+(the parallel one at nice 19), prints the serial one's output last and combines their exit codes."""
 
 from __future__ import annotations
 
