@@ -2,8 +2,9 @@
 solved joints move relative to each other, with their gradients in those joints.
 
 Why the MJCF: the geoms are what validation collides (``sim/checks/collision.py``), so the retargeter
-keeps to the same shapes and the same filter (``contype``/``conaffinity``, parent/child welds, the
-MJCF's ``<exclude>`` pairs) instead of hand-placed points and boxes. Distances come from MuJoCo's
+keeps to the same shapes and the same pairs (``sim.checks.collision.candidate_pairs``: MuJoCo's filter,
+``contype``/``conaffinity``, welds, parent/child but for the world, the MJCF's ``<exclude>`` pairs)
+instead of hand-placed points and boxes. Distances come from MuJoCo's
 ``mj_geomDistance`` (negative inside), the gradient of distance ``d`` between the closest points
 ``p1`` (on geom 1) and ``p2`` is ``n^T (J(p1) - J(p2))`` with ``n = (p1 - p2) / d``, the point
 Jacobians from MuJoCo's joint axes and anchors (``retarget.batched.point_jacobians``).
@@ -24,6 +25,7 @@ import embody  # noqa: F401  (headless MUJOCO_GL default before mujoco loads)
 from retarget.batched import point_jacobians
 from retarget.errors import RetargetError
 from retarget.mjcf_pose import joint_addresses, load_at_hold
+from sim.checks.collision import candidate_pairs
 
 _HINGE, _SLIDE = 3, 2
 _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX = 3, 4, 5, 6  # mjtGeom
@@ -69,28 +71,14 @@ class SelfCollision:
                     raise RetargetError(
                         f"{where}.collision.pairs: {body!r} is not a body of {Path(mjcf).name}")
         want = {tuple(sorted((names[a], names[b]))): v for (a, b), v in margins.items()}
-        excluded = {int(s) for s in m.exclude_signature}
         g1s, g2s, marg = [], [], []
-        geoms = [g for g in range(m.ngeom)
-                 if m.geom_bodyid[g] != 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
-        weld, parent = m.body_weldid, m.body_parentid
-        for i, g1 in enumerate(geoms):
-            for g2 in geoms[i + 1:]:
-                b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
-                w1, w2 = int(weld[b1]), int(weld[b2])
-                if w1 == w2 or int(weld[parent[w1]]) == w2 or int(weld[parent[w2]]) == w1:
-                    continue  # MuJoCo's filter: same weld or parent/child
-                ct, ca = m.geom_contype, m.geom_conaffinity
-                if not ((ct[g1] & ca[g2]) or (ct[g2] & ca[g1])):
-                    continue
-                lo, hi = min(b1, b2), max(b1, b2)
-                if ((lo << 16) + hi) in excluded or ((hi << 16) + lo) in excluded:
-                    continue
-                if not (moved[b1] != moved[b2]).any():
-                    continue  # the solved joints never move them relative to each other
-                g1s.append(g1)
-                g2s.append(g2)
-                marg.append(want.get((lo, hi), default_margin))
+        for g1, g2 in candidate_pairs(m, floor_geom=-1):  # validation's filter (the world's geoms out)
+            b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+            if not (moved[b1] != moved[b2]).any():
+                continue  # the solved joints never move them relative to each other
+            g1s.append(g1)
+            g2s.append(g2)
+            marg.append(want.get((min(b1, b2), max(b1, b2)), default_margin))
         self.moved = moved
         self.g1 = np.array(g1s, dtype=np.int64)
         self.g2 = np.array(g2s, dtype=np.int64)
@@ -129,12 +117,16 @@ class SelfCollision:
         W, n = Q.shape[0], len(self.qadr)
         gpos = np.empty((W, m.ngeom, 3))
         gmat = np.empty((W, m.ngeom, 9))
+        axes = np.empty((W, n, 3)) if with_grad else None
+        anchors = np.empty((W, n, 3)) if with_grad else None
         qpos = d.qpos
         for t in range(W):
             qpos[self.qadr] = Q[t]
             mj.mj_kinematics(m, d)
             gpos[t] = d.geom_xpos
             gmat[t] = d.geom_xmat
+            if with_grad:
+                axes[t], anchors[t] = d.xaxis[self.jids], d.xanchor[self.jids]
         v = gpos[:, self.g1] - gpos[:, self.g2]
         if reach not in self._limits:
             limit = self.margin + reach
@@ -148,19 +140,19 @@ class SelfCollision:
         g1, g2 = self._g1, self._g2
         fromto = np.empty((len(cand_t), 6))  # closest points per candidate (rows written by MuJoCo)
         dist = np.empty(len(cand_t))
-        axes = np.empty((W, n, 3)) if with_grad else None  # per frame with candidates
-        anchors = np.empty((W, n, 3)) if with_grad else None
-        last, held = -1, W - 1  # the frame of the pairs; the frame whose pose ``d`` holds
+        # mj_geomDistance reads only the geoms' poses: each frame's, copied back, instead of its kinematics
+        # again (a copy is ~1 us, the kinematics 5-10)
+        xpos, xmat = d.geom_xpos, d.geom_xmat
+        held = W - 1  # the frame whose geom poses ``d`` holds
         for i, (t, k) in enumerate(zip(cand_t.tolist(), cand_k.tolist(), strict=True)):
-            if t != last:
-                if t != held:
-                    qpos[self.qadr] = Q[t]
-                    mj.mj_kinematics(m, d)
-                    held = t
-                last = t
-                if with_grad:
-                    axes[t], anchors[t] = d.xaxis[self.jids], d.xanchor[self.jids]
+            if t != held:
+                xpos[:] = gpos[t]
+                xmat[:] = gmat[t]
+                held = t
             dist[i] = mj.mj_geomDistance(m, d, g1[k], g2[k], limits[k], fromto[i])
+        if held != W - 1:  # ``d`` is left as the kinematics left it: at the last pose
+            xpos[:] = gpos[W - 1]
+            xmat[:] = gmat[W - 1]
         hit = dist < limit[cand_k]
         frame, idx, dist = cand_t[hit], cand_k[hit], dist[hit]
         grad = np.zeros((len(idx), n))
@@ -197,8 +189,16 @@ class SelfCollision:
 
     def clearance(self, q: np.ndarray) -> float:
         """Smallest (distance - margin) over every pair at ``q`` (positive: clear), 0.05 m at most."""
-        p = self.near(q, 0.05, with_grad=False)
-        return float((p.distance - p.margin).min()) if len(p.pair) else 0.05
+        return self.path_clearance(np.asarray(q, dtype=np.float64)[None])
+
+    def path_clearance(self, Q: np.ndarray) -> float:
+        """Smallest (distance - margin) over every pair at the poses ``Q`` (T, n_solved) and half-way
+        between neighbours (what validation collides: a swing can pass through a geom between two
+        frames), 0.05 m at most."""
+        Q = np.asarray(Q, dtype=np.float64)
+        poses = np.concatenate([Q, 0.5 * (Q[1:] + Q[:-1])]) if len(Q) > 1 else Q
+        p = self.near_many(poses, 0.05, with_grad=False)[1]
+        return min(float((p.distance - p.margin).min()) if len(p.pair) else 0.05, 0.05)
 
 
 def _bounding_capsules(m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

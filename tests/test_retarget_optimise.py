@@ -5,6 +5,8 @@ to the offline one with its latency stated."""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from conftest import shared_path
@@ -16,7 +18,7 @@ from embody.motion import Motion, read_bvh
 from embody.robot import load_robot
 from retarget import OnlineRetargeter, retarget_motion
 from retarget.limits import apply_limits
-from retarget.optimise import OptimiseSettings
+from retarget.optimise import CLEAR_TOL, OptimiseSettings
 from retarget.pipeline import motion_targets, optimise_targets, prepare
 from retarget.report import achieved, term_errors
 
@@ -113,13 +115,32 @@ def test_collision_is_a_constraint_from_the_mjcf_geoms():
     prep = prepare(spec, motion.skeleton)
     coll = prep.self_collision()
     targets = motion_targets(prep, motion)
-    ideal, final, _, _ = optimise_targets(prep, targets, 30.0)
+    ideal, _, _, _ = optimise_targets(prep, targets, 30.0)
     assert min(coll.clearance(q) for q in ideal) < -0.01  # the IK alone: 1 cm past the margin
-    assert min(coll.clearance(q) for q in final[:, prep.solved]) > -0.001
-    from embody.trajectory import Trajectory
+    traj, report = retarget_motion(motion, spec)
+    # the report's figure is the plan's own: every pair's distance minus margin, brute force over the
+    # frames and the half-way poses, and it keeps the margins (the repairs' tolerance)
+    clearance = report["optimisation"]["min_clearance_m"]
+    assert clearance == pytest.approx(_brute_clearance(coll, traj.positions[:, prep.solved]), abs=1e-12)
+    assert clearance >= -CLEAR_TOL
+    checked = validate(spec, traj, source="twh_sample2[370:400]")
+    assert checked.check("self_collision").passed, format_table(checked)
 
-    report = validate(spec, Trajectory(tuple(prep.names), final, 30.0), source="twh_sample2[370:400]")
-    assert report.check("self_collision").passed, format_table(report)
+
+def _brute_clearance(coll, Q: np.ndarray, cap: float = 0.05) -> float:
+    """Smallest (distance - margin) of every pair at every pose of ``Q`` and half-way between
+    neighbours, from ``mj_geomDistance`` alone (no broad phase), at most ``cap``."""
+    import mujoco
+
+    fromto = np.empty(6)
+    worst = cap
+    for q in np.concatenate([Q, 0.5 * (Q[1:] + Q[:-1])]):
+        coll.set(q)
+        for k in range(coll.n_pairs):
+            limit = float(coll.margin[k]) + cap
+            d = mujoco.mj_geomDistance(coll.model, coll.data, int(coll.g1[k]), int(coll.g2[k]), limit, fromto)
+            worst = min(worst, d - float(coll.margin[k]))
+    return worst
 
 
 def _chunks(motion: Motion, sizes):
@@ -352,6 +373,45 @@ def test_near_many_finds_what_mj_geom_distance_finds_on_every_pair(any_prep):
             assert dict(zip(p.pair[sel].tolist(), p.distance[sel].tolist(), strict=True)) == want
 
 
+def test_the_clearance_pairs_are_validations_which_are_mujocos(any_prep):
+    """One pair filter: the retargeter keeps a clearance on exactly the pairs validation collides
+    (``candidate_pairs``) that the solved joints move relative to each other, and those are the pairs
+    MuJoCo's own collision lets touch: with a 1 m margin on every geom, ``mj_collision`` reports robot
+    pairs only from them, and every one of them but pairs with a box (MuJoCo's box-box and box-capsule
+    routines report no contact some cm apart, whatever the margin). Fixed-base Poppy: its base, welded
+    to the world, and its child the spine are a pair (MuJoCo's parent/child filter spares the world's
+    welds)."""
+    import mujoco
+
+    from sim.checks.collision import candidate_pairs
+
+    coll = any_prep.self_collision()
+    m = coll.model
+    pairs = candidate_pairs(m, -1)
+    moved = [(g1, g2) for g1, g2 in pairs
+             if (coll.moved[m.geom_bodyid[g1]] != coll.moved[m.geom_bodyid[g2]]).any()]
+    assert list(zip(coll.g1.tolist(), coll.g2.tolist(), strict=True)) == moved
+    wide = copy.copy(m)
+    wide.geom_margin[:] = 1.0
+    d = mujoco.MjData(wide)
+    d.qpos[:] = coll.data.qpos
+    mujoco.mj_kinematics(wide, d)
+    mujoco.mj_collision(wide, d)
+    seen = {tuple(sorted((int(a), int(b)))) for a, b in zip(d.contact.geom1, d.contact.geom2, strict=True)
+            if m.geom_bodyid[a] and m.geom_bodyid[b]}
+    assert seen <= set(pairs)
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    assert all(box in (m.geom_type[a], m.geom_type[b]) for a, b in set(pairs) - seen)
+    bodies = {(int(m.geom_bodyid[a]), int(m.geom_bodyid[b])) for a, b in seen}
+    fixed = [(int(m.body_parentid[c]), c) for c in range(1, m.nbody)
+             if m.body_weldid[c] and m.body_parentid[c] and not m.body_weldid[m.body_parentid[c]]]
+    fixed = [(p, c) for p, c in fixed if p in m.geom_bodyid and c in m.geom_bodyid]
+    assert bool(fixed) == (any_prep.spec.name == "poppy_torso")  # the one fixed-base robot here
+    for parent, child in fixed:  # a child of a body welded to the world (Poppy's spine on its base)
+        assert (parent, child) in bodies or (child, parent) in bodies
+        assert any({int(m.geom_bodyid[a]), int(m.geom_bodyid[b])} == {parent, child} for a, b in moved)
+
+
 def test_segment_distance_is_the_closest_approach_of_two_segments():
     from retarget.collision import _segment_distance
 
@@ -375,7 +435,7 @@ def test_the_plan_repairs_a_step_that_carries_box_geoms_into_each_other():
     linearisation (edges and faces trading places) and back, and left the wrist roll links 4 mm inside
     each other (9.1 mm past the 5 mm margin); halving it at every repair keeps every frame and half-way
     pose at its margin to CLEAR_TOL, and the causal limiter changes nothing."""
-    from retarget.optimise import CLEAR_TOL, TrajectoryOptimiser
+    from retarget.optimise import TrajectoryOptimiser
     from retarget.pipeline import FrameStepper
 
     spec = load_robot("toddlerbot")
@@ -402,7 +462,6 @@ def test_the_plan_keeps_its_margins_half_way_between_frames():
     two frames that both keep the margin; without the half-way rows the pose half-way was 6 mm past the
     5 mm margin (validation checks those poses: 1.3 mm of penetration). With them every half-way pose
     keeps the margin to CLEAR_TOL, as the frames do."""
-    from retarget.optimise import CLEAR_TOL
 
     spec = load_robot("toddlerbot")
     motion = read_bvh(shared_path("genea2023", "twh_sample2.bvh")).resample(spec.rate_hz).slice(860, 920)
