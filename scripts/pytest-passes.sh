@@ -15,6 +15,11 @@
 # models and checkpoint that several files train (tests/_shared_artifacts.py's built_once), removed at
 # the end.
 set -euo pipefail
+# Bytecode caches on, whatever the environment says: with PYTHONDONTWRITEBYTECODE set (some sandboxes and
+# containers set it), every xdist worker and every `python -m embody` a test starts compiles the project
+# again from source and pytest rewrites the asserts of every test file again (~5 s of CPU per pytest
+# process, ~0.3 s per subprocess). The caches land in the checkout's git-ignored __pycache__ folders.
+unset PYTHONDONTWRITEBYTECODE
 EMBODY_TEST_ARTIFACTS="$(mktemp -d -t embody-tests.XXXXXX)"
 export EMBODY_TEST_ARTIFACTS
 serial_log="$(mktemp -t embody-serial-pass.XXXXXX)"
