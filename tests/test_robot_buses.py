@@ -13,7 +13,7 @@ from embody.stream import Streamer, StreamOptions
 from embody.stream.sinks import MultiBusSink, sink_for
 from embody.stream.telemetry import Telemetry
 
-SimulatedBus = pytest.importorskip("sim.servos.server").SimulatedBus
+pytest.importorskip("sim.servos.server")
 
 def _two_bus_op3(tmp_path):
     """The OP3 with arms and head on adapter `upper`, legs on `legs`, the legs' ids restarting at 1."""
@@ -45,40 +45,38 @@ def test_a_joint_cannot_name_a_bus_of_a_one_bus_robot(tmp_path):
         load_robot(write_robot(tmp_path, raw))
 
 
-def _emulators(spec, legs_faults=None):
-    upper = SimulatedBus.from_robot(spec.on_bus("upper"))
-    legs = SimulatedBus.from_robot(spec.on_bus("legs"), faults=legs_faults)
-    return upper, legs
-
-
 def _stream(spec, sink, frames):
     options = StreamOptions(rate_hz=30.0, soft_start=False, end_ramp=False)
     header = {"names": spec.joint_names, "rate_hz": 30.0, "robot": spec.name}
     return Streamer.for_robot(sink, spec, options, Telemetry(None, header)).run(frames)
 
 
-def test_one_stream_drives_both_buses_on_the_same_deadline(tmp_path):
+def test_one_stream_drives_both_buses_on_the_same_deadline(tmp_path, loopback):
+    """Both emulators in this process behind loopback ports, on the loop's simulated clock (on the real
+    clock a loaded machine made the emulators answer late; test_stream_buses_cli drives two emulator
+    processes on real ptys)."""
     spec, _ = _two_bus_op3(tmp_path)
     pose = np.array([spec.pose()[n] for n in spec.joint_names])
     frames = np.tile(pose, (30, 1))
     head = spec.index("head_pan")
     frames[:, head] += np.linspace(0.0, 0.3, 30)  # a slow head turn on `upper`
-    upper, legs = _emulators(spec)
-    with upper, legs:
-        sink = sink_for(spec, ports={"upper": upper.port, "legs": legs.port})
-        assert isinstance(sink, MultiBusSink)
-        summary = _stream(spec, sink, frames)
-        assert not summary.aborted
-        n_upper = len(upper.goal_history(spec.joint("head_pan").servo_id))
-        n_legs = len(legs.goal_history(spec.joint("l_knee").servo_id))
-        # every tick put one goal on each bus (plus the start's goal := present on each)
-        assert n_upper == n_legs >= 30
-        last = upper.goal_history(spec.joint("head_pan").servo_id)[-1]
-        want = upper.servo(spec.joint("head_pan").servo_id).table.rad_to_tick(frames[-1, head])
-        assert abs(last - want) <= 1
-        knee = spec.joint("l_knee")
-        assert legs.goal_history(knee.servo_id)[-1] == legs.servo(knee.servo_id).table.rad_to_tick(
-            spec.standing_pose["l_knee"])
+    loopback.start(spec, bus="upper")
+    loopback.start(spec, bus="legs")
+    upper, legs = (loopback.sims[loopback.port_of(bus)] for bus in ("upper", "legs"))
+    sink = sink_for(spec, ports={bus: loopback.port_of(bus) for bus in ("upper", "legs")})
+    assert isinstance(sink, MultiBusSink)
+    summary = _stream(spec, sink, frames)
+    assert not summary.aborted
+    n_upper = len(upper.goal_history(spec.joint("head_pan").servo_id))
+    n_legs = len(legs.goal_history(spec.joint("l_knee").servo_id))
+    # every tick put one goal on each bus (plus the start's goal := present on each)
+    assert n_upper == n_legs >= 30
+    last = upper.goal_history(spec.joint("head_pan").servo_id)[-1]
+    want = upper.servo(spec.joint("head_pan").servo_id).table.rad_to_tick(frames[-1, head])
+    assert abs(last - want) <= 1
+    knee = spec.joint("l_knee")
+    assert legs.goal_history(knee.servo_id)[-1] == legs.servo(knee.servo_id).table.rad_to_tick(
+        spec.standing_pose["l_knee"])
 
 
 def test_a_fault_on_one_bus_aborts_both(tmp_path, loopback):
