@@ -14,8 +14,11 @@ under the scene shows the speech waveform with a playhead, the current word and 
 from __future__ import annotations
 
 import contextlib
+import copy
 import os
 import tempfile
+import threading
+import weakref
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -283,11 +286,20 @@ def look_used(replay: Replay, look: str = "auto") -> str:
     return "meshes" if look != "primitives" and visual_source(replay) is not None else "primitives"
 
 
+#: Compiled visual models per simulated model: (id of the ``SimModel``, mesh source and its file's state)
+#: -> (weak reference to that ``SimModel``, visual model, meshes attached). Compiling the meshes' model
+#: costs ~0.6 s (the OP3's 288k faces), paid once per replay instead of once per ``frames``/``still``
+#: call (a report page's still and the video of the same replay, every frame request of a test). An
+#: entry goes when its ``SimModel`` does; the weak reference also tells a reused ``id`` from its owner.
+_VISUAL_MODELS: dict[tuple, tuple[weakref.ref, mujoco.MjModel, bool]] = {}
+_VISUAL_LOCK = threading.Lock()
+
+
 def _visual_model(replay: Replay, look: str = "auto") -> tuple[mujoco.MjModel, bool]:
     """The replay's model with lights and sky (same qpos layout, so the replay's states apply), with the
-    robot's meshes attached when ``look`` allows and they are installed; (model, meshes attached)."""
-    from sim.model import build
-
+    robot's meshes attached when ``look`` allows and they are installed; (model, meshes attached). The
+    model is the caller's own copy (``frames`` sets its offscreen size and quality) of one compiled per
+    replay, look and mesh file (``_VISUAL_MODELS``)."""
     if look not in LOOKS:
         raise UsageError(f"look {look!r}: expected one of {', '.join(LOOKS)}")
     source = visual_source(replay) if look != "primitives" else None
@@ -295,6 +307,31 @@ def _visual_model(replay: Replay, look: str = "auto") -> tuple[mujoco.MjModel, b
         raise RenderError(f"{replay.sim.spec.name}: no visual meshes installed for this robot (its MJCF "
                           "names none, or Menagerie is missing: pip install 'embody[menagerie]' or set "
                           "MENAGERIE_ROOT)")
+    sim = replay.sim
+    state = None
+    if source is not None:
+        st = source.stat()
+        state = (str(source.resolve()), st.st_mtime_ns, st.st_size, MESH_KEEP)
+    key = (id(sim), state)
+    with _VISUAL_LOCK:
+        hit = _VISUAL_MODELS.get(key)
+    if hit is None or hit[0]() is not sim:
+        hit = (weakref.ref(sim, lambda _ref, key=key: _forget_visual_model(key, _ref)),
+               *_compile_visual_model(replay, source))
+        with _VISUAL_LOCK:
+            _VISUAL_MODELS[key] = hit
+    return copy.copy(hit[1]), hit[2]
+
+
+def _forget_visual_model(key: tuple, ref: weakref.ref) -> None:
+    with _VISUAL_LOCK:
+        if key in _VISUAL_MODELS and _VISUAL_MODELS[key][0] is ref:
+            del _VISUAL_MODELS[key]
+
+
+def _compile_visual_model(replay: Replay, source: Path | None) -> tuple[mujoco.MjModel, bool]:
+    from sim.model import build
+
     decorate = _attach_meshes(source) if source is not None else None
     model = build(replay.sim.spec, visual=True, decorate=decorate).model
     if model.nq != replay.sim.model.nq:  # pragma: no cover  (only if the MJCF changed underneath)
