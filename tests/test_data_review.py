@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import io
 import json
 import re
 
+import numpy as np
 import pytest
 from genea_layout import build_genea
 
 from embody.cli import main
+from embody.data import review
 from embody.data.review import events
 
 
@@ -19,6 +22,39 @@ def _prepare(src, out, *extra: str) -> None:
 def test_events_group_neighbouring_frames():
     assert events([40, 41, 43, 90, 7]) == [[7], [40, 41, 43], [90]]
     assert events([]) == []
+
+
+def _pixels(fig) -> np.ndarray:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=144, bbox_inches="tight")
+    return np.asarray(Image.open(buf))
+
+
+def test_the_skeleton_strip_draws_what_one_line_per_bone_drew(monkeypatch):
+    # the bones are one LineCollection per panel: the same picture as one Axes.plot per bone (caps, joins)
+    rng = np.random.default_rng(3)
+    parents = [-1, 0, 1, 2, 1, 4, 1, 6, 0, 8, 0, 10]
+    positions = np.cumsum(rng.normal(0, 0.1, (6, len(parents), 3)), axis=1)
+    shown, flagged = [1, 2, 3, 4], {2, 3}
+    figs = []
+    monkeypatch.setattr(review, "_svg", lambda fig: figs.append(fig) or "<svg/>")
+    review._strip_figure(positions, parents, 3, shown, flagged)
+    (fig,) = figs
+    for ax, f in zip(fig.axes, shown, strict=True):  # the reference: what the page drew before, in order
+        (bones,), (joint,) = ax.collections, ax.lines
+        bones.remove()
+        joint.remove()
+        for j, parent in enumerate(parents):
+            if parent >= 0:
+                ax.plot([positions[f, parent, 0], positions[f, j, 0]],
+                        [positions[f, parent, 1], positions[f, j, 1]], color="#333", lw=0.8)
+        ax.add_line(joint)
+    figs.clear()
+    review._strip_figure(positions, parents, 3, shown, flagged)
+    assert all(len(ax.collections) == 1 for ax in figs[0].axes)
+    assert np.array_equal(_pixels(figs[0]), _pixels(fig))
 
 
 @pytest.fixture(scope="module")

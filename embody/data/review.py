@@ -74,6 +74,7 @@ def _speed_figure(speed, med, threshold, frames, lo, hi, fps, joint) -> str:
 
 def _strip_figure(positions, parents, joint_index, shown, flagged) -> str:
     """Stick figures (front view: x right, y up) of the ``shown`` frames, one panel each."""
+    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(0.95 * len(shown), 1.9), dpi=72)
@@ -81,11 +82,15 @@ def _strip_figure(positions, parents, joint_index, shown, flagged) -> str:
     centre = positions[shown][:, :, :2].reshape(-1, 2)
     lo, hi = centre.min(axis=0), centre.max(axis=0)
     pad = 0.05 * float(np.max(hi - lo) + 1e-6)
+    child = np.array([j for j, parent in enumerate(parents) if parent >= 0], dtype=int)
+    parent_of = np.asarray(parents, dtype=int)[child]
     for ax, f in zip(axes, shown, strict=True):
         p = positions[f]
-        for j, parent in enumerate(parents):
-            if parent >= 0:
-                ax.plot([p[parent, 0], p[j, 0]], [p[parent, 1], p[j, 1]], color="#333", lw=0.8)
+        # the bones as one collection, drawn as one line per bone was (same caps, joins and order):
+        # one artist instead of one Line2D per bone, the same pixels
+        bones = np.stack([p[parent_of, :2], p[child, :2]], axis=1)
+        ax.add_collection(LineCollection(bones, colors="#333", linewidths=0.8, capstyle="projecting",
+                                         joinstyle="round", zorder=2), autolim=False)
         colour = "#c0392b" if f in flagged else "#1f4e9a"
         ax.plot(p[joint_index, 0], p[joint_index, 1], "o", color=colour, ms=4)
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
