@@ -50,3 +50,44 @@ def test_without_the_variable_each_session_builds_under_its_own_temporary_folder
     monkeypatch.delenv(ARTIFACTS_ENV, raising=False)
     root = built_once(tmp_path_factory, "own", lambda root: None)
     assert root == tmp_path_factory.getbasetemp() / "own"
+
+
+def _tiny_data2vec_in_a_process(tmp_path_factory, out) -> None:
+    from _shared_artifacts import tiny_data2vec
+
+    out.put([str(p) for p in tiny_data2vec(tmp_path_factory)])
+
+
+def test_the_tiny_data2vec_models_are_built_once_for_every_process_that_shares_the_folder(
+    tmp_path, monkeypatch, tmp_path_factory
+):
+    """What the xdist workers and the realtime pass do: separate processes (forked here) asking for the
+    tiny data2vec models at the same time get one folder, made by one ``make_tiny_data2vec`` call."""
+    import multiprocessing
+
+    import embody.gesture.toy as toy
+
+    monkeypatch.setenv(ARTIFACTS_ENV, str(tmp_path / "shared"))
+    log = tmp_path / "builds.log"
+
+    def make(root):  # stands in for the real build (seconds of transformers imports), slow enough to race
+        with open(log, "a") as f:
+            f.write(f"{root}\n")
+        time.sleep(0.3)
+        for name in ("audio", "text"):
+            (root / name).mkdir(exist_ok=True)
+        return root / "audio", root / "text"
+
+    monkeypatch.setattr(toy, "make_tiny_data2vec", make)
+    fork = multiprocessing.get_context("fork")
+    out = fork.Queue()
+    procs = [fork.Process(target=_tiny_data2vec_in_a_process, args=(tmp_path_factory, out)) for _ in range(3)]
+    for p in procs:
+        p.start()
+    seen = [out.get(timeout=30) for _ in procs]
+    for p in procs:
+        p.join(timeout=30)
+    assert [p.exitcode for p in procs] == [0, 0, 0]
+    root = tmp_path / "shared" / "tiny_data2vec"
+    assert log.read_text().splitlines() == [str(root)]
+    assert seen == [[str(root / "audio"), str(root / "text")]] * 3
