@@ -20,6 +20,11 @@ set -euo pipefail
 # again from source and pytest rewrites the asserts of every test file again (~5 s of CPU per pytest
 # process, ~0.3 s per subprocess). The caches land in the checkout's git-ignored __pycache__ folders.
 unset PYTHONDONTWRITEBYTECODE
+# One OpenMP thread per process unless asked otherwise: the cores are shared by two xdist workers and the
+# realtime pass, and torch's idle OpenMP threads spin-wait for a while after each parallel region (the
+# realtime pass: 49 s of CPU instead of 54; the parallel workers set it in tests/conftest.py too, for a
+# plain `pytest -n auto`).
+export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 EMBODY_TEST_ARTIFACTS="$(mktemp -d -t embody-tests.XXXXXX)"
 export EMBODY_TEST_ARTIFACTS
 serial_log="$(mktemp -t embody-serial-pass.XXXXXX)"
