@@ -2,13 +2,16 @@
 # The test suite's two pytest passes, at the same time, with .venv/bin/python in the current folder (the
 # repository root; scripts/test.sh sets up and lints first). Extra arguments go to both passes.
 #
-# - parallel: every test not marked `realtime` on all cores (pytest-xdist, one worker per core; --dist
-#   loadgroup with tests/conftest.py grouping each file, so module fixtures are built once, and the files
-#   that share a session artifact by their xdist_group), at the lowest CPU priority (nice 19);
+# - parallel: every test not marked `realtime` on all cores (pytest-xdist, one worker per core and one
+#   more, for the time tests spend waiting on the SDK's timeouts and on subprocesses; --dist loadgroup
+#   with tests/conftest.py grouping each file, so module fixtures are built once, and the files that
+#   share a session artifact by their xdist_group), at a lower CPU priority (nice 5);
 # - serial: the `realtime` tests (reply timeouts, deadlines, SCHED_FIFO, a signal mid-stream) in one
-#   process beside it at normal priority: the kernel gives them a core as soon as they wake, so no
-#   CPU-heavy test can make them late, and the CPU they leave idle while they wait goes to the parallel
-#   pass instead of being wasted. Its output is kept and printed after the parallel pass's.
+#   process beside it at normal priority: the kernel prefers them about 3:1 when they wake, and the CPU
+#   they leave idle while they wait goes to the parallel pass instead of being wasted. Not nice 19: the
+#   parallel pass's own emulator tests then starved for over 0.4 s while the realtime pass computed and
+#   missed the SDK's reply timeout (a catalogue ping test, once in a quiet fresh-clone run); at nice 5
+#   the same run passed. Its output is kept and printed after the parallel pass's.
 #
 # The exit code is the first failing pass's (parallel first); a pass that selects no test (exit 5) is not
 # a failure unless both select none. Both passes and all workers share one fresh folder for the tiny
@@ -20,11 +23,13 @@ set -euo pipefail
 # again from source and pytest rewrites the asserts of every test file again (~5 s of CPU per pytest
 # process, ~0.3 s per subprocess). The caches land in the checkout's git-ignored __pycache__ folders.
 unset PYTHONDONTWRITEBYTECODE
-# One OpenMP thread per process unless asked otherwise: the cores are shared by two xdist workers and the
+# One OpenMP thread per process unless asked otherwise: the cores are shared by the xdist workers and the
 # realtime pass, and torch's idle OpenMP threads spin-wait for a while after each parallel region (the
 # realtime pass: 49 s of CPU instead of 54; the parallel workers set it in tests/conftest.py too, for a
 # plain `pytest -n auto`).
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
+PARALLEL_NICE=5
+workers=$(( $(nproc) + 1 ))
 EMBODY_TEST_ARTIFACTS="$(mktemp -d -t embody-tests.XXXXXX)"
 export EMBODY_TEST_ARTIFACTS
 serial_log="$(mktemp -t embody-serial-pass.XXXXXX)"
@@ -39,7 +44,7 @@ set +e
 # tests signal) the default handling back, so Ctrl-C and the SIGINT tests behave as in a shell.
 env --default-signal=INT .venv/bin/python -m pytest --split serial "$@" >"$serial_log" 2>&1 &
 serial_pid=$!
-nice -n 19 .venv/bin/python -m pytest -n auto --dist loadgroup --split parallel "$@"
+nice -n "$PARALLEL_NICE" .venv/bin/python -m pytest -n "$workers" --dist loadgroup --split parallel "$@"
 parallel=$?
 wait "$serial_pid"
 serial=$?

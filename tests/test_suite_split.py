@@ -2,7 +2,7 @@
 ``--split serial`` only those, so that together they run every test exactly once; ``--run-slow`` still
 decides about the slow ones in either pass; every test without an ``xdist_group`` gets its file's, so
 ``--dist loadgroup`` keeps a file on one worker; scripts/pytest-passes.sh runs the two at the same time
-(the parallel one at nice 19), prints the serial one's output last and combines their exit codes."""
+(the parallel one at nice 5), prints the serial one's output last and combines their exit codes."""
 
 from __future__ import annotations
 
@@ -110,8 +110,8 @@ def _meet(mine, theirs):
         assert time.monotonic() < deadline, "the other pass never ran beside this one"
         time.sleep(0.05)
 
-def test_parallel_pass_runs_at_the_lowest_priority():
-    assert os.getpriority(os.PRIO_PROCESS, 0) == 19
+def test_parallel_pass_runs_at_a_lower_priority():
+    assert os.getpriority(os.PRIO_PROCESS, 0) == min(int(os.environ["BASE_NICE"]) + 5, 19)
     Path("parallel.artifacts").write_text(os.environ["EMBODY_TEST_ARTIFACTS"])
     _meet("parallel.here", "serial.here")
 
