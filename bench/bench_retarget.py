@@ -60,6 +60,22 @@ def _median(fn, runs: int = 5, clock=time.perf_counter) -> float:
     return statistics.median(times)
 
 
+def _interleaved(fns: dict, runs: int = 7, clock=time.process_time) -> dict:
+    """Median process CPU time of each function, timed in turns (A, B, C, A, B, C, ...) after one warm-up
+    each: this VM's speed drifts by up to 1.5x over seconds to minutes, so figures timed one after the
+    other in separate blocks can differ by that much; in turns, each median sees the same spread of speeds,
+    and their ratios hold."""
+    for fn in fns.values():
+        fn()
+    times = {k: [] for k in fns}
+    for _ in range(runs):
+        for k, fn in fns.items():
+            t0 = clock()
+            fn()
+            times[k].append(clock() - t0)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
 def _scipy_baseline(prep, targets, frames: int) -> float:
     """seconds per frame for scipy's bounded least squares on the same residuals and start points."""
     from scipy.optimize import least_squares
@@ -160,25 +176,27 @@ def main() -> None:
     targets = motion_targets(prep, motion)
 
     t_core = _median(lambda: retarget_targets(prep, targets, spec.rate_hz))
-    # CPU time of this process too: on a shared machine wall time also counts other processes' turns.
-    t_core_cpu = _median(lambda: retarget_targets(prep, targets, spec.rate_hz), clock=time.process_time)
     t_targets = _median(lambda: motion_targets(prep, motion))
+    t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
+    prep.self_collision()  # built once per robot (what prepare's users share), not per clip
     # the same core without the clearance penalty between the MJCF's collision geoms, for its cost
     plain_core = prepare(spec, motion.skeleton)
     plain_core.solver.contacts = None
-    t_plain_cpu = _median(lambda: retarget_targets(plain_core, targets, spec.rate_hz),
-                          clock=time.process_time)
-    t_full = _median(lambda: retarget_motion(motion, spec, source=label), runs=3)
-    prep.self_collision()  # built once per robot (what prepare's users share), not per clip
-    t_opt = _median(lambda: optimise_targets(prep, targets, spec.rate_hz), clock=time.process_time)
     # two SQP iterations per window (the default before the clip IK; OP3 -0.01 deg of hand error, Poppy -0.06)
     two = OptimiseSettings(iterations=2)
-    t_opt2 = _median(lambda: optimise_targets(prep, targets, spec.rate_hz, None, two),
-                     clock=time.process_time)
-    # the plan's linearisation point alone (the IK over the clip, retarget.clip_ik)
-    t_ik = _median(lambda: _ideal(prep, targets), clock=time.process_time)
-    t_online_causal = _median(lambda: _online(spec, motion, 0), clock=time.process_time)
-    t_online = _median(lambda: _online(spec, motion, LOOKAHEAD), clock=time.process_time)
+    # CPU time of this process (on a shared machine wall time also counts other processes' turns), in turns
+    cpu = _interleaved({
+        "core": lambda: retarget_targets(prep, targets, spec.rate_hz),
+        "plain": lambda: retarget_targets(plain_core, targets, spec.rate_hz),
+        "opt": lambda: optimise_targets(prep, targets, spec.rate_hz),
+        "opt2": lambda: optimise_targets(prep, targets, spec.rate_hz, None, two),
+        # the plan's linearisation point alone (the IK over the clip, retarget.clip_ik)
+        "ik": lambda: _ideal(prep, targets),
+        "online_causal": lambda: _online(spec, motion, 0),
+        "online": lambda: _online(spec, motion, LOOKAHEAD),
+    })
+    t_core_cpu, t_plain_cpu, t_opt, t_opt2 = cpu["core"], cpu["plain"], cpu["opt"], cpu["opt2"]
+    t_ik, t_online_causal, t_online = cpu["ik"], cpu["online_causal"], cpu["online"]
     duration = T / float(spec.rate_hz)
     core_fps = T / t_core
     frames_with_targets = T / (t_core + t_targets)
@@ -244,7 +262,8 @@ def main() -> None:
         f"run. Command: `taskset -c 0 .venv/bin/python -m bench.bench_retarget` (one process, one thread, "
         f"{len(os.sched_getaffinity(0))} CPU allowed). Motion: {label}, {T} frames at {motion.fps:g} fps; "
         f"robot `op3`, {len(prep.solved)} solved joints, {len(prep.mapping.terms)} terms. Medians of 5 "
-        f"runs (3 for `retarget_motion`).",
+        f"runs (3 for `retarget_motion`); the CPU-time rows: medians of 7, timed in turns (this VM's speed "
+        f"drifts over seconds to minutes).",
         "",
         "| what | frames/s | per frame |",
         "|---|---:|---:|",
