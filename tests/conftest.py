@@ -44,7 +44,7 @@ def pytest_addoption(parser):
                      help="also run the tests marked slow (real-time end-to-end runs); CI passes it")
     parser.addoption("--split", choices=("parallel", "serial"), default=None,
                      help="parallel: leave out the tests marked realtime (scripts/pytest-passes.sh runs the "
-                          "rest under pytest-xdist at nice 19); serial: only those, beside it at normal "
+                          "rest under pytest-xdist at nice 5); serial: only those, beside it at normal "
                           "priority")
 
 

@@ -3,7 +3,7 @@ a failed validation never streamed, live mode, and a connection dropped mid-stre
 (checked from the emulator's own record of what the servos received). The offline runs stream to the
 emulator in this process on a simulated clock (the ``loopback`` fixture); live runs follow a server that
 streams in real time, so they use ``--port sim`` (the emulator in its own process) on the real clock and
-are marked ``realtime`` (run at normal priority beside the nice-19 parallel pass: a busy core can starve
+are marked ``realtime`` (run at normal priority beside the nice-5 parallel pass: a busy core can starve
 that emulator)."""
 
 from __future__ import annotations

@@ -255,7 +255,7 @@ def test_server_sleeps_until_the_host_writes_yet_timed_faults_fire():
         sb.add_fault(f"voltage=9.5@{sb.bus.rel(sb.bus.clock()) + 0.05:.3f}")  # ... unless woken for this
         # Due 0.05 s from now; unwoken, the loop would apply it only at the end of its IDLE_WAIT_S sleep
         # (0.5 s after the poke). Polled up to 0.4 s, so a starved test process (the parallel pass runs
-        # at nice 19 beside the realtime pass) gets 0.35 s of slack without hiding a missed wake-up.
+        # at nice 5 beside the realtime pass) gets 0.35 s of slack without hiding a missed wake-up.
         assert IDLE_WAIT_S == 0.5
         deadline = time.monotonic() + 0.4
         while sb.bus.supply_v != 9.5 and time.monotonic() < deadline:
