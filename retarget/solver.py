@@ -53,7 +53,6 @@ def held_at_bounds(q: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarr
     return held if held.any() else None
 
 
-
 def load_kinematic_model(mjcf: str | Path):
     """Compile ``mjcf`` with every geom and mesh removed: kinematics only, fast, needs no mesh files."""
     import mujoco

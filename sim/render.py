@@ -292,7 +292,9 @@ def look_used(replay: Replay, look: str = "auto") -> str:
 #: call (a report page's still and the video of the same replay, every frame request of a test). An
 #: entry goes when its ``SimModel`` does; the weak reference also tells a reused ``id`` from its owner.
 _VISUAL_MODELS: dict[tuple, tuple[weakref.ref, mujoco.MjModel, bool]] = {}
-_VISUAL_LOCK = threading.Lock()
+#: Re-entrant: the weak reference's callback (``_forget_visual_model``) runs wherever the garbage
+#: collector does, which can be inside this module's own ``with _VISUAL_LOCK`` on the same thread.
+_VISUAL_LOCK = threading.RLock()
 
 
 def _visual_model(replay: Replay, look: str = "auto") -> tuple[mujoco.MjModel, bool]:
