@@ -66,6 +66,8 @@ def test_port_per_bus_and_faults_per_bus_parse(tmp_path):
         parse_ports(load_robot("op3"), ["legs=/dev/ttyUSB1"])
 
 
+# realtime: two emulator processes answer on the real clock; on a busy core a late reply aborts the stream
+@pytest.mark.realtime
 def test_stream_drives_two_emulator_processes_after_validation(tmp_path, capsys):
     robot = two_bus_op3(tmp_path)
     spec = load_robot(robot)
@@ -92,6 +94,9 @@ def test_stream_drives_two_emulator_processes_after_validation(tmp_path, capsys)
     assert len(set(up[head.servo_id])) > 10 and len(set(lo[knee.servo_id])) <= 2  # head moved, legs held
 
 
+# realtime: the emulators answer on the real clock until the fault (a late reply under load aborts first,
+# naming a silent servo instead of the lost port: once in a fresh-clone run beside the realtime pass)
+@pytest.mark.realtime
 def test_a_vanishing_bus_aborts_both_with_exit_1_naming_it(tmp_path, capsys):
     robot = two_bus_op3(tmp_path)
     spec = load_robot(robot)
