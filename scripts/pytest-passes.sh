@@ -2,8 +2,9 @@
 # The test suite's two pytest passes, at the same time, with .venv/bin/python in the current folder (the
 # repository root; scripts/test.sh sets up and lints first). Extra arguments go to both passes.
 #
-# - parallel: every test not marked `realtime` on all cores (pytest-xdist, one worker per core; one more
-#   was ~10 % faster, but with it a real-clock stream test then in this pass timed out once; --dist loadgroup
+# - parallel: every test not marked `realtime` on all cores (pytest-xdist, one worker per core and one
+#   more, for the time tests spend waiting on SDK timeouts and subprocesses: 185-199 s against 222-282 s
+#   with one per core; the tests that stream on the real clock are marked realtime; --dist loadgroup
 #   with tests/conftest.py grouping each file, so module fixtures are built once, and the files that
 #   share a session artifact by their xdist_group), at a lower CPU priority (nice 5);
 # - serial: the `realtime` tests (reply timeouts, deadlines, SCHED_FIFO, a signal mid-stream) in one
@@ -29,7 +30,7 @@ unset PYTHONDONTWRITEBYTECODE
 # plain `pytest -n auto`).
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 PARALLEL_NICE=5
-workers=$(nproc)
+workers=$(( $(nproc) + 1 ))
 EMBODY_TEST_ARTIFACTS="$(mktemp -d -t embody-tests.XXXXXX)"
 export EMBODY_TEST_ARTIFACTS
 serial_log="$(mktemp -t embody-serial-pass.XXXXXX)"
