@@ -4,7 +4,7 @@
 #
 # - parallel: every test not marked `realtime` on all cores (pytest-xdist, one worker per core and one
 #   more, for the time tests spend waiting on SDK timeouts and subprocesses: 185-199 s against 222-282 s
-#   with one per core; the tests that stream on the real clock are marked realtime; --dist loadgroup
+#   with one per core; the two stream tests that timed out once in this pass are now realtime; --dist loadgroup
 #   with tests/conftest.py grouping each file, so module fixtures are built once, and the files that
 #   share a session artifact by their xdist_group), at a lower CPU priority (nice 5);
 # - serial: the `realtime` tests (reply timeouts, deadlines, SCHED_FIFO, a signal mid-stream) in one
